@@ -1,0 +1,61 @@
+# Single entry point: setup, gen, check-gen, build, test, lint, sil, bench, arm, run.
+SHELL := /bin/bash
+VENV  := .venv
+PY    := $(VENV)/bin/python
+HOSMC := $(VENV)/bin/hosmc
+STAMP := $(VENV)/.setup-stamp
+# Debian packages the tests and tools use: clang (second compiler), valgrind (bench),
+# user-mode-linux + kmod + can-utils (real SocketCAN vcan on kernels without CAN).
+APT_PKGS := gcc libc6-dev clang valgrind user-mode-linux kmod can-utils
+ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
+SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
+OUT   ?= out/run
+
+.PHONY: setup gen check-gen build test test-host test-vcan lint sil bench arm run clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml tools/apt_install.sh
+	@tools/apt_install.sh $(APT_PKGS)
+	@[ -x $(PY) ] || python3 -m venv $(VENV)
+	@$(PY) -m pip install -q --upgrade pip >/dev/null
+	@$(PY) -m pip install -q -e '.[test,lint]'
+	@touch $(STAMP)
+
+gen: setup
+	$(PY) -m codegen.make_gen generated_c
+
+check-gen: setup
+	@$(PY) -m codegen.make_gen generated_c
+	@if [ -n "$$(git status --porcelain -- generated_c)" ]; then \
+	  echo "check-gen: generated_c/ differs from what the generator makes now:"; \
+	  git status --porcelain -- generated_c; exit 1; fi
+	@echo "check-gen: generated_c/ is up to date"
+
+test: test-host test-vcan
+
+test-host: setup
+	$(PY) -m pytest -q -m "not vcan"
+
+test-vcan: setup
+	@bash .ci/vcan-tests
+
+lint: setup
+	$(VENV)/bin/ruff check codegen sim_python can_bridge tests bench
+	$(VENV)/bin/mypy codegen sim_python can_bridge
+
+sil: setup
+	$(HOSMC) sil --bus virtual --ecu c --scenario paper --duration 600 --out out/sil
+
+bench: setup
+	$(PY) -m bench.run
+
+arm: setup
+	@tools/apt_install.sh $(ARM_PKGS)
+	$(PY) -m bench.arm_sizes
+
+run: setup
+	$(PY) -m codegen.main_job --out $(OUT)
+
+clean:
+	rm -rf out build .pytest_cache
