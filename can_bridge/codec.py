@@ -1,0 +1,431 @@
+"""Encode and decode the frames of ``fowt.dbc`` with cantools, plus their E2E protection.
+
+Every frame carries, per the DBC:
+
+* byte 0: CRC-8/SAE-J1850 (polynomial 0x1D, init 0xFF, xor-out 0xFF, not reflected; the
+  ``Crc_CalculateCRC8`` of AUTOSAR E2E profiles 1/2) over the message's ``E2E_DataID`` byte
+  followed by data bytes 1..7, see :mod:`can_bridge.crc8`;
+* bits 8..11: a 4-bit alive counter, +1 (mod 16) per frame of that message.
+
+Scales are powers of two, so a decoded float is exactly ``raw * 2**-k``. Physical values are
+quantised once, here, with a single rule (round half up: ``floor(x * 2**k + 1/2)``), and a
+value outside the DBC ``[min|max]`` raises :class:`CodecError` naming the field: it is never
+wrapped or saturated silently.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cache
+from importlib import resources
+from typing import Any
+
+import can
+import cantools
+from cantools.database.can import Database, Message
+
+from can_bridge.crc8 import crc8
+
+ALIVE_MOD = 16
+SEQ_MOD = 4096
+DBC_NAME = "fowt.dbc"
+
+SENSORS_A = "SENSORS_A"
+SENSORS_B = "SENSORS_B"
+PITCH_CMD = "PITCH_CMD"
+CTRL_STATUS = "CTRL_STATUS"
+HEARTBEAT_SIM = "HEARTBEAT_SIM"
+HEARTBEAT_ECU = "HEARTBEAT_ECU"
+
+
+class CodecError(ValueError):
+    """A frame or value that the contract rejects; the message names the field."""
+
+
+class Mode(enum.IntEnum):
+    """ECU mode (``VAL_ ... MODE`` in the DBC). 0 is ``INIT`` so a zeroed state is valid."""
+
+    INIT = 0
+    NORMAL = 1
+    HOLD = 2
+    RAMP_TO_SAFE = 3
+    SAFE = 4
+
+
+class Fault(enum.IntFlag):
+    """Fault bits of CTRL_STATUS; bit i of this flag is DBC bit 16 + i."""
+
+    NONE = 0
+    TIMEOUT = 1
+    CRC = 2
+    ALIVE_REPEAT = 4
+    ALIVE_JUMP = 8
+    STALE = 16
+    OUT_OF_RANGE = 32
+
+
+_FAULT_SIGNALS = {
+    Fault.TIMEOUT: "FAULT_TIMEOUT",
+    Fault.CRC: "FAULT_CRC",
+    Fault.ALIVE_REPEAT: "FAULT_ALIVE_REPEAT",
+    Fault.ALIVE_JUMP: "FAULT_ALIVE_JUMP",
+    Fault.STALE: "FAULT_STALE",
+    Fault.OUT_OF_RANGE: "FAULT_OUT_OF_RANGE",
+}
+
+
+class E2EStatus(enum.Enum):
+    """Result of the end-to-end check of one received frame."""
+
+    OK = "ok"
+    CRC_ERROR = "crc_error"
+    ALIVE_REPEAT = "alive_repeat"
+    ALIVE_JUMP = "alive_jump"
+
+
+@dataclass(frozen=True)
+class E2EResult:
+    """E2E verdict; ``lost`` is how many frames the alive counter says were skipped."""
+
+    status: E2EStatus
+    alive: int
+    lost: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status is E2EStatus.OK
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """One controller sample of measurements (SENSORS_A + SENSORS_B)."""
+
+    seq: int  #: sample number mod 4096
+    rotor_speed_rpm: float  #: 0..30 rpm, Q.16
+    platform_pitch_deg: float  #: -30..30 deg, Q.14
+    platform_pitch_rate_dps: float  #: -10..10 deg/s, Q.14
+    blade_pitch_deg: float  #: -5..95 deg, Q.12
+
+
+@dataclass(frozen=True)
+class Command:
+    """PITCH_CMD: the controller's answer to sensor sample ``seq``."""
+
+    seq: int  #: echo of Sensors.seq
+    pitch_cmd_deg: float  #: -5..95 deg, Q.16
+    mode: Mode = Mode.NORMAL
+
+
+@dataclass(frozen=True)
+class Status:
+    """CTRL_STATUS: ECU mode, faults, controller flags and the adaptation norm."""
+
+    mode: Mode
+    faults: Fault = Fault.NONE
+    ctrl_flags: int = 0  #: low 16 bits of the step flags
+    w_norm: float = 0.0  #: |w|, 0..4096, Q.12
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """HEARTBEAT_SIM or HEARTBEAT_ECU (``node`` is "SIM" or "ECU")."""
+
+    node: str
+    state: int
+    uptime_ms: int
+
+
+@cache
+def database() -> Database:
+    """The DBC contract, loaded once from the package data."""
+    text = resources.files("can_bridge").joinpath(DBC_NAME).read_text(encoding="ascii")
+    db = cantools.database.load_string(text, database_format="dbc")
+    assert isinstance(db, Database)
+    for msg in db.messages:
+        _check_layout(msg)
+    return db
+
+
+def _check_layout(msg: Message) -> None:
+    # The E2E code below assumes CRC in byte 0 and the alive counter at bits 8..11.
+    crc, alive = msg.get_signal_by_name("CRC"), msg.get_signal_by_name("ALIVE")
+    if (crc.start, crc.length, alive.start, alive.length) != (0, 8, 8, 4):
+        raise CodecError(f"{msg.name}: CRC must be 0|8 and ALIVE 8|4 in {DBC_NAME}")
+    if msg.dbc is None or "E2E_DataID" not in msg.dbc.attributes:
+        raise CodecError(f"{msg.name}: missing E2E_DataID attribute in {DBC_NAME}")
+
+
+def message(name: str) -> Message:
+    """The cantools message ``name``; unknown names raise :class:`CodecError`."""
+    try:
+        return database().get_message_by_name(name)
+    except KeyError:
+        raise CodecError(f"unknown message {name!r}") from None
+
+
+def data_id(name: str) -> int:
+    """The per-message E2E Data ID byte that seeds the CRC."""
+    msg = message(name)
+    assert msg.dbc is not None
+    return int(msg.dbc.attributes["E2E_DataID"].value)
+
+
+def frame_crc(name: str, data: bytes) -> int:
+    """CRC-8 of a frame: over its Data ID byte, then bytes 1.. (byte 0 holds the CRC)."""
+    return crc8(bytes([data_id(name)]) + bytes(data[1:]))
+
+
+def scale_bits(name: str, signal: str) -> int:
+    """k such that the signal's scale is 2**-k (0 for integer signals)."""
+    sig = message(name).get_signal_by_name(signal)
+    frac = Fraction(sig.scale)
+    if frac.numerator != 1 or frac.denominator & (frac.denominator - 1):
+        raise CodecError(f"{name}.{signal}: scale {sig.scale} is not 2**-k")
+    return frac.denominator.bit_length() - 1
+
+
+def quantize(name: str, signal: str, value: float) -> int:
+    """Physical value -> raw integer (round half up), range-checked against the DBC."""
+    sig = message(name).get_signal_by_name(signal)
+    unit = f" {sig.unit}" if sig.unit else ""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CodecError(f"{name}.{signal}: expected a number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise CodecError(f"{name}.{signal} = {value}: not finite")
+    lo, hi = sig.minimum, sig.maximum
+    assert lo is not None and hi is not None
+    if not lo <= value <= hi:
+        raise CodecError(f"{name}.{signal} = {value}{unit} outside [{lo}, {hi}]{unit}")
+    # x * 2**k is exact in binary floating point, and every raw here is < 2**53.
+    raw = math.floor(Fraction(value) * (1 << scale_bits(name, signal)) + Fraction(1, 2))
+    return raw
+
+
+def _phys(name: str, signal: str, raw: int) -> float | int:
+    k = scale_bits(name, signal)
+    return raw if k == 0 else raw / (1 << k)
+
+
+def to_raw(name: str, values: dict[str, Any]) -> dict[str, int]:
+    """All signals of ``name`` as raw integers (what the C struct and the controller hold)."""
+    msg = message(name)
+    missing = [s.name for s in msg.signals if s.name not in values]
+    unknown = sorted(set(values) - {s.name for s in msg.signals})
+    if unknown:
+        raise CodecError(f"{name}: unknown signal {unknown[0]!r}")
+    if missing:
+        raise CodecError(f"{name}: missing signal {missing[0]!r}")
+    return {s.name: quantize(name, s.name, float(values[s.name])) for s in msg.signals}
+
+
+def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
+    """Encode message ``name`` (physical values without CRC/ALIVE) and protect it.
+
+    The alive counter is set to ``alive % 16`` and the CRC is computed last.
+    """
+    if "CRC" in values or "ALIVE" in values:
+        raise CodecError(f"{name}: CRC and ALIVE are set by pack(), not by the caller")
+    phys = dict(values, CRC=0, ALIVE=alive % ALIVE_MOD)
+    raw = to_raw(name, phys)
+    # cantools encodes the (exact) raw integers; strict re-checks the DBC ranges.
+    data = bytearray(message(name).encode(raw, scaling=False, strict=True))
+    data[0] = frame_crc(name, bytes(data))
+    return bytes(data)
+
+
+def unpack(name: str, data: bytes) -> dict[str, float | int]:
+    """Decode message ``name`` to physical values (exact), without E2E checks.
+
+    Raises :class:`CodecError` on a wrong length or a value outside the DBC range.
+    """
+    msg = message(name)
+    if len(data) != msg.length:
+        raise CodecError(f"{name}: length {len(data)}, expected {msg.length}")
+    raw = msg.decode(bytes(data), decode_choices=False, scaling=False)
+    out: dict[str, float | int] = {}
+    for sig in msg.signals:
+        value = _phys(name, sig.name, int(raw[sig.name]))  # type: ignore[arg-type]
+        assert sig.minimum is not None and sig.maximum is not None
+        if not sig.minimum <= value <= sig.maximum:
+            raise CodecError(
+                f"{name}.{sig.name} = {value} outside [{sig.minimum}, {sig.maximum}]"
+            )
+        out[sig.name] = value
+    return out
+
+
+def to_message(name: str, data: bytes) -> can.Message:
+    """Wrap encoded bytes in a classic 11-bit python-can message."""
+    return can.Message(
+        arbitration_id=message(name).frame_id, data=data, is_extended_id=False, is_fd=False
+    )
+
+
+def name_of(frame_id: int) -> str | None:
+    """Message name for a frame ID, or None if the DBC does not define it."""
+    try:
+        return database().get_message_by_frame_id(frame_id).name
+    except KeyError:
+        return None
+
+
+# ---- typed API -------------------------------------------------------------------------
+
+
+def _check_seq(seq: int) -> int:
+    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < SEQ_MOD:
+        raise CodecError(f"seq = {seq!r}: expected an int in [0, {SEQ_MOD - 1}]")
+    return seq
+
+
+def pack_sensors(s: Sensors, alive: int) -> tuple[bytes, bytes]:
+    """SENSORS_A and SENSORS_B payloads for one sample (same SEQ, same alive value)."""
+    seq = _check_seq(s.seq)
+    a = pack(
+        SENSORS_A,
+        {
+            "SEQ": seq,
+            "ROTOR_SPEED": s.rotor_speed_rpm,
+            "PLATFORM_PITCH_RATE": s.platform_pitch_rate_dps,
+        },
+        alive,
+    )
+    b = pack(
+        SENSORS_B,
+        {"SEQ": seq, "PLATFORM_PITCH": s.platform_pitch_deg, "BLADE_PITCH": s.blade_pitch_deg},
+        alive,
+    )
+    return a, b
+
+
+def unpack_sensors(a: bytes, b: bytes) -> Sensors:
+    """Join SENSORS_A and SENSORS_B payloads; their SEQ must agree."""
+    va, vb = unpack(SENSORS_A, a), unpack(SENSORS_B, b)
+    if va["SEQ"] != vb["SEQ"]:
+        raise CodecError(f"SENSORS_B.SEQ = {vb['SEQ']} differs from SENSORS_A.SEQ = {va['SEQ']}")
+    return Sensors(
+        seq=int(va["SEQ"]),
+        rotor_speed_rpm=float(va["ROTOR_SPEED"]),
+        platform_pitch_deg=float(vb["PLATFORM_PITCH"]),
+        platform_pitch_rate_dps=float(va["PLATFORM_PITCH_RATE"]),
+        blade_pitch_deg=float(vb["BLADE_PITCH"]),
+    )
+
+
+def quantize_sensors(s: Sensors) -> Sensors:
+    """The sensors exactly as the ECU will see them after the bus (CAN quantisation)."""
+    a, b = pack_sensors(s, 0)
+    return unpack_sensors(a, b)
+
+
+def pack_command(c: Command, alive: int) -> bytes:
+    """PITCH_CMD payload."""
+    return pack(
+        PITCH_CMD,
+        {"SEQ": _check_seq(c.seq), "PITCH_CMD": c.pitch_cmd_deg, "MODE": int(c.mode)},
+        alive,
+    )
+
+
+def unpack_command(data: bytes) -> Command:
+    """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
+    v = unpack(PITCH_CMD, data)
+    return Command(seq=int(v["SEQ"]), pitch_cmd_deg=float(v["PITCH_CMD"]), mode=Mode(v["MODE"]))
+
+
+def pack_status(st: Status, alive: int) -> bytes:
+    """CTRL_STATUS payload."""
+    values: dict[str, Any] = {
+        "MODE": int(st.mode),
+        "CTRL_FLAGS": st.ctrl_flags,
+        "W_NORM": st.w_norm,
+    }
+    for bit, sig in _FAULT_SIGNALS.items():
+        values[sig] = 1 if st.faults & bit else 0
+    return pack(CTRL_STATUS, values, alive)
+
+
+def unpack_status(data: bytes) -> Status:
+    """Decode a CTRL_STATUS payload."""
+    v = unpack(CTRL_STATUS, data)
+    faults = Fault.NONE
+    for bit, sig in _FAULT_SIGNALS.items():
+        if v[sig]:
+            faults |= bit
+    return Status(
+        mode=Mode(v["MODE"]), faults=faults, ctrl_flags=int(v["CTRL_FLAGS"]),
+        w_norm=float(v["W_NORM"]),
+    )
+
+
+def pack_heartbeat(hb: Heartbeat, alive: int) -> bytes:
+    """HEARTBEAT_SIM or HEARTBEAT_ECU payload, chosen by ``hb.node``."""
+    name = _heartbeat_name(hb.node)
+    return pack(name, {"STATE": hb.state, "UPTIME_MS": hb.uptime_ms}, alive)
+
+
+def unpack_heartbeat(node: str, data: bytes) -> Heartbeat:
+    """Decode the heartbeat of ``node`` ("SIM" or "ECU")."""
+    v = unpack(_heartbeat_name(node), data)
+    return Heartbeat(node=node, state=int(v["STATE"]), uptime_ms=int(v["UPTIME_MS"]))
+
+
+def _heartbeat_name(node: str) -> str:
+    if node not in ("SIM", "ECU"):
+        raise CodecError(f"heartbeat node = {node!r}: expected 'SIM' or 'ECU'")
+    return f"HEARTBEAT_{node}"
+
+
+# ---- E2E state -------------------------------------------------------------------------
+
+
+class AliveCounters:
+    """Transmit side: one 4-bit alive counter per message, starting at 0."""
+
+    def __init__(self) -> None:
+        self._next: dict[str, int] = {}
+
+    def next(self, name: str) -> int:
+        """The counter value for the next frame of ``name``, then advance it."""
+        value = self._next.get(name, 0)
+        self._next[name] = (value + 1) % ALIVE_MOD
+        return value
+
+
+class E2EChecker:
+    """Receive side: CRC and alive-counter checks, per message.
+
+    ``max_delta`` is the largest accepted counter step (1: every skipped frame is a jump).
+    A CRC error leaves the state unchanged; a jump resynchronises to the new counter.
+    """
+
+    def __init__(self, max_delta: int = 1) -> None:
+        if not 1 <= max_delta < ALIVE_MOD:
+            raise CodecError(f"max_delta = {max_delta}: expected 1..{ALIVE_MOD - 1}")
+        self.max_delta = max_delta
+        self._last: dict[str, int] = {}
+
+    def reset(self) -> None:
+        """Forget all counters (the next frame of each message is accepted as first)."""
+        self._last.clear()
+
+    def check(self, name: str, data: bytes) -> E2EResult:
+        """Check one received payload of message ``name``."""
+        if len(data) != message(name).length:
+            return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
+        alive = data[1] & 0x0F
+        if data[0] != frame_crc(name, data):
+            return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
+        last = self._last.get(name)
+        self._last[name] = alive if last is None or alive != last else last
+        if last is None:
+            return E2EResult(E2EStatus.OK, alive=alive)
+        delta = (alive - last) % ALIVE_MOD
+        if delta == 0:
+            return E2EResult(E2EStatus.ALIVE_REPEAT, alive=alive)
+        if delta > self.max_delta:
+            return E2EResult(E2EStatus.ALIVE_JUMP, alive=alive, lost=delta - 1)
+        return E2EResult(E2EStatus.OK, alive=alive, lost=delta - 1)

@@ -1,0 +1,380 @@
+"""Reduced-order nonlinear plant: NREL 5 MW on the OC4-DeepCwind semi-submersible.
+
+States (SI, radians): platform surge x, heave z, pitch theta about the SWL origin and their
+rates; rotor speed Omega (one-mass drivetrain, LSS); blade pitch beta and its rate
+(second-order actuator). Inputs held over a plant step: pitch command beta_c [rad] and
+generator torque T_g [N m, HSS]; time series: hub wind u(t) and wave loads (waves.py).
+
+Equations (fowt_model.md section 11, all numbers from sections 1-8):
+- Rigid body about the SWL origin, q = (x, z, theta):
+  (M_RB + A) q'' = F_aero + F_wave - B_lin q' - D(q') - (C_hs + K_m) q + M g z_G sin(theta) e_5,
+  M_RB = [[M, 0, M z_G], [0, M, -M x_G], [M z_G, -M x_G, I_yy]] with the whole-system M =
+  1.40721e7 kg, z_G = -9.89 m, x_G = -0.006 m, I_yy = 1.2686e10 kg m^2 (section 8, C; R14 total
+  platform mass incl. ballast). Added mass A11, A33, A55, A15 (section 6, WAMIT via DM): the
+  infinite-frequency set by default (it reproduces the OpenFAST linearisation periods 106.9 /
+  17.28 / 25.45 s, section 8); the zero-frequency set is selectable (113.1 / 17.29 / 25.42 s).
+- Hydrostatics C33 = 3.836e6 N/m, C55 = -3.776e8 N m/rad (R14) plus the weight term
+  M g z_G sin(theta) (about +1.365e9 N m/rad linearised, section 6); mooring as the linear
+  matrix K11 7.084e4, K33 1.914e4, K55 8.724e7, K15 -1.072e5 (section 7, C). The static balance
+  F_0 is zero at rest (buoyancy - weight - mooring preload, section 7).
+- Quadratic drag b11 3.95e5, b33 3.88e6, b55 3.70e10 (R14 Table 4-6) on the *body* velocity,
+  plus a small linear damping standing in for radiation (damping ratios 0.9/1.1/1.1 %, section 6).
+- Aerodynamics from the Cp/Ct table (rotor.py, clamped, no extrapolation):
+  v_hub = x' + h theta' cos(theta), u_rel = u - v_hub, lambda = Omega R / u_rel,
+  F_T = 0.5 rho A u_rel |u_rel| Ct, P_a = 0.5 rho A u_rel^3 Cp, Q_a = P_a / Omega;
+  thrust along the pitched shaft: F_x = F_T cos(theta), F_z = -F_T sin(theta), M_y = F_T h.
+  The 5 deg tilt, gyroscopic terms and tower flexibility are left out (section 11).
+- Drivetrain: J Omega' = Q_a - N T_g, J = 43,702,538 kg m^2, N = 97 (section 2).
+- Actuator: beta'' = w0^2 (beta_c - beta) - 2 xi w0 beta', w0 = 2 pi rad/s, xi = 0.7, with
+  |beta'| <= 8 deg/s and beta in [0, 90 deg] (section 3, SL; limits from RT DISCON).
+
+Integration: classic fixed-step RK4 with the inputs' half-step samples precomputed (the
+time series are sampled at h/2). The right-hand side is plain Python floats (faster than NumPy
+for nine states); the table lookup is inlined.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim_python.rotor import RotorTable, load_rotor_table, rated_pitch_deg
+
+G = 9.80665
+RPM = 60.0 / (2.0 * math.pi)  # rad/s -> rpm
+DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Plant constants (units in each line; sources in the module docstring)."""
+
+    mass: float = 1.40721e7
+    """whole-system mass M [kg] (section 8)"""
+    z_g: float = -9.89
+    """system centre of mass height [m] (section 8)"""
+    x_g: float = -0.006
+    """system centre of mass x [m] (section 8)"""
+    i_yy: float = 1.2686e10
+    """pitch inertia about the SWL origin [kg m^2] (section 8)"""
+    added_mass: str = "infinite"
+    """added-mass set: 'infinite' or 'zero' frequency (section 6)"""
+    c33: float = 3.836e6
+    """hydrostatic heave stiffness [N/m] (R14)"""
+    c55: float = -3.776e8
+    """hydrostatic pitch stiffness, weight excluded [N m/rad] (R14)"""
+    k11: float = 7.084e4
+    """mooring surge stiffness [N/m] (section 7)"""
+    k33: float = 1.914e4
+    """mooring heave stiffness [N/m]"""
+    k55: float = 8.724e7
+    """mooring pitch stiffness [N m/rad]"""
+    k15: float = -1.072e5
+    """mooring surge-pitch coupling [N/rad] = [N m/m]"""
+    b11: float = 3.95e5
+    """quadratic surge drag [N/(m/s)^2] (R14 Table 4-6)"""
+    b33: float = 3.88e6
+    """quadratic heave drag [N/(m/s)^2]"""
+    b55: float = 3.70e10
+    """quadratic pitch drag [N m/(rad/s)^2]"""
+    zeta_lin: tuple[float, float, float] = (0.009, 0.011, 0.011)
+    """linear (radiation-like) damping ratios surge/heave/pitch [-] (section 6)"""
+    hub_height: float = 90.0
+    """hub height above SWL [m]"""
+    radius: float = 63.0
+    """rotor radius [m]"""
+    rho_air: float = 1.225
+    """air density [kg/m^3]"""
+    j_lss: float = 43_702_538.0
+    """drivetrain inertia on the LSS [kg m^2]"""
+    gear_ratio: float = 97.0
+    """gearbox ratio [-]"""
+    gen_eff: float = 0.944
+    """generator efficiency [-]"""
+    act_w0: float = 2.0 * math.pi
+    """actuator natural frequency [rad/s]"""
+    act_xi: float = 0.7
+    """actuator damping ratio [-]"""
+    pitch_min: float = 0.0
+    """pitch lower limit [rad]"""
+    pitch_max: float = math.pi / 2.0
+    """pitch upper limit [rad]"""
+    pitch_rate_max: float = math.radians(8.0)
+    """pitch rate limit [rad/s]"""
+    aero: bool = True
+    """include aerodynamic loads (False: parked rotor, for free-decay tests)"""
+
+    def added(self) -> tuple[float, float, float, float]:
+        """(A11, A33, A55, A15) [kg, kg, kg m^2, kg m] of the selected set (section 6)."""
+        if self.added_mass == "infinite":
+            return 6.487e6, 1.4699e7, 7.211e9, -8.511e7
+        if self.added_mass == "zero":
+            return 8.740e6, 1.4987e7, 7.627e9, -1.0758e8
+        raise ValueError(f"added_mass must be 'infinite' or 'zero', not {self.added_mass!r}")
+
+    def mass_matrix(self) -> np.ndarray:
+        """(M_RB + A) for q = (x, z, theta)."""
+        a11, a33, a55, a15 = self.added()
+        m = self.mass
+        return np.array([
+            [m + a11, 0.0, m * self.z_g + a15],
+            [0.0, m + a33, -m * self.x_g],
+            [m * self.z_g + a15, -m * self.x_g, self.i_yy + a55],
+        ])
+
+    def stiffness_matrix(self) -> np.ndarray:
+        """Linearised restoring matrix incl. the weight term -M g z_G and the mooring."""
+        k55 = self.c55 + self.k55 - self.mass * G * self.z_g
+        return np.array([
+            [self.k11, 0.0, self.k15],
+            [0.0, self.c33 + self.k33, 0.0],
+            [self.k15, 0.0, k55],
+        ])
+
+
+def natural_periods(p: PlantParams) -> tuple[float, float, float]:
+    """Undamped rigid-body periods [s] (surge-like, heave, pitch-like) from M^-1 K."""
+    ev = np.linalg.eigvals(np.linalg.solve(p.mass_matrix(), p.stiffness_matrix()))
+    periods = sorted((2.0 * math.pi / math.sqrt(v.real) for v in ev), reverse=True)
+    return periods[0], periods[2], periods[1]
+
+
+@dataclass
+class PlantState:
+    """Plant state (SI, radians)."""
+
+    x: float = 0.0
+    z: float = 0.0
+    theta: float = 0.0
+    xd: float = 0.0
+    zd: float = 0.0
+    thetad: float = 0.0
+    omega: float = 12.1 / RPM
+    beta: float = 0.0
+    betad: float = 0.0
+
+    def as_list(self) -> list[float]:
+        return [self.x, self.z, self.theta, self.xd, self.zd, self.thetad, self.omega,
+                self.beta, self.betad]
+
+    @classmethod
+    def from_list(cls, s: list[float]) -> "PlantState":
+        return cls(*[float(v) for v in s])
+
+
+@dataclass(frozen=True)
+class Trim:
+    """Steady operating point at a constant wind."""
+
+    wind: float
+    omega: float
+    pitch: float
+    thrust: float
+    power: float
+    gen_torque: float
+    state: PlantState = field(compare=False)
+
+
+class Plant:
+    """The FOWT plant with a fast RK4 step.
+
+    ``wind``, ``fx``, ``fz``, ``my`` are input series sampled every h/2 (h = plant step),
+    covering at least the simulated time; index 2k is t = k h.
+    """
+
+    def __init__(self, params: PlantParams | None = None, table: RotorTable | None = None):
+        self.p = params or PlantParams()
+        self.table = table or load_rotor_table()
+        minv = np.linalg.inv(self.p.mass_matrix())
+        self._minv = [float(v) for v in minv.ravel()]
+        k = self.p.stiffness_matrix()
+        mdiag = np.diag(self.p.mass_matrix())
+        kd = np.diag(k)
+        self._blin = [2.0 * zt * math.sqrt(kk * mm)
+                      for zt, kk, mm in zip(self.p.zeta_lin, kd, mdiag)]
+
+    # -- steady state ---------------------------------------------------------------------
+    def aero(self, u_rel: float, omega: float, beta: float) -> tuple[float, float]:
+        """(thrust [N], aerodynamic power [W]) from the table at relative wind ``u_rel``."""
+        p = self.p
+        u = max(u_rel, 0.1)
+        tsr = omega * p.radius / u
+        bdeg = beta * DEG
+        q = 0.5 * p.rho_air * math.pi * p.radius ** 2
+        return (q * u * u * self.table.ct_at(tsr, bdeg),
+                q * u ** 3 * self.table.cp_at(tsr, bdeg))
+
+    def static_offsets(self, thrust: float) -> tuple[float, float, float]:
+        """Static (surge, heave, pitch) [m, m, rad] under a steady thrust (Newton, nonlinear)."""
+        p = self.p
+        x = z = th = 0.0
+        for _ in range(30):
+            rx = thrust * math.cos(th) - p.k11 * x - p.k15 * th
+            rz = -thrust * math.sin(th) - (p.c33 + p.k33) * z
+            rt = (thrust * p.hub_height - (p.c55 + p.k55) * th
+                  + p.mass * G * p.z_g * math.sin(th) - p.k15 * x)
+            jac = np.array([
+                [-p.k11, 0.0, -thrust * math.sin(th) - p.k15],
+                [0.0, -(p.c33 + p.k33), -thrust * math.cos(th)],
+                [-p.k15, 0.0, -(p.c55 + p.k55) + p.mass * G * p.z_g * math.cos(th)],
+            ])
+            dx = np.linalg.solve(jac, -np.array([rx, rz, rt]))
+            x, z, th = x + dx[0], z + dx[1], th + dx[2]
+            if abs(dx).max() < 1e-12:
+                break
+        return float(x), float(z), float(th)
+
+    def trim(self, wind: float, omega_rated: float = 12.1 / RPM,
+             gen_torque_rated: float = 43_093.55) -> Trim:
+        """Above-rated operating point: rated speed and torque, pitch from the table."""
+        p = self.p
+        power = p.gear_ratio * gen_torque_rated * omega_rated
+        beta = math.radians(rated_pitch_deg(self.table, wind, omega_rated, power,
+                                            p.radius, p.rho_air))
+        thrust, pa = self.aero(wind, omega_rated, beta)
+        x, z, th = self.static_offsets(thrust)
+        st = PlantState(x=x, z=z, theta=th, omega=omega_rated, beta=beta)
+        return Trim(wind, omega_rated, beta, thrust, pa, gen_torque_rated, st)
+
+    # -- dynamics -------------------------------------------------------------------------
+    def make_stepper(self, h: float, wind: list[float], fx: list[float], fz: list[float],
+                     my: list[float]):
+        """Return ``step(s, k, beta_c, tg) -> None``: one RK4 step of length h in place.
+
+        ``s`` is the 9-element state list; ``k`` the step index (t = k h); inputs are read at
+        half-step indices 2k, 2k+1, 2k+2.
+        """
+        p = self.p
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = self._minv
+        c1, c3, c5 = self._blin
+        k11, k15, k33c, k55h = p.k11, p.k15, p.c33 + p.k33, p.c55 + p.k55
+        mgz = p.mass * G * p.z_g
+        b11, b33, b55 = p.b11, p.b33, p.b55
+        hub = p.hub_height
+        rad = p.radius
+        qa = 0.5 * p.rho_air * math.pi * rad * rad
+        inv_j = 1.0 / p.j_lss
+        ngear = p.gear_ratio
+        w02 = p.act_w0 ** 2
+        c2w = 2.0 * p.act_xi * p.act_w0
+        bmin, bmax, rmax = p.pitch_min, p.pitch_max, p.pitch_rate_max
+        t0, dtsr, p0, dp, nt, npch = self.table.grid
+        cpf, ctf = self.table.flat_tables()
+        nt1 = nt - 1.0
+        np1 = npch - 1.0
+        nt2 = nt - 2
+        np2 = npch - 2
+        inv_dtsr = 1.0 / dtsr
+        inv_dp = 1.0 / dp
+        deg = DEG
+        aero_on = p.aero
+        cos = math.cos
+        sin = math.sin
+        h2 = 0.5 * h
+        h6 = h / 6.0
+
+        def rhs(x, z, th, xd, zd, thd, om, b, bd, u, fwx, fwz, mwy, bc, tg):
+            cth = cos(th)
+            if aero_on:
+                ur = u - xd - hub * thd * cth
+                if ur < 0.1:
+                    ur = 0.1
+                omc = om if om > 1e-3 else 1e-3
+                ft = (omc * rad / ur - t0) * inv_dtsr
+                fp = (b * deg - p0) * inv_dp
+                ft = 0.0 if ft < 0.0 else (nt1 if ft > nt1 else ft)
+                fp = 0.0 if fp < 0.0 else (np1 if fp > np1 else fp)
+                i = int(ft)
+                if i > nt2:
+                    i = nt2
+                j = int(fp)
+                if j > np2:
+                    j = np2
+                a = ft - i
+                bb = fp - j
+                kk = i * npch + j
+                k2 = kk + npch
+                a1 = 1.0 - a
+                b1 = 1.0 - bb
+                cp = (a1 * (b1 * cpf[kk] + bb * cpf[kk + 1])
+                      + a * (b1 * cpf[k2] + bb * cpf[k2 + 1]))
+                ct = (a1 * (b1 * ctf[kk] + bb * ctf[kk + 1])
+                      + a * (b1 * ctf[k2] + bb * ctf[k2 + 1]))
+                qu2 = qa * ur * ur
+                thrust = qu2 * ct
+                qaero = qu2 * ur * cp / omc
+            else:
+                thrust = 0.0
+                qaero = 0.0
+            fxx = (thrust * cth - k11 * x - k15 * th - (b11 * abs(xd) + c1) * xd + fwx)
+            fzz = (-thrust * sin(th) - k33c * z - (b33 * abs(zd) + c3) * zd + fwz)
+            myy = (thrust * hub - k55h * th + mgz * sin(th) - k15 * x
+                   - (b55 * abs(thd) + c5) * thd + mwy)
+            xdd = m00 * fxx + m01 * fzz + m02 * myy
+            zdd = m10 * fxx + m11 * fzz + m12 * myy
+            thdd = m20 * fxx + m21 * fzz + m22 * myy
+            omd = (qaero - ngear * tg) * inv_j
+            bdd = w02 * (bc - b) - c2w * bd
+            # Limits: no acceleration beyond the rate limit, no rate beyond the stops.
+            if (bd >= rmax and bdd > 0.0) or (bd <= -rmax and bdd < 0.0):
+                bdd = 0.0
+            if (b >= bmax and bd > 0.0) or (b <= bmin and bd < 0.0):
+                bdv = 0.0
+                if (b >= bmax and bdd > 0.0) or (b <= bmin and bdd < 0.0):
+                    bdd = 0.0
+            else:
+                bdv = bd
+            return xd, zd, thd, xdd, zdd, thdd, omd, bdv, bdd
+
+        def step(s: list[float], k: int, bc: float, tg: float) -> None:
+            i0 = 2 * k
+            x, z, th, xd, zd, thd, om, b, bd = s
+            u0, u1, u2 = wind[i0], wind[i0 + 1], wind[i0 + 2]
+            a0, a1_, a2 = fx[i0], fx[i0 + 1], fx[i0 + 2]
+            z0, z1, z2 = fz[i0], fz[i0 + 1], fz[i0 + 2]
+            y0, y1, y2 = my[i0], my[i0 + 1], my[i0 + 2]
+            k1 = rhs(x, z, th, xd, zd, thd, om, b, bd, u0, a0, z0, y0, bc, tg)
+            k2 = rhs(x + h2 * k1[0], z + h2 * k1[1], th + h2 * k1[2], xd + h2 * k1[3],
+                     zd + h2 * k1[4], thd + h2 * k1[5], om + h2 * k1[6], b + h2 * k1[7],
+                     bd + h2 * k1[8], u1, a1_, z1, y1, bc, tg)
+            k3 = rhs(x + h2 * k2[0], z + h2 * k2[1], th + h2 * k2[2], xd + h2 * k2[3],
+                     zd + h2 * k2[4], thd + h2 * k2[5], om + h2 * k2[6], b + h2 * k2[7],
+                     bd + h2 * k2[8], u1, a1_, z1, y1, bc, tg)
+            k4 = rhs(x + h * k3[0], z + h * k3[1], th + h * k3[2], xd + h * k3[3],
+                     zd + h * k3[4], thd + h * k3[5], om + h * k3[6], b + h * k3[7],
+                     bd + h * k3[8], u2, a2, z2, y2, bc, tg)
+            s[0] = x + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            s[1] = z + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            s[2] = th + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            s[3] = xd + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+            s[4] = zd + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+            s[5] = thd + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+            s[6] = om + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+            bn = b + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+            bdn = bd + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+            # Hard stops after the step (RK4 can overshoot a limit by O(h^2)).
+            if bdn > rmax:
+                bdn = rmax
+            elif bdn < -rmax:
+                bdn = -rmax
+            if bn > bmax:
+                bn = bmax
+                if bdn > 0.0:
+                    bdn = 0.0
+            elif bn < bmin:
+                bn = bmin
+                if bdn < 0.0:
+                    bdn = 0.0
+            s[7] = bn
+            s[8] = bdn
+
+        return step
+
+    def loads(self, s: list[float], u: float) -> tuple[float, float, float]:
+        """(thrust [N], aerodynamic power [W], aerodynamic torque [N m]) at state ``s``."""
+        x, z, th, xd, zd, thd, om, b, bd = s
+        ur = u - xd - self.p.hub_height * thd * math.cos(th)
+        thrust, pa = self.aero(ur, max(om, 1e-3), b)
+        return thrust, pa, pa / max(om, 1e-3)

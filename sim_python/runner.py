@@ -1,0 +1,177 @@
+"""Closed loop: plant + sampled controller + precomputed wind and wave inputs.
+
+Timing: the controller is sampled every ``ts`` (default 0.01 s) at t_k = k ts with the state at
+t_k; its command (pitch, and torque if it gives one) is held (zero-order hold) over the
+``n_sub`` RK4 plant steps of h = ts / n_sub that follow. Pitch-only controllers get the
+generator torque from Jonkman's OC3 torque law (baseline.GeneratorTorqueLaw), evaluated at the
+same samples. Inputs are precomputed on the half-step grid h/2 (RK4 midpoints).
+
+The log holds one row per controller sample (state at t_k and the command computed there).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from sim_python.baseline import GeneratorTorqueLaw
+from sim_python.controllers import Controller, Measurement
+from sim_python.plant import DEG, RPM, Plant, PlantParams, PlantState
+from sim_python.waves import WaveRecord
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Input series on a grid of ``dt`` seconds: hub wind [m/s] and wave record."""
+
+    dt: float
+    wind: np.ndarray
+    waves: WaveRecord
+
+    def __post_init__(self) -> None:
+        if self.wind.shape != self.waves.eta.shape:
+            raise ValueError("wind and wave series must have the same length")
+        if abs(self.waves.dt - self.dt) > 1e-12:
+            raise ValueError("wind and wave series must share the time step")
+
+
+@dataclass
+class SimResult:
+    """Per-sample log of one closed-loop run (arrays of equal length)."""
+
+    name: str
+    ts: float
+    channels: dict[str, np.ndarray]
+    wall_time_s: float
+    sim_time_s: float
+    diag: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key in self.channels:
+            return self.channels[key]
+        return self.diag[key]
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time_s / max(self.wall_time_s, 1e-12)
+
+
+CHANNELS = ("t", "wind_m_s", "wave_elev_m", "rotor_speed_rpm", "gen_speed_rpm",
+            "platform_surge_m", "platform_heave_m", "platform_pitch_deg",
+            "platform_pitch_rate_deg_s", "blade_pitch_deg", "blade_pitch_rate_deg_s",
+            "pitch_cmd_deg", "gen_torque_nm", "elec_power_w")
+
+
+def simulate(controller: Controller, inputs: Inputs, duration: float,
+             initial: PlantState, plant_params: PlantParams | None = None,
+             n_sub: int = 1, progress: Callable[[float], None] | None = None,
+             plant: Plant | None = None) -> SimResult:
+    """Run ``controller`` in closed loop for ``duration`` seconds from ``initial``."""
+    ts = controller.ts
+    h = ts / n_sub
+    if abs(inputs.dt - h / 2.0) > 1e-12:
+        raise ValueError(f"inputs must be sampled at h/2 = {h / 2.0} s, not {inputs.dt}")
+    n = int(round(duration / ts))
+    need = 2 * n * n_sub + 1
+    if inputs.wind.size < need:
+        raise ValueError(f"inputs cover {inputs.wind.size} samples, need {need}")
+    plant = plant or Plant(plant_params)
+    p = plant.p
+    wind = inputs.wind.tolist()
+    stepper = plant.make_stepper(h, wind, inputs.waves.fx.tolist(),
+                                 inputs.waves.fz.tolist(), inputs.waves.my.tolist())
+    eta = inputs.waves.eta
+    s = initial.as_list()
+    torque_law = GeneratorTorqueLaw()
+    ngear = p.gear_ratio
+    eff = p.gen_eff
+    cols: dict[str, list[float]] = {c: [] for c in CHANNELS}
+    diag: dict[str, list[float]] = {}
+    tg = torque_law.rated_torque
+    pitch_cmd_rad = s[7]
+    every = max(1, n // 100)
+    wall0 = time.perf_counter()
+    ap_t, ap_w, ap_e = cols["t"].append, cols["wind_m_s"].append, cols["wave_elev_m"].append
+    ap_r, ap_g = cols["rotor_speed_rpm"].append, cols["gen_speed_rpm"].append
+    ap_x, ap_z = cols["platform_surge_m"].append, cols["platform_heave_m"].append
+    ap_p, ap_q = cols["platform_pitch_deg"].append, cols["platform_pitch_rate_deg_s"].append
+    ap_b, ap_bd = cols["blade_pitch_deg"].append, cols["blade_pitch_rate_deg_s"].append
+    ap_c, ap_tq = cols["pitch_cmd_deg"].append, cols["gen_torque_nm"].append
+    ap_pe = cols["elec_power_w"].append
+    step_ctrl = controller.step
+    for k in range(n):
+        t = k * ts
+        i_in = 2 * k * n_sub
+        om = s[6]
+        pe = eff * tg * ngear * om
+        m = Measurement(t, om * RPM, ngear * om * RPM, s[2] * DEG, s[5] * DEG, s[7] * DEG,
+                        wind[i_in], tg, pe)
+        cmd = step_ctrl(m)
+        pitch_cmd_rad = cmd.pitch_deg / DEG
+        if cmd.gen_torque_nm is None:
+            sf = torque_law.filter(t, ngear * om)
+            tg = torque_law.step(t, sf, pitch_cmd_rad, ts, k == 0)
+        else:
+            tg = cmd.gen_torque_nm
+        ap_t(t)
+        ap_w(m.hub_wind_m_s)
+        ap_e(eta[i_in])
+        ap_r(m.rotor_speed_rpm)
+        ap_g(m.gen_speed_rpm)
+        ap_x(s[0])
+        ap_z(s[1])
+        ap_p(m.platform_pitch_deg)
+        ap_q(m.platform_pitch_rate_deg_s)
+        ap_b(m.blade_pitch_deg)
+        ap_bd(s[8] * DEG)
+        ap_c(cmd.pitch_deg)
+        ap_tq(tg)
+        ap_pe(eff * tg * ngear * om)
+        if cmd.diag:
+            for key, val in cmd.diag.items():
+                lst = diag.get(key)
+                if lst is None:
+                    lst = diag[key] = [math.nan] * k
+                lst.append(val)
+        kk = k * n_sub
+        for j in range(n_sub):
+            stepper(s, kk + j, pitch_cmd_rad, tg)
+        if progress is not None and k % every == 0:
+            progress(k / n)
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(1.0)
+    for lst in diag.values():
+        lst.extend([math.nan] * (n - len(lst)))
+    return SimResult(
+        name=controller.name, ts=ts,
+        channels={c: np.asarray(v, dtype=float) for c, v in cols.items()},
+        wall_time_s=wall, sim_time_s=n * ts,
+        diag={c: np.asarray(v, dtype=float) for c, v in diag.items()},
+    )
+
+
+class ProgressBar:
+    """Simple stderr progress bar: ``[#####.....]  50% label``."""
+
+    def __init__(self, label: str, width: int = 30, stream=None):
+        self.label = label
+        self.width = width
+        self.stream = stream or sys.stderr
+        self._last = -1
+
+    def __call__(self, frac: float) -> None:
+        pct = int(frac * 100)
+        if pct == self._last:
+            return
+        self._last = pct
+        nfill = int(frac * self.width)
+        self.stream.write(f"\r[{'#' * nfill}{'.' * (self.width - nfill)}] {pct:3d}% {self.label}")
+        if frac >= 1.0:
+            self.stream.write("\n")
+        self.stream.flush()

@@ -1,0 +1,106 @@
+"""Scenarios: the paper's sea and wind state, and simple deterministic ones for tests.
+
+``paper`` (paper Sec. IV-C and fowt_model.md section 11): 600 s, Kaimal turbulent hub wind
+mean 18 m/s, TI 15 % (IEC 61400-1), JONSWAP waves Hs 5.18 m, Tp 12 s, gamma by the IEC rule
+(= 1 here), both seeded (wind seed = seed, waves seed = seed + 1). The run starts from the
+plant's trim at the mean wind (rated speed, table pitch, static offsets), so the start-up
+transient is small; metrics still skip an initial window (runner/metrics, default 60 s).
+
+Deterministic scenarios (still water unless ``waves`` is set): ``constant`` (wind ``value``),
+``step`` (``before`` -> ``after`` at ``t_step``), ``ramp`` (``start`` -> ``end`` between
+``t0`` and ``t1``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from sim_python.plant import Plant, PlantState
+from sim_python.runner import Inputs
+from sim_python.waves import JonswapParams, calm_record, jonswap_record
+from sim_python.wind import (KaimalParams, constant_series, kaimal_series, ramp_series,
+                             step_series)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Input definition; ``kind`` in {'paper', 'turbulent', 'constant', 'step', 'ramp'}."""
+
+    name: str
+    kind: str
+    duration: float = 600.0
+    """default duration [s]"""
+    kaimal: KaimalParams = KaimalParams()
+    waves: JonswapParams | None = JonswapParams()
+    value: float = 18.0
+    """constant wind [m/s]"""
+    before: float = 16.0
+    """step: wind before the step [m/s]"""
+    after: float = 18.0
+    """step: wind after the step [m/s]"""
+    t_step: float = 20.0
+    """step time [s]"""
+    start: float = 14.0
+    """ramp start wind [m/s]"""
+    end: float = 22.0
+    """ramp end wind [m/s]"""
+    t0: float = 20.0
+    """ramp start time [s]"""
+    t1: float = 220.0
+    """ramp end time [s]"""
+
+    @property
+    def initial_wind(self) -> float:
+        """wind used for the initial trim [m/s]"""
+        if self.kind in ("paper", "turbulent"):
+            return self.kaimal.mean
+        if self.kind == "step":
+            return self.before
+        if self.kind == "ramp":
+            return self.start
+        return self.value
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "paper": Scenario("paper", "paper"),
+    "constant": Scenario("constant", "constant", duration=300.0, waves=None),
+    "step": Scenario("step", "step", duration=200.0, waves=None),
+    "ramp": Scenario("ramp", "ramp", duration=300.0, waves=None),
+    "paper-nowaves": Scenario("paper-nowaves", "paper", waves=None),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """Scenario by name (ValueError if unknown)."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})")
+    return SCENARIOS[name]
+
+
+def build_inputs(sc: Scenario, duration: float, dt: float, seed: int) -> Inputs:
+    """Input series on the grid ``dt`` (the plant's half step) covering ``duration``."""
+    if sc.kind in ("paper", "turbulent"):
+        # The record period is the duration (rounded up to 1 s) so that seeds repeat per run.
+        wind = kaimal_series(sc.kaimal, duration, dt, seed)
+    elif sc.kind == "constant":
+        wind = constant_series(sc.value, duration, dt)
+    elif sc.kind == "step":
+        wind = step_series(sc.before, sc.after, sc.t_step, duration, dt)
+    elif sc.kind == "ramp":
+        wind = ramp_series(sc.start, sc.end, sc.t0, sc.t1, duration, dt)
+    else:
+        raise ValueError(f"unknown scenario kind {sc.kind!r}")
+    waves = (jonswap_record(sc.waves, duration, dt, seed + 1) if sc.waves is not None
+             else calm_record(duration, dt))
+    # One extra sample beyond the end so the last RK4 step has its end point.
+    return Inputs(dt=dt, wind=wind, waves=waves)
+
+
+def initial_state(sc: Scenario, plant: Plant) -> PlantState:
+    """Trim at the scenario's initial wind (rated speed, table pitch, static offsets)."""
+    return plant.trim(sc.initial_wind).state
+
+
+def with_changes(sc: Scenario, **kw) -> Scenario:
+    """Copy of ``sc`` with fields replaced."""
+    return replace(sc, **kw)
