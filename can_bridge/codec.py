@@ -245,6 +245,7 @@ def unpack(name: str, data: bytes) -> dict[str, float | int]:
     if len(data) != msg.length:
         raise CodecError(f"{name}: length {len(data)}, expected {msg.length}")
     raw = msg.decode(bytes(data), decode_choices=False, scaling=False)
+    assert isinstance(raw, dict)  # not a container message
     out: dict[str, float | int] = {}
     for sig in msg.signals:
         value = _phys(name, sig.name, int(raw[sig.name]))  # type: ignore[arg-type]
@@ -333,7 +334,7 @@ def pack_command(c: Command, alive: int) -> bytes:
 def unpack_command(data: bytes) -> Command:
     """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
     v = unpack(PITCH_CMD, data)
-    return Command(seq=int(v["SEQ"]), pitch_cmd_deg=float(v["PITCH_CMD"]), mode=Mode(v["MODE"]))
+    return Command(seq=int(v["SEQ"]), pitch_cmd_deg=float(v["PITCH_CMD"]), mode=Mode(int(v["MODE"])))
 
 
 def pack_status(st: Status, alive: int) -> bytes:
@@ -356,7 +357,7 @@ def unpack_status(data: bytes) -> Status:
         if v[sig]:
             faults |= bit
     return Status(
-        mode=Mode(v["MODE"]), faults=faults, ctrl_flags=int(v["CTRL_FLAGS"]),
+        mode=Mode(int(v["MODE"])), faults=faults, ctrl_flags=int(v["CTRL_FLAGS"]),
         w_norm=float(v["W_NORM"]),
     )
 

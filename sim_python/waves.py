@@ -102,13 +102,15 @@ class Column:
     diameter: float
     z_bottom: float
     z_top: float
+    bottom_face: bool = True
+    """the bottom is wetted (False: the column stands on another one)"""
 
 
 # OC4-DeepCwind geometry, fowt_model.md section 5 (RT HydroDyn, V). Submerged parts only.
 _OFFSETS = ((14.434, 25.0), (14.434, -25.0), (-28.868, 0.0))
 COLUMNS: tuple[Column, ...] = (
     (Column(0.0, 0.0, 6.5, -20.0, 0.0),)
-    + tuple(Column(x, y, 12.0, -14.0, 0.0) for x, y in _OFFSETS)
+    + tuple(Column(x, y, 12.0, -14.0, 0.0, bottom_face=False) for x, y in _OFFSETS)
     + tuple(Column(x, y, 24.0, -20.0, -14.0) for x, y in _OFFSETS)
 )
 HEAVE_PLATE_A33 = 1.4987e7  # kg, zero-frequency A33 (section 6), split over the 3 plates
@@ -148,6 +150,8 @@ def load_transfer(omega: np.ndarray, cm: float = 2.0) -> np.ndarray:
         out[2] += (fx_strip * zc[None, :]) @ wq
     # Heave: Froude-Krylov on the horizontal faces + heave-plate added-mass inertia.
     for c in COLUMNS:
+        if not c.bottom_face:
+            continue
         ph = np.exp(-1j * k * c.x)
         area = math.pi * c.diameter ** 2 / 4.0
         _, _, zp_b = _depth_factors(k, np.array([c.z_bottom]))

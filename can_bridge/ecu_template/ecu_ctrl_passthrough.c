@@ -1,0 +1,18 @@
+/*
+ * ecu_ctrl_passthrough.c - placeholder controller binding for ecu_main.c: the command is the
+ * measured blade pitch. Lets the ECU program and its watchdog be tested before the generated
+ * controller (fowt_hosmc_step_<t>) is bound in its own binding file.
+ */
+#include <stddef.h>
+
+#include "ecu_ctrl.h"
+
+static int passthrough_step(void *ctx, const sensors_t *s, float *pitch_cmd_deg, uint32_t *flags)
+{
+    (void)ctx;
+    *pitch_cmd_deg = s->blade_pitch_deg;
+    *flags = 0u;
+    return 0;
+}
+
+const ecu_controller_t ECU_CONTROLLER = { passthrough_step, NULL, NULL };

@@ -1,0 +1,128 @@
+"""Bit-true Python twin of runtime/hosmc_q.h, vectorised over numpy int64 arrays.
+
+Python's (and numpy's) >> on negative integers floors, exactly like C's arithmetic shift;
+round() is never used (it rounds half to even, C's rule here is half up).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernels
+
+I32_MAX, I32_MIN = 2**31 - 1, -(2**31)
+FLAG_SAT = 1 << 31
+A = np.ndarray
+
+
+def sat(v: A, flags: A) -> A:
+    hi, lo = v > I32_MAX, v < I32_MIN
+    flags |= np.where(hi | lo, FLAG_SAT, 0)
+    return np.where(hi, I32_MAX, np.where(lo, I32_MIN, v))
+
+
+def shift64(v: A, sh: int) -> A:
+    if sh > 0:
+        return (v + (1 << (sh - 1))) >> sh
+    if sh < 0:
+        return v * (1 << (-sh))
+    return v
+
+
+def rescale(v: A, sh: int, flags: A) -> A:
+    if sh < 0:
+        if 31 + sh <= 0:
+            nz = v != 0
+            flags |= np.where(nz, FLAG_SAT, 0)
+            return np.where(v > 0, I32_MAX, np.where(v < 0, I32_MIN, 0))
+        lim = 1 << (31 + sh)
+        hi, lo = v >= lim, v < -lim
+        flags |= np.where(hi | lo, FLAG_SAT, 0)
+        inner = sat(shift64(np.where(hi | lo, 0, v), sh), flags)
+        return np.where(hi, I32_MAX, np.where(lo, I32_MIN, inner))
+    return sat(shift64(v, sh), flags)
+
+
+def add(a: A, sa: int, b: A, sb: int, sh: int, flags: A) -> A:
+    return rescale(shift64(a, sa) + shift64(b, sb), sh, flags)
+
+
+def sub(a: A, sa: int, b: A, sb: int, sh: int, flags: A) -> A:
+    return rescale(shift64(a, sa) - shift64(b, sb), sh, flags)
+
+
+def mul(a: A, b: A, sh: int, flags: A) -> A:
+    return rescale(a * b, sh, flags)
+
+
+def neg(a: A, sh: int, flags: A) -> A:
+    return rescale(-a, sh, flags)
+
+
+def abs_(a: A, sh: int, flags: A) -> A:
+    return rescale(np.where(a < 0, -a, a), sh, flags)
+
+
+def sgn(a: A, one: int) -> A:
+    return np.where(a > 0, one, np.where(a < 0, -one, 0)).astype(np.int64)
+
+
+def _u64(x: A) -> A:
+    return np.asarray(x, dtype=np.int64).astype(np.uint64)
+
+
+def sqrt(a: A, s: int) -> A:
+    pos = a > 0
+    m = np.where(pos, a, 0)
+    xu = _u64(m) << np.uint64(s + 2) if s + 2 >= 0 else _u64(m >> (-(s + 2)))
+    r = (np.asarray(kernels.isqrt_u64(xu), dtype=np.int64) + 1) >> 1
+    return np.where(pos, r, 0)
+
+
+def cbrt(a: A, s: int) -> A:
+    m = np.where(a < 0, -a, a)
+    if s + 3 >= 0:
+        xu = _u64(m) << np.uint64(s + 3)
+    else:
+        xu = _u64(m >> (-(s + 3)))
+    r = (np.asarray(kernels.icbrt_u64(xu), dtype=np.int64) + 1) >> 1
+    return np.where(a < 0, -r, r)
+
+
+def root(a: A, n: int, s: int) -> A:
+    pos = a > 0
+    m = np.where(pos, a, 0)
+    if s + n >= 0:
+        xu = _u64(m) << np.uint64(s + n)
+    else:
+        xu = _u64(m >> (-(s + n)))
+    r = (np.asarray(kernels.iroot_u64(xu, n), dtype=np.int64) + 1) >> 1
+    return np.where(pos, r, 0)
+
+
+def clamp(a: A, lo: A, hi: A, bit: int, flags: A) -> A:
+    below, above = a < lo, a > hi
+    flags |= np.where(below | above, bit, 0)
+    return np.where(below, lo, np.where(above, hi, a))
+
+
+def acc_add(acc: A, g: A, h: A, sh: int, lim: int, bit: int, flags: A) -> A:
+    v = acc + shift64(g * h, sh)
+    hi, lo = v > lim, v < -lim
+    flags |= np.where(hi | lo, bit, 0)
+    return np.where(hi, lim, np.where(lo, -lim, v))
+
+
+def to_q(value: float, frac: int) -> int:
+    """Round a real to Q(frac), half up, saturated (for literals and test inputs)."""
+    import mpmath
+
+    v = mpmath.floor(mpmath.mpf(value) * mpmath.mpf(2) ** frac + mpmath.mpf(0.5))
+    return int(max(I32_MIN, min(I32_MAX, int(v))))
+
+
+def bound(v: A, sh: int) -> A:
+    """A clamp bound moved into the clamped value's format: saturated, never flagged (a bound
+    beyond the format's range simply never binds)."""
+    scratch = np.zeros(np.shape(v), dtype=np.int64)
+    return rescale(np.asarray(v, dtype=np.int64), sh, scratch)

@@ -1,0 +1,187 @@
+"""Lowering: the derived SymPy expressions and the spec -> one Program (the op list).
+
+Subexpressions that depend on the gains only (l1^(3/2), l2^4, ...) become parameters whose
+values are computed once here at 60 digits; everything that depends on sigma becomes ops.
+Signed powers are lowered by their exponent (integer powers by multiplication,
+[x]^(3/2) = x sqrt|x|, [x]^(4/3) = x cbrt|x|, [x]^(1/3) = cbrt x, ...).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Callable
+
+import mpmath
+import sympy as sp
+
+from .derive import AbsPow, Derivation, SignedPow, derive
+from .ir import Builder, Program
+from .spec import Spec
+
+
+def _pname(e: sp.Expr) -> str:
+    """A C identifier that says what a gain-only coefficient is: l1**(3/2) -> l1_pow_3_2."""
+    s = str(e).replace("**", "_pow_").replace("*", "_x_").replace("/", "_")
+    s = re.sub(r"[()\s]", "", s).replace("-", "neg_").replace(".", "p")
+    return s
+
+
+class ExprLowering:
+    """Lowers SymPy expressions over sigma (inputs) and gains (parameters) into a Builder."""
+
+    def __init__(self, b: Builder, inputs: dict[sp.Symbol, int], gains: dict[sp.Symbol, float],
+                 param_range: Callable[[mpmath.mpf], tuple[float, float]]) -> None:
+        self.b = b
+        self.inputs = inputs
+        self.gains = gains
+        self.param_range = param_range
+        self.memo: dict[sp.Expr, int] = {}
+
+    def _is_param(self, e: sp.Expr) -> bool:
+        fs = e.free_symbols
+        return bool(fs) and not (fs & set(self.inputs)) and fs <= set(self.gains)
+
+    def param(self, e: sp.Expr) -> int:
+        val = mpmath.mpf(sp.N(e.subs({k: sp.Float(v, 60) for k, v in self.gains.items()}), 60))
+        lo, hi = self.param_range(val)
+        return self.b.param(_pname(e), val, lo, hi, "-", f"{e} (from the spec's gains)")
+
+    def __call__(self, e: sp.Expr) -> int:
+        if e in self.memo:
+            return self.memo[e]
+        out = self._lower(e)
+        self.memo[e] = out
+        return out
+
+    def _lower(self, e: sp.Expr) -> int:
+        b = self.b
+        if e in self.inputs:
+            return self.inputs[e]
+        if self._is_param(e):
+            return self.param(e)
+        if e.is_Number:
+            return b.const(mpmath.mpf(sp.N(e, 60)))
+        if isinstance(e, SignedPow):
+            a = sp.Rational(e.args[1])
+            return b.spow(self(e.args[0]), int(a.p), int(a.q))
+        if isinstance(e, AbsPow):
+            a = sp.Rational(e.args[1])
+            return b.apow(self(e.args[0]), int(a.p), int(a.q))
+        if isinstance(e, sp.sign):
+            return b.sgn(self(e.args[0]))
+        if isinstance(e, sp.Abs):
+            return b.abs(self(e.args[0]))
+        if isinstance(e, sp.exp):
+            return b.exp(self(e.args[0]))
+        if e.is_Add:
+            acc: int | None = None
+            for t in e.args:  # SymPy's canonical order: deterministic for a pinned version
+                c, rest = t.as_coeff_Mul()
+                negative = c.is_negative
+                term = self(-t) if negative else self(t)
+                if acc is None:
+                    acc = b.neg(term) if negative else term
+                else:
+                    acc = b.sub(acc, term) if negative else b.add(acc, term)
+            assert acc is not None
+            return acc
+        if e.is_Mul:
+            c, rest = e.as_coeff_Mul()
+            if c == -1:
+                return b.neg(self(rest))
+            params = [f for f in sp.Mul.make_args(rest) if self._is_param(f)]
+            others = [f for f in sp.Mul.make_args(rest) if not self._is_param(f)]
+            coeff = sp.Mul(c, *params)
+            acc = None
+            for f in others:
+                v = self(f)
+                acc = v if acc is None else b.mul(acc, v)
+            if coeff != 1:
+                k = self.param(coeff) if params else b.const(mpmath.mpf(sp.N(coeff, 60)))
+                acc = k if acc is None else b.mul(acc, k)
+            assert acc is not None
+            return acc
+        if e.is_Pow:
+            base, ex = e.args
+            if ex.is_Integer and ex > 0:
+                return b.ipow(self(base), int(ex))
+            if ex == sp.Rational(1, 2):
+                return b.sqrt(self(base))
+        raise ValueError(f"cannot lower {type(e).__name__}: {e}")
+
+
+def gain_param_range(val: mpmath.mpf) -> tuple[float, float]:
+    """Valid range of a gain-derived coefficient: same sign, up to twice the default."""
+    v = float(val)
+    return (0.0, 2.0 * v) if v >= 0 else (2.0 * v, 0.0)
+
+
+def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], prefix: str = "") -> dict[str, int]:
+    """u = u0 - w^T h(sigma), u0 = -l_r sgn(sw), w <- w + Ts eta dV0/dsigma_r h (clamped)."""
+    c, rb = spec.controller, spec.rbfnn
+    gains = dict(zip(d.gains, c.gains))
+    low = ExprLowering(b, dict(zip(d.sigma, sigma)), gains, gain_param_range)
+    sw = low(d.switching_argument)
+    lr = low.param(d.gains[-1])
+    u0 = b.neg(b.mul(b.sgn(sw), lr))
+    # Gaussian basis, paper eq. (6): h_j = exp(-|sigma - c_j|^2 / (2 r_j^2)) / (sqrt(2 pi) r_j)
+    h = []
+    for j, (cen, rj) in enumerate(zip(rb.centers, rb.widths), 1):
+        d2: int | None = None
+        for i, (s, ci) in enumerate(zip(sigma, cen), 1):
+            cp = b.param(f"c{j}_{i}", ci, ci - abs(ci) - 1.0, ci + abs(ci) + 1.0, "sigma units",
+                         f"centre c_{j}, component {i}")
+            diff = b.sub(s, cp)
+            sq = b.mul(diff, diff)
+            d2 = sq if d2 is None else b.add(d2, sq)
+        assert d2 is not None
+        k = mpmath.mpf(1) / (2 * mpmath.mpf(rj) ** 2)
+        kp = b.param(f"k{j}", k, 0.0, 2.0 * float(k), "1/sigma^2", f"1/(2 r_{j}^2), r_{j} = {rj:g}")
+        sc = mpmath.mpf(1) / (mpmath.sqrt(2 * mpmath.pi) * rj)
+        sp_ = b.param(f"s{j}", sc, 0.0, 2.0 * float(sc), "-", f"1/(sqrt(2 pi) r_{j})")
+        h.append(b.mul(b.exp(b.neg(b.mul(d2, kp))), sp_))
+    wl = rb.weight_limit
+    ws = [b.state(f"w{j}", 0.0, -wl, wl, "control units", f"RBFNN weight w_{j}", wide=True) for j in range(1, len(h) + 1)]
+    unn: int | None = None
+    for wj, hj in zip(ws, h):
+        t = b.mul(wj, hj)
+        unn = t if unn is None else b.add(unn, t)
+    assert unn is not None
+    u = b.sub(u0, unn)
+    # dV0/dsigma_r: "psi" is eq. (39) typed from the recursion, "v0" the derivative of V0
+    dv = low(d.psi_r if c.dv_form == "psi" else d.dV0_dsigma_r)
+    pl = b.param("psi_limit", rb.psi_limit, 0.0, 2.0 * rb.psi_limit, "psi units", "clamp of dV0/dsigma_r in the adaptation")
+    b.flag("PSI_SAT", "dV0/dsigma_r clamped to +-psi_limit in the adaptation")
+    b.flag("W_SAT", "an RBFNN weight hit +-weight_limit")
+    dvc = b.clamp(dv, b.neg(pl), pl, "PSI_SAT")
+    eta_ts = b.param("eta_ts", mpmath.mpf(rb.eta) * mpmath.mpf(c.sample_time), 0.0,
+                     max(2.0 * rb.eta * c.sample_time, 1e-3 * c.sample_time), "-", "eta * Ts (forward Euler)")
+    g = b.mul(eta_ts, dvc)
+    wlp = b.param("weight_limit", wl, 0.0, wl, "control units", "projection bound of the weights")
+    upd = {f"w{j}": b.acc_add(f"w{j}", g, hj, wlp, "W_SAT") for j, hj in enumerate(h, 1)}
+    return {"u": u, "u0": u0, "unn": unn, "psi": dv, "sw": sw, "h": h, **{f"upd_{k}": v for k, v in upd.items()}}
+
+
+def chain_program(spec: Spec) -> Program:
+    """The bare chain controller: inputs sigma_1..sigma_r, outputs u, u0, uNN, psi_r, sw."""
+    d = derive(spec.order)
+    b = Builder(spec.controller.name)
+    sig = [b.input(f"sigma{i}", lo, hi, "sigma units", f"sigma_{i}, the {i - 1}-th derivative of the sliding variable")
+           for i, (lo, hi) in enumerate(zip(spec.inputs.sigma_min, spec.inputs.sigma_max), 1)]
+    r = chain_law(b, d, spec, sig)
+    b.output("u", r["u"], "control units", "u = u0 - uNN, the chain input")
+    b.output("u0", r["u0"], "control units", "u0 = -l_r sgn(psi_r), Hong's HOSMC")
+    b.output("unn", r["unn"], "control units", "uNN = w^T h(sigma), the RBFNN term")
+    b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r (before the adaptation clamp)")
+    b.output("sw", r["sw"], "sigma units", "degree-1 switching argument sigma_r - v_(r-1), sign of psi_r")
+    for j in range(1, spec.m + 1):
+        b.update(f"w{j}", r[f"upd_w{j}"])
+    return b.p
+
+
+def program(spec: Spec) -> Program:
+    if spec.fowt is not None:
+        from .fowt import fowt_program
+
+        return fowt_program(spec)
+    return chain_program(spec)

@@ -1,0 +1,152 @@
+"""Interval range analysis of the op list and the Q format of every value.
+
+Inputs take their declared ranges, parameters their validated ranges (init rejects values
+outside them, so the analysis stays valid), states their declared bounds. Each op's interval
+is computed from its arguments' (a square x*x is [0, max^2], not [-max^2, max^2]). The Q
+format of a value is the largest number of fraction bits f with max|value| * 2^f < 2^31,
+capped so that the kernels' integer arguments fit in 64 bits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mpmath
+
+from .ir import Program
+
+F_MIN, F_MAX = -8, 46  # fraction-bit limits for int32 values
+ACC_BITS = 62  # int64 accumulators keep one bit of headroom below 2^63
+
+
+@dataclass(frozen=True)
+class Interval:
+    lo: float
+    hi: float
+
+    @property
+    def mag(self) -> float:
+        return max(abs(self.lo), abs(self.hi))
+
+
+def frac_for(mag: float, total: int = 31) -> int:
+    """Fraction bits so that mag * 2^f < 2^total (one sign bit)."""
+    if mag <= 0 or not math.isfinite(mag):
+        return F_MAX if mag <= 0 else F_MIN
+    f = total - 1 - math.floor(math.log2(mag))
+    if mag * 2.0**f >= 2.0 ** (total - 1) * 2:  # guard float log2 at exact powers of two
+        f -= 1
+    return f
+
+
+def _mul(a: Interval, b: Interval) -> Interval:
+    c = [a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi]
+    return Interval(min(c), max(c))
+
+
+def _spow_mono(a: Interval, f) -> Interval:  # type: ignore[no-untyped-def]
+    return Interval(f(a.lo), f(a.hi))
+
+
+def _cbrt(x: float) -> float:
+    return math.copysign(abs(x) ** (1 / 3), x)
+
+
+def analyse(p: Program) -> list[Interval]:
+    """Interval of every op (booleans get [0, 1])."""
+    var = {v.name: v for v in p.inputs + p.params + p.states}
+    iv: list[Interval] = []
+    for o in p.ops:
+        A = [iv[i] for i in o.args]
+        k = o.kind
+        if k in ("input", "param", "state", "acc_read"):
+            v = var[o.attr[0]]
+            r = Interval(v.lo, v.hi)
+        elif k == "const":
+            x = float(mpmath.mpf(o.attr[0]))
+            r = Interval(x, x)
+        elif k == "add":
+            r = Interval(A[0].lo + A[1].lo, A[0].hi + A[1].hi)
+        elif k == "sub":
+            r = Interval(A[0].lo - A[1].hi, A[0].hi - A[1].lo)
+        elif k == "mul":
+            if o.args[0] == o.args[1]:
+                m = A[0].mag
+                lo = 0.0 if A[0].lo <= 0 <= A[0].hi else min(A[0].lo ** 2, A[0].hi ** 2)
+                r = Interval(lo, m * m)
+            else:
+                r = _mul(A[0], A[1])
+        elif k == "neg":
+            r = Interval(-A[0].hi, -A[0].lo)
+        elif k == "abs":
+            lo = 0.0 if A[0].lo <= 0 <= A[0].hi else min(abs(A[0].lo), abs(A[0].hi))
+            r = Interval(lo, A[0].mag)
+        elif k == "sgn":
+            r = Interval(-1.0 if A[0].lo < 0 else 0.0, 1.0 if A[0].hi > 0 else 0.0)
+        elif k == "sqrt":
+            r = Interval(math.sqrt(max(A[0].lo, 0.0)), math.sqrt(max(A[0].hi, 0.0)))
+        elif k == "cbrt":
+            r = _spow_mono(A[0], _cbrt)
+        elif k == "root":
+            n = o.attr[0]
+            r = Interval(max(A[0].lo, 0.0) ** (1 / n), max(A[0].hi, 0.0) ** (1 / n))
+        elif k == "exp":
+            r = Interval(math.exp(min(A[0].lo, 700.0)), math.exp(min(A[0].hi, 700.0)))
+        elif k == "clamp":
+            r = Interval(max(A[0].lo, A[1].lo), min(A[0].hi, A[2].hi))
+            if r.lo > r.hi:
+                r = Interval(A[1].lo, A[2].hi)
+        elif k == "gt":
+            r = Interval(0.0, 1.0)
+        elif k == "select":
+            r = Interval(min(A[1].lo, A[2].lo), max(A[1].hi, A[2].hi))
+        elif k == "acc_add":
+            v = var[o.attr[0]]
+            r = Interval(v.lo, v.hi)
+        else:
+            raise ValueError(f"no range rule for op kind {k}")
+        iv.append(r)
+    return iv
+
+
+@dataclass(frozen=True)
+class QPlan:
+    """Fraction bits of every op, parameter, input, state (int32; wide states int64)."""
+
+    op_frac: list[int]
+    var_frac: dict[str, int]
+    intervals: list[Interval]
+
+
+def plan(p: Program) -> QPlan:
+    iv = analyse(p)
+    var_frac: dict[str, int] = {}
+    for v in p.inputs + p.params:
+        var_frac[v.name] = frac_for(max(abs(v.lo), abs(v.hi)))
+    for v in p.states:
+        mag = max(abs(v.lo), abs(v.hi))
+        var_frac[v.name] = frac_for(mag, ACC_BITS) if v.wide else frac_for(mag)
+    f: list[int] = []
+    for o, r in zip(p.ops, iv):
+        if o.kind in ("input", "param", "state"):
+            fr = var_frac[o.attr[0]]
+        elif o.kind == "acc_read":
+            fr = frac_for(r.mag)
+        elif o.kind in ("gt", "acc_add"):
+            fr = 0
+        elif o.kind == "clamp":
+            fr = f[o.args[0]]  # compare and return in the input's format
+        else:
+            fr = max(F_MIN, min(F_MAX, frac_for(r.mag)))
+        if o.kind == "sqrt":  # isqrt(x << (2 f_y - f_x + 2)) must fit in 64 bits
+            fr = min(fr, (31 + f[o.args[0]]) // 2)
+        elif o.kind == "cbrt":
+            fr = min(fr, (30 + f[o.args[0]]) // 3)
+        elif o.kind == "root":
+            n = o.attr[0]
+            fr = min(fr, (33 - n + f[o.args[0]]) // n)
+        elif o.kind == "exp":
+            fr = min(fr, 30)
+        f.append(fr)
+    return QPlan(f, var_frac, iv)

@@ -1,0 +1,210 @@
+"""The bit-true Python reference: executes the op list, op for op, in the target arithmetic.
+
+f64 with numpy float64, f32 with numpy float32 (every intermediate rounded to float, as C
+with FLT_EVAL_METHOD 0 and no FMA contraction), q with numpy int64 holding int32/int64 raws
+(codegen.fixedpoint mirrors runtime/hosmc_q.h). Values are arrays: one step runs many
+independent samples at once; a trajectory runs step after step with the state carried.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import fixedpoint as fx
+from . import kernels
+from .formats import QLayout, float_literal, q_layout
+from .ir import Program
+
+DT = {"f64": np.float64, "f32": np.float32}
+
+
+class Reference:
+    def __init__(self, prog: Program, fmt: str) -> None:
+        if fmt not in ("f64", "f32", "q"):
+            raise ValueError(f"format must be f64, f32 or q (got {fmt!r})")
+        self.p = prog
+        self.fmt = fmt
+        self.q: QLayout | None = q_layout(prog) if fmt == "q" else None
+        self.bits = {n: i for i, (n, _) in enumerate(prog.flags)}
+
+    # ---------------------------------------------------------------- raw values
+    def default_params(self) -> dict[str, Any]:
+        if self.q is not None:
+            return dict(self.q.param_raw)
+        dt = DT[self.fmt]
+        return {v.name: dt(float_literal(v.default, self.fmt)) for v in self.p.params}
+
+    def state_fields(self) -> list[tuple[str, str]]:
+        """(field, C type) of the state struct in header order."""
+        out = []
+        for v in self.p.states:
+            if self.fmt == "q":
+                out.append((v.name, "int64_t" if v.wide else "int32_t"))
+            else:
+                t = "double" if self.fmt == "f64" else "float"
+                out.append((v.name, t))
+                if v.wide:
+                    out.append((v.name + "_c", t))  # Kahan compensation
+        return out
+
+    def init_state(self, n: int = 1) -> dict[str, np.ndarray]:
+        st: dict[str, np.ndarray] = {}
+        for v in self.p.states:
+            if self.q is not None:
+                frac = self.q.plan.var_frac[v.name]
+                st[v.name] = np.full(n, fx.to_q(v.default, frac) if not v.wide else int(v.default * 2**frac), dtype=np.int64)
+            else:
+                dt = DT[self.fmt]
+                st[v.name] = np.full(n, float_literal(v.default, self.fmt), dtype=dt)
+                if v.wide:
+                    st[v.name + "_c"] = np.zeros(n, dtype=dt)
+        return st
+
+    # ---------------------------------------------------------------- one step
+    def step(self, params: dict[str, Any], state: dict[str, np.ndarray], inputs: dict[str, np.ndarray]
+             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        n = len(next(iter(inputs.values())))
+        flags = np.zeros(n, dtype=np.int64)
+        val = self._run_q(params, state, inputs, flags, n) if self.q is not None else \
+            self._run_float(params, state, inputs, flags, n)
+        out = {name: val[i] for (var, i) in self.p.outputs for name in [var.name]}
+        out["flags"] = flags
+        new_state = dict(state)
+        for name, i in self.p.updates:
+            if isinstance(val[i], tuple):
+                for k, v in val[i][1].items():
+                    new_state[k] = v
+            else:
+                new_state[name] = val[i]
+        return out, new_state
+
+    def _run_float(self, params: dict[str, Any], state: dict[str, np.ndarray], inputs: dict[str, np.ndarray],
+                   flags: np.ndarray, n: int) -> list[Any]:
+        dt = DT[self.fmt]
+        k32 = self.fmt == "f32"
+        sqrt = kernels.sqrt_f32 if k32 else kernels.sqrt_f64
+        cbrt = kernels.cbrt_f32 if k32 else kernels.cbrt_f64
+        exp = kernels.exp_f32 if k32 else kernels.exp_f64
+        root = getattr(kernels, "root_f32" if k32 else "root_f64", None)
+        v: list[Any] = []
+        for o in self.p.ops:
+            a = [v[i] for i in o.args]
+            k = o.kind
+            if k == "input":
+                r = np.asarray(inputs[o.attr[0]], dtype=dt)
+            elif k == "param":
+                r = np.full(n, params[o.attr[0]], dtype=dt)
+            elif k in ("state", "acc_read"):
+                r = state[o.attr[0]]
+            elif k == "const":
+                r = np.full(n, float_literal(o.attr[0], self.fmt), dtype=dt)
+            elif k == "add":
+                r = a[0] + a[1]
+            elif k == "sub":
+                r = a[0] - a[1]
+            elif k == "mul":
+                r = a[0] * a[1]
+            elif k == "neg":
+                r = -a[0]
+            elif k == "abs":  # x < 0 ? -x : x, as the C does (keeps -0.0)
+                r = np.where(a[0] < 0, -a[0], a[0])
+            elif k == "sgn":
+                r = ((a[0] > 0).astype(dt) - (a[0] < 0).astype(dt)).astype(dt)
+            elif k == "sqrt":
+                r = np.asarray(sqrt(a[0]), dtype=dt)
+            elif k == "cbrt":
+                r = np.asarray(cbrt(a[0]), dtype=dt)
+            elif k == "root":
+                assert root is not None, "kernels.root_* missing"
+                r = np.asarray(root(a[0], o.attr[0]), dtype=dt)
+            elif k == "exp":
+                r = np.asarray(exp(a[0]), dtype=dt)
+            elif k == "clamp":
+                lo, hi = a[1], a[2]
+                below, above = a[0] < lo, a[0] > hi
+                flags |= np.where(below | above, 1 << self.bits[o.attr[0]], 0)
+                r = np.where(below, lo, np.where(above, hi, a[0]))
+            elif k == "gt":
+                r = a[0] > a[1]
+            elif k == "select":
+                r = np.where(a[0], a[1], a[2])
+            elif k == "acc_add":  # Kahan step, then the projection clamp
+                name = o.attr[0]
+                w, c = state[name], state[name + "_c"]
+                inc = a[0] * a[1]
+                y = inc - c
+                t = w + y
+                cn = (t - w) - y
+                lim = a[2]
+                hi_, lo_ = t > lim, t < -lim
+                flags |= np.where(hi_ | lo_, 1 << self.bits[o.attr[1]], 0)
+                t = np.where(hi_, lim, np.where(lo_, -lim, t))
+                cn = np.where(hi_ | lo_, dt(0), cn)
+                r = (t, {name: t.astype(dt), name + "_c": cn.astype(dt)})
+            else:
+                raise ValueError(f"no float rule for {k}")
+            if not isinstance(r, tuple) and k != "gt":
+                r = np.asarray(r, dtype=dt)
+            v.append(r)
+        return v
+
+    def _run_q(self, params: dict[str, Any], state: dict[str, np.ndarray], inputs: dict[str, np.ndarray],
+               flags: np.ndarray, n: int) -> list[Any]:
+        q = self.q
+        assert q is not None
+        f = q.plan.op_frac
+        v: list[Any] = []
+        for o, d in zip(self.p.ops, q.op):
+            a = [v[i] for i in o.args]
+            k = o.kind
+            if k == "input":
+                r = np.asarray(inputs[o.attr[0]], dtype=np.int64)
+            elif k == "param":
+                r = np.full(n, int(params[o.attr[0]]), dtype=np.int64)
+            elif k == "state":
+                r = state[o.attr[0]]
+            elif k == "const":
+                r = np.full(n, d["raw"], dtype=np.int64)
+            elif k == "add":
+                r = fx.add(a[0], d["sa"], a[1], d["sb"], d["sh"], flags)
+            elif k == "sub":
+                r = fx.sub(a[0], d["sa"], a[1], d["sb"], d["sh"], flags)
+            elif k == "mul":
+                r = fx.mul(a[0], a[1], d["sh"], flags)
+            elif k == "neg":
+                r = fx.neg(a[0], d["sh"], flags)
+            elif k == "abs":
+                r = fx.abs_(a[0], d["sh"], flags)
+            elif k == "sgn":
+                r = fx.sgn(a[0], d["one"])
+            elif k == "sqrt":
+                r = fx.sqrt(a[0], d["s"])
+            elif k == "cbrt":
+                r = fx.cbrt(a[0], d["s"])
+            elif k == "root":
+                r = fx.root(a[0], o.attr[0], d["s"])
+            elif k == "exp":
+                x = fx.rescale(a[0], d["pre"], flags) if d["pre"] else a[0]
+                r = np.asarray(kernels.exp_q(x, d["fx"], f[o.id]), dtype=np.int64)
+            elif k == "clamp":
+                lo, hi = fx.bound(a[1], d["slo"]), fx.bound(a[2], d["shi"])
+                r = fx.clamp(a[0], lo, hi, 1 << self.bits[o.attr[0]], flags)
+            elif k == "gt":
+                r = fx.shift64(a[0], d["sa"]) > fx.shift64(a[1], d["sb"])
+            elif k == "select":  # C evaluates one branch only: so do its flags
+                fa, fb = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+                ra, rb = fx.rescale(a[1], d["sa"], fa), fx.rescale(a[2], d["sb"], fb)
+                flags |= np.where(a[0], fa, fb)
+                r = np.where(a[0], ra, rb)
+            elif k == "acc_read":
+                r = fx.rescale(state[o.attr[0]], d["sh"], flags)
+            elif k == "acc_add":
+                lim = fx.shift64(a[2], d["slim"])
+                nv = fx.acc_add(state[o.attr[0]], a[0], a[1], d["sh"], lim, 1 << self.bits[o.attr[1]], flags)
+                r = (nv, {o.attr[0]: nv})
+            else:
+                raise ValueError(f"no Q rule for {k}")
+            v.append(r)
+        return v
