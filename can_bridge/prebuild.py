@@ -4,7 +4,9 @@ gcc inside UML is about 20x slower than on the host (every syscall traps), so
 ``.ci/vcan-tests`` runs ``python -m can_bridge.prebuild`` first. It writes ``build/vcan/``:
 
 * ``gen/can/``: the C codec freshly generated from the DBC (:mod:`can_bridge.gen_codec`);
-* ``can_responder``: the raw-socket peer of ``tests/test_vcan_c.py``.
+* ``can_responder``: the raw-socket peer of ``tests/test_vcan_c.py``;
+* ``ecu``: the standalone ECU program (``ecu_template/ecu_main.c``) with the placeholder
+  pass-through controller binding.
 
 Rebuilds only what is older than its sources, so calling :func:`ensure_built` from a test is
 cheap when the prebuild already ran.
@@ -30,17 +32,22 @@ CFLAGS = (
 
 @dataclass(frozen=True)
 class Program:
-    """One executable: its C sources (relative to can_bridge/c or the generated codec)."""
+    """One executable: its C sources relative to ``can_bridge/`` (plus the generated codec)."""
 
     name: str
     sources: tuple[str, ...]
+    libs: tuple[str, ...] = ()
 
 
-PROGRAMS = (Program("can_responder", ("can_responder.c",)),)
+PROGRAMS = (
+    Program("can_responder", ("c/can_responder.c",)),
+    Program("ecu", ("ecu_template/ecu_main.c", "ecu_template/ecu_ctrl_passthrough.c"),
+            ("-lm",)),
+)
 
 
-def _c_dir() -> Path:
-    return Path(str(resources.files("can_bridge").joinpath("c")))
+def _pkg_dir() -> Path:
+    return Path(str(resources.files("can_bridge")))
 
 
 def _stale(target: Path, inputs: list[Path]) -> bool:
@@ -55,11 +62,13 @@ def build_program(prog: Program, build: Path = BUILD, cc: str = "gcc") -> Path:
     gen = build / "gen" / gen_codec.SUBDIR
     gen_codec.generate(build / "gen")
     codec_c = [gen / f"{gen_codec.DATABASE_NAME}.c", gen / f"{gen_codec.DATABASE_NAME}_e2e.c"]
-    sources = [_c_dir() / s for s in prog.sources] + codec_c
-    headers = sorted(gen.glob("*.h"))
+    sources = [_pkg_dir() / s for s in prog.sources] + codec_c
+    src_dirs = sorted({(_pkg_dir() / s).parent for s in prog.sources})
+    headers = sorted(gen.glob("*.h")) + [h for d in src_dirs for h in sorted(d.glob("*.h"))]
     exe = build / prog.name
     if _stale(exe, sources + headers):
-        cmd = [cc, *CFLAGS, f"-I{gen}", "-o", str(exe), *map(str, sources)]
+        incs = [f"-I{d}" for d in src_dirs]
+        cmd = [cc, *CFLAGS, f"-I{gen}", *incs, "-o", str(exe), *map(str, sources), *prog.libs]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise RuntimeError(f"prebuild: {prog.name} failed to compile:\n{proc.stderr}")

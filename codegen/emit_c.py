@@ -185,6 +185,8 @@ class FormatEmitter:
                     f"else {{ {t} = {a[0]}; }}"]
         if k == "gt":
             return [f"const bool {t} = {a[0]} > {a[1]};"]
+        if k == "or":
+            return [f"const bool {t} = {a[0]} || {a[1]};"]
         if k == "select":
             return [f"const {T} {t} = {a[0]} ? {a[1]} : {a[2]};"]
         if k == "acc_add":  # Kahan step into the accumulator, then the projection clamp
@@ -224,6 +226,8 @@ class FormatEmitter:
                     f"hosmc_q_bound({a[2]}, {d['shi']}), {self.flag_macro(o.attr[0])}, &flags);"]
         if k == "gt":
             return [f"const bool {t} = hosmc_q_shift64({a[0]}, {d['sa']}) > hosmc_q_shift64({a[1]}, {d['sb']});"]
+        if k == "or":
+            return [f"const bool {t} = {a[0]} || {a[1]};"]
         if k == "select":
             return [f"{I} {t} = {a[0]} ? hosmc_q_rescale({a[1]}, {d['sa']}, &flags) : "
                     f"hosmc_q_rescale({a[2]}, {d['sb']}, &flags);"]

@@ -110,7 +110,7 @@ def q_layout(p: Program) -> QLayout:
             fa = acc_frac[o.attr[0]]
             d["sh"] = a[0] + a[1] - fa  # g * h straight into the accumulator's format
             d["slim"] = a[2] - fa
-        elif k in ("input", "param", "state"):
+        elif k in ("input", "param", "state", "or"):
             pass
         else:
             raise ValueError(f"no Q layout for {k}")

@@ -12,7 +12,7 @@ Primitive kinds (args are op ids; attributes in `attr`):
   sqrt                     x >= 0;  cbrt: signed cube root;  root(n): x >= 0
   exp                      exponential (Gaussian basis: x <= 0)
   clamp(lo, hi, flag)      saturation with a flag bit when active
-  gt(a, b) / select(c,a,b) comparison (a boolean) and choice
+  gt(a, b), or(a, b) / select(c,a,b)  comparison and logic (booleans) and choice
   acc_read(state)          read a wide accumulator (Q: int64; float: Kahan pair)
   acc_add(state, g, h, lim, flag)  the accumulator's next value state + g h, clamped to +-lim
 """
@@ -46,6 +46,7 @@ class Var:
     description: str
     default: Any = None  # params: exact value (mpf); states: initial value
     wide: bool = False  # states: accumulator (Q int64 / Kahan pair)
+    frac: int | None = None  # inputs: fixed Q fraction bits (e.g. the CAN signal's scaling)
 
 
 @dataclass
@@ -80,8 +81,8 @@ class Builder:
         return o.id
 
     # loads -------------------------------------------------------------
-    def input(self, name: str, lo: float, hi: float, unit: str, desc: str) -> int:
-        self.p.inputs.append(Var(name, lo, hi, unit, desc))
+    def input(self, name: str, lo: float, hi: float, unit: str, desc: str, frac: int | None = None) -> int:
+        self.p.inputs.append(Var(name, lo, hi, unit, desc, frac=frac))
         return self.op("input", attr=(name,))
 
     def param(self, name: str, value: Any, lo: float, hi: float, unit: str, desc: str) -> int:
@@ -138,6 +139,9 @@ class Builder:
 
     def gt(self, a: int, b: int) -> int:
         return self.op("gt", a, b)
+
+    def or_(self, a: int, b: int) -> int:
+        return self.op("or", a, b)
 
     def select(self, c: int, a: int, b: int) -> int:
         return self.op("select", c, a, b)

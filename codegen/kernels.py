@@ -133,7 +133,6 @@ def _cbrt_core_f32(x: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     ix = x.view(U32)
     t = (ix // U32(3) + U32(709958130)).view(F32)
     t = t + (x / (t * t) - t) * _THIRD_F32
-    t = ((t.view(U32) + U32(0x800)) & U32(0xFFFFF000)).view(F32)
     r = x / (t * t)
     r = (r - t) / ((t + t) + r)
     return t + t * r
@@ -217,10 +216,9 @@ def exp_f32(x: Any) -> Any:
         q = c[0] + r * (c[1] + r * (c[2] + r * (c[3] + r * c[4])))
         p = F32(1) + (r + (r * r) * (F32(0.5) + r * q))
         k = kf.astype(np.int32)
-        big = k > 127
-        p = np.where(big, p * F32(2), p)
-        k = np.where(big, k - 1, k)
-        y = p * ((k + 127).astype(U32) << U32(23)).view(F32)
+        big = xs > F32(88)
+        y = np.where(big, (p + p) * ((k + 126).astype(U32) << U32(23)).view(F32),
+                     p * ((k + 127).astype(U32) << U32(23)).view(F32))
         y = np.where(lo, F32(0), y)
         y = np.where(hi, _f32("0x1.fffffep+127"), y)
     return _out(y.astype(F32), shape)
@@ -242,10 +240,9 @@ def exp_f64(x: Any) -> Any:
             q = ci + r * q
         p = F64(1) + (r + (r * r) * (F64(0.5) + r * q))
         k = kf.astype(np.int32)
-        big = k > 1023
-        p = np.where(big, p * F64(2), p)
-        k = np.where(big, k - 1, k)
-        y = p * ((k + 1023).astype(U64) << U64(52)).view(F64)
+        big = xs > F64(709)
+        y = np.where(big, (p + p) * ((k + 1022).astype(U64) << U64(52)).view(F64),
+                     p * ((k + 1023).astype(U64) << U64(52)).view(F64))
         y = np.where(lo, F64(0), y)
         y = np.where(hi, _f64("0x1.fffffffffffffp+1023"), y)
     return _out(y.astype(F64), shape)

@@ -9,7 +9,7 @@ Signed powers are lowered by their exponent (integer powers by multiplication,
 from __future__ import annotations
 
 import re
-from typing import Callable
+from typing import Any, Callable
 
 import mpmath
 import sympy as sp
@@ -116,8 +116,12 @@ def gain_param_range(val: mpmath.mpf) -> tuple[float, float]:
     return (0.0, 2.0 * v) if v >= 0 else (2.0 * v, 0.0)
 
 
-def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], prefix: str = "") -> dict[str, int]:
-    """u = u0 - w^T h(sigma), u0 = -l_r sgn(sw), w <- w + Ts eta dV0/dsigma_r h (clamped)."""
+def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: int | None = None,
+              build_updates: bool = True) -> dict[str, Any]:
+    """u = u0 - w^T h(sigma), u0 = -l_r sgn(sw), w <- w + Ts eta dV0/dsigma_r h (clamped).
+
+    adapt: a boolean op; where false the weights stay frozen (anti-windup). With
+    build_updates False the caller adds the weight updates itself from the returned g, h."""
     c, rb = spec.controller, spec.rbfnn
     gains = dict(zip(d.gains, c.gains))
     low = ExprLowering(b, dict(zip(d.sigma, sigma)), gains, gain_param_range)
@@ -157,9 +161,12 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], prefix: s
     eta_ts = b.param("eta_ts", mpmath.mpf(rb.eta) * mpmath.mpf(c.sample_time), 0.0,
                      max(2.0 * rb.eta * c.sample_time, 1e-3 * c.sample_time), "-", "eta * Ts (forward Euler)")
     g = b.mul(eta_ts, dvc)
+    if adapt is not None:
+        g = b.select(adapt, g, b.const(0))
     wlp = b.param("weight_limit", wl, 0.0, wl, "control units", "projection bound of the weights")
-    upd = {f"w{j}": b.acc_add(f"w{j}", g, hj, wlp, "W_SAT") for j, hj in enumerate(h, 1)}
-    return {"u": u, "u0": u0, "unn": unn, "psi": dv, "sw": sw, "h": h, **{f"upd_{k}": v for k, v in upd.items()}}
+    upd = {f"w{j}": b.acc_add(f"w{j}", g, hj, wlp, "W_SAT") for j, hj in enumerate(h, 1)} if build_updates else {}
+    return {"u": u, "u0": u0, "unn": unn, "psi": dv, "sw": sw, "h": h, "g": g,
+            **{f"upd_{k}": v for k, v in upd.items()}}
 
 
 def chain_program(spec: Spec) -> Program:

@@ -97,7 +97,7 @@ def analyse(p: Program) -> list[Interval]:
             r = Interval(max(A[0].lo, A[1].lo), min(A[0].hi, A[2].hi))
             if r.lo > r.hi:
                 r = Interval(A[1].lo, A[2].hi)
-        elif k == "gt":
+        elif k in ("gt", "or"):
             r = Interval(0.0, 1.0)
         elif k == "select":
             r = Interval(min(A[1].lo, A[2].lo), max(A[1].hi, A[2].hi))
@@ -123,7 +123,7 @@ def plan(p: Program) -> QPlan:
     iv = analyse(p)
     var_frac: dict[str, int] = {}
     for v in p.inputs + p.params:
-        var_frac[v.name] = frac_for(max(abs(v.lo), abs(v.hi)))
+        var_frac[v.name] = v.frac if v.frac is not None else frac_for(max(abs(v.lo), abs(v.hi)))
     for v in p.states:
         mag = max(abs(v.lo), abs(v.hi))
         var_frac[v.name] = frac_for(mag, ACC_BITS) if v.wide else frac_for(mag)
@@ -133,7 +133,7 @@ def plan(p: Program) -> QPlan:
             fr = var_frac[o.attr[0]]
         elif o.kind == "acc_read":
             fr = frac_for(r.mag)
-        elif o.kind in ("gt", "acc_add"):
+        elif o.kind in ("gt", "or", "acc_add"):
             fr = 0
         elif o.kind == "clamp":
             fr = f[o.args[0]]  # compare and return in the input's format

@@ -128,6 +128,8 @@ class Reference:
                 r = np.where(below, lo, np.where(above, hi, a[0]))
             elif k == "gt":
                 r = a[0] > a[1]
+            elif k == "or":
+                r = a[0] | a[1]
             elif k == "select":
                 r = np.where(a[0], a[1], a[2])
             elif k == "acc_add":  # Kahan step, then the projection clamp
@@ -145,7 +147,7 @@ class Reference:
                 r = (t, {name: t.astype(dt), name + "_c": cn.astype(dt)})
             else:
                 raise ValueError(f"no float rule for {k}")
-            if not isinstance(r, tuple) and k != "gt":
+            if not isinstance(r, tuple) and k not in ("gt", "or"):
                 r = np.asarray(r, dtype=dt)
             v.append(r)
         return v
@@ -193,6 +195,8 @@ class Reference:
                 r = fx.clamp(a[0], lo, hi, 1 << self.bits[o.attr[0]], flags)
             elif k == "gt":
                 r = fx.shift64(a[0], d["sa"]) > fx.shift64(a[1], d["sb"])
+            elif k == "or":
+                r = a[0] | a[1]
             elif k == "select":  # C evaluates one branch only: so do its flags
                 fa, fb = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
                 ra, rb = fx.rescale(a[1], d["sa"], fa), fx.rescale(a[2], d["sb"], fb)

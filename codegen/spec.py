@@ -74,10 +74,11 @@ class FowtSection:
 
     rated_rotor_speed: float = _doc("rpm", "> 0", "omega_rd, rated rotor speed")
     k_y: float = _doc("s/deg", ">= 0", "platform-pitch-rate weight in e = w_r - w_rd (1 - k_y w_y)")
-    sigma_scale: tuple[float, ...] = _doc(
-        "chain units per rpm/s^(i-1)", "> 0, r entries",
-        "sigma_i = sigma_scale_i * d^(i-1)e/dt^(i-1): the chain's units against the error's",
-    )
+    sigma_gain: float = _doc("1/rpm", "> 0", "c: sigma_i = c T^(i-1) d^(i-1)e/dt^(i-1), the chain units")
+    time_scale: float = _doc("s", "> 0", "T: the chain runs in time t/T; its input u = c T^3 d3e/dt3")
+    estimate_max: tuple[float, ...] = _doc(
+        "rpm, rpm/s, rpm/s^2", "> 0, 3 entries",
+        "bounds of the differentiator estimates of e, de/dt, d2e/dt2 (clamped: keeps the Q ranges valid)")
     input_gain: float = _doc(
         "rpm/s per deg", "!= 0", "g_sn: de/dt per degree of blade pitch at the operating point (negative)"
     )
@@ -133,7 +134,8 @@ def _plain(v: Any) -> Any:
 _DEFAULTS: dict[str, dict[str, Any]] = {
     "controller": {"dv_form": "psi"},
     "rbfnn": {"weight_limit": 1000.0, "psi_limit": 1.0e6},
-    "fowt": {"diff_lambda": (1.1, 1.5, 2.0), "actuator_freq": 2 * math.pi, "actuator_damping": 0.7},
+    "fowt": {"diff_lambda": [1.1, 1.5, 2.0], "actuator_freq": 2 * math.pi, "actuator_damping": 0.7,
+             "estimate_max": [40.0, 50.0, 500.0]},
 }
 
 
@@ -254,11 +256,11 @@ def _parse_fowt(ck: _Checker, tbl: dict[str, Any], order: int) -> FowtSection:
     if order != 3:
         raise ck.fail("controller.order", f"must be 3 when a [fowt] section is present (got {order})")
     num = {k: ck.number(f"fowt.{k}", f[k]) for k in (
-        "rated_rotor_speed", "k_y", "input_gain", "diff_lipschitz", "actuator_freq",
+        "rated_rotor_speed", "k_y", "input_gain", "diff_lipschitz", "actuator_freq", "sigma_gain", "time_scale",
         "actuator_damping", "pitch_min", "pitch_max", "pitch_rate_max", "rotor_speed_min",
         "rotor_speed_max", "pitch_rate_in_max")}
     for k in ("rated_rotor_speed", "diff_lipschitz", "actuator_freq", "actuator_damping",
-              "pitch_rate_max", "pitch_rate_in_max"):
+              "pitch_rate_max", "pitch_rate_in_max", "sigma_gain", "time_scale"):
         ck.positive(f"fowt.{k}", num[k])
     ck.positive("fowt.k_y", num["k_y"], strict=False)
     if num["input_gain"] == 0:
@@ -267,13 +269,13 @@ def _parse_fowt(ck: _Checker, tbl: dict[str, Any], order: int) -> FowtSection:
         raise ck.fail("fowt.pitch_min", "must be < fowt.pitch_max")
     if not num["rotor_speed_min"] < num["rotor_speed_max"]:
         raise ck.fail("fowt.rotor_speed_min", "must be < fowt.rotor_speed_max")
-    scale = ck.vector("fowt.sigma_scale", f["sigma_scale"], order, " (r)")
-    for i, s in enumerate(scale):
-        ck.positive(f"fowt.sigma_scale[{i}]", s)
-    lam = ck.vector("fowt.diff_lambda", list(f["diff_lambda"]), 3)
+    lam = ck.vector("fowt.diff_lambda", f["diff_lambda"], 3)
     for i, x in enumerate(lam):
         ck.positive(f"fowt.diff_lambda[{i}]", x)
-    return FowtSection(sigma_scale=scale, diff_lambda=lam, **num)
+    emax = ck.vector("fowt.estimate_max", f["estimate_max"], 3)
+    for i, x in enumerate(emax):
+        ck.positive(f"fowt.estimate_max[{i}]", x)
+    return FowtSection(diff_lambda=lam, estimate_max=emax, **num)
 
 
 def load(path: str | Path) -> Spec:

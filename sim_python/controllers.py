@@ -131,3 +131,10 @@ def _ensure_builtin() -> None:
     _REGISTRY.setdefault("baseline", baseline)
     _REGISTRY.setdefault("rbfnn-hosmc", hosmc)
     _REGISTRY.setdefault("discon", discon)
+    _register_generated()
+
+
+def _register_generated() -> None:
+    from sim_python.generated import register
+
+    register()

@@ -136,14 +136,13 @@ static inline double hosmc_rt_sqrt_f64(double x)
 
 /* ---- cbrt ------------------------------------------------------------------------------ */
 
-/* Core for positive normal x: guess ix/3 + B (Kahan), one Newton step (~10 bits), round to
-   12 significant bits so that t*t is exact, one Halley step in correction form. */
+/* Core for positive normal x: guess ix/3 + B (Kahan), one Newton step (~10 bits), one Halley
+   step in correction form (t*t is not exact here: +0.2 ulp, -4 instructions vs rounding t). */
 static inline float hosmc_rt_p_cbrt_core_f32(float x, uint32_t ix)
 {
     float t, r;
     t = hosmc_rt_p_from_bits_f32(ix / 3u + 709958130u);
     t = t + (x / (t * t) - t) * 0x1.555556p-2f;
-    t = hosmc_rt_p_from_bits_f32((hosmc_rt_p_bits_f32(t) + 0x00000800u) & 0xfffff000u);
     r = x / (t * t);
     r = (r - t) / ((t + t) + r);
     return t + t * r;
@@ -153,8 +152,8 @@ static inline float hosmc_rt_p_cbrt_core_f32(float x, uint32_t ix)
  * @brief Signed cube root, float32.
  * Domain: every float; cbrt(-x) = -cbrt(x); +-0, +-inf and NaN are returned unchanged;
  * subnormals are scaled by 2^24 first.
- * Algorithm: Kahan's bit guess ix/3 + B, one Newton step, rounding of t to 12 bits (t*t
- * exact), one Halley step t + t (x/t^2 - t)/(2t + x/t^2) (after FreeBSD's s_cbrt.c).
+ * Algorithm: Kahan's bit guess ix/3 + B, one Newton step, one Halley step in correction
+ * form t + t (x/t^2 - t)/(2t + x/t^2) (after FreeBSD's s_cbrt.c).
  * Accuracy: <= 1 ulp (measured over all positive floats; see docs/kernels.md).
  */
 static inline float hosmc_rt_cbrt_f32(float x)
@@ -219,6 +218,18 @@ static inline double hosmc_rt_cbrt_f64(double x)
 
 /* ---- exp ------------------------------------------------------------------------------- */
 
+/* exp(x) = p 2^k with p = exp(r), |r| <= 0.347: shifter rounding, Cody-Waite, polynomial. */
+static inline float hosmc_rt_p_exp_core_f32(float x, int32_t *k)
+{
+    float kf, r, q;
+    kf = (x * 0x1.715476p+0f + 0x1.8p23f) - 0x1.8p23f;
+    r = (x - kf * 0x1.62e4p-1f) - kf * 0x1.7f7d1cp-20f;
+    q = 0x1.555556p-3f + r * (0x1.5554e8p-5f + r * (0x1.1110e0p-7f +
+        r * (0x1.6d43d2p-10f + r * 0x1.a1258cp-13f)));
+    *k = (int32_t)kf;
+    return 1.0f + (r + (r * r) * (0.5f + r * q));
+}
+
 /**
  * @brief Exponential, float32.
  * Domain: every float. x < -0x1.5d589ep+6 (= ln FLT_MIN, -87.3365) and NaN give exactly +0
@@ -226,50 +237,31 @@ static inline double hosmc_rt_cbrt_f64(double x)
  * saturates to FLT_MAX (also for +inf).
  * Algorithm: k = round(x log2 e) by the 1.5*2^23 shifter, r = x - k ln2 (Cody-Waite, two
  * parts), exp(r) = 1 + (r + r^2 Q(r)), Q degree 5 (Chebyshev fit on |r| <= 0.347),
- * times 2^k built in the exponent field.
+ * times 2^k built in the exponent field (for x > 88: (p + p) 2^(k-1), as k may be 128).
  * Accuracy: <= 1 ulp (measured over all floats in the domain; see docs/kernels.md).
  */
 static inline float hosmc_rt_exp_f32(float x)
 {
-    float kf, r, q, p;
     int32_t k;
+    float p;
     if (!(x >= -0x1.5d589ep+6f)) {
         return 0.0f;
     }
-    if (x > 0x1.62e42ep+6f) {
-        return 0x1.fffffep+127f;
+    if (x > 88.0f) { /* rare: saturate, or k = 128 */
+        if (x > 0x1.62e42ep+6f) {
+            return 0x1.fffffep+127f;
+        }
+        p = hosmc_rt_p_exp_core_f32(x, &k);
+        return (p + p) * hosmc_rt_p_from_bits_f32((uint32_t)(k + 126) << 23);
     }
-    kf = (x * 0x1.715476p+0f + 0x1.8p23f) - 0x1.8p23f;
-    r = (x - kf * 0x1.62e4p-1f) - kf * 0x1.7f7d1cp-20f;
-    q = 0x1.555556p-3f + r * (0x1.5554e8p-5f + r * (0x1.1110e0p-7f +
-        r * (0x1.6d43d2p-10f + r * 0x1.a1258cp-13f)));
-    p = 1.0f + (r + (r * r) * (0.5f + r * q));
-    k = (int32_t)kf;
-    if (k > 127) {
-        p = p * 2.0f;
-        k = k - 1;
-    }
+    p = hosmc_rt_p_exp_core_f32(x, &k);
     return p * hosmc_rt_p_from_bits_f32((uint32_t)(k + 127) << 23);
 }
 
-/**
- * @brief Exponential, float64.
- * Domain: every double. x < -0x1.6232bdd7abcd2p+9 (= ln DBL_MIN, -708.396) and NaN give
- * exactly +0 (results below DBL_MIN flushed to 0); x > 0x1.62e42fefa39efp+9 (= ln DBL_MAX,
- * 709.783) saturates to DBL_MAX (also for +inf).
- * Algorithm: as exp_f32 with the 1.5*2^52 shifter and Q of degree 10.
- * Accuracy: <= 1 ulp (measured, see docs/kernels.md).
- */
-static inline double hosmc_rt_exp_f64(double x)
+/* exp(x) = p 2^k with p = exp(r), |r| <= 0.347 (as the f32 core, degree 12 in total). */
+static inline double hosmc_rt_p_exp_core_f64(double x, int32_t *k)
 {
-    double kf, r, q, p;
-    int32_t k;
-    if (!(x >= -0x1.6232bdd7abcd2p+9)) {
-        return 0.0;
-    }
-    if (x > 0x1.62e42fefa39efp+9) {
-        return 0x1.fffffffffffffp+1023;
-    }
+    double kf, r, q;
     kf = (x * 0x1.71547652b82fep+0 + 0x1.8p52) - 0x1.8p52;
     r = (x - kf * 0x1.62e42feep-1) - kf * 0x1.a39ef35793c76p-33;
     q = 0x1.5555555555557p-3 +
@@ -282,12 +274,33 @@ static inline double hosmc_rt_exp_f64(double x)
         r * (0x1.27e4db3f36203p-22 +
         r * (0x1.af4e70dd7207dp-26 +
         r * 0x1.1f7350a074034p-29))))))));
-    p = 1.0 + (r + (r * r) * (0.5 + r * q));
-    k = (int32_t)kf;
-    if (k > 1023) {
-        p = p * 2.0;
-        k = k - 1;
+    *k = (int32_t)kf;
+    return 1.0 + (r + (r * r) * (0.5 + r * q));
+}
+
+/**
+ * @brief Exponential, float64.
+ * Domain: every double. x < -0x1.6232bdd7abcd2p+9 (= ln DBL_MIN, -708.396) and NaN give
+ * exactly +0 (results below DBL_MIN flushed to 0); x > 0x1.62e42fefa39efp+9 (= ln DBL_MAX,
+ * 709.783) saturates to DBL_MAX (also for +inf).
+ * Algorithm: as exp_f32 with the 1.5*2^52 shifter and Q of degree 10.
+ * Accuracy: <= 1 ulp (measured, see docs/kernels.md).
+ */
+static inline double hosmc_rt_exp_f64(double x)
+{
+    int32_t k;
+    double p;
+    if (!(x >= -0x1.6232bdd7abcd2p+9)) {
+        return 0.0;
     }
+    if (x > 709.0) { /* rare: saturate, or k = 1024 */
+        if (x > 0x1.62e42fefa39efp+9) {
+            return 0x1.fffffffffffffp+1023;
+        }
+        p = hosmc_rt_p_exp_core_f64(x, &k);
+        return (p + p) * hosmc_rt_p_from_bits_f64((uint64_t)(k + 1022) << 52);
+    }
+    p = hosmc_rt_p_exp_core_f64(x, &k);
     return p * hosmc_rt_p_from_bits_f64((uint64_t)(k + 1023) << 52);
 }
 
@@ -388,8 +401,8 @@ static inline uint32_t hosmc_rt_iroot_u64(uint64_t x, unsigned n)
  * |R| <= 0.35) rounded to Q32; exp(-R) by a degree-7 Chebyshev polynomial in Q31 (Horner,
  * int64 products, each rounded by add-half-and-shift); result (e + half) >> (31 + k - fy).
  * Rounding: add half, arithmetic shift right, everywhere. int64 intermediates, no int128.
- * Accuracy: max |result - exp(x/2^fx) 2^fy| <= 1.1 LSB (fy = 30), <= 0.52 LSB for fy <= 26
- * (measured; see docs/kernels.md).
+ * Accuracy: max |result - exp(x/2^fx) 2^fy| <= 1 LSB (0.94 measured at fy = 30), <= 0.53 LSB
+ * for fy <= 26, <= 0.501 for fy <= 20 (measured; see docs/kernels.md).
  */
 static inline int32_t hosmc_rt_exp_q(int32_t x, unsigned fx, unsigned fy)
 {

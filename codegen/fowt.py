@@ -1,0 +1,176 @@
+"""The FOWT adapter of the RBFNN-HOSMC (paper Sec. IV-B) as one op list with the chain law.
+
+Measured signals in, blade-pitch command out; the choices the paper leaves open are the
+ones of sim_python/hosmc_prototype.py (its docstring is the step-by-step description), so
+the generated C, the bit-true reference and the float64 prototype compute the same law:
+
+1. e = w_r - w_rd (1 - k_y w_y)                                  [rpm]
+2. Levant's robust exact differentiator of order 2 (forward Euler, step Ts) for
+   z ~ (e, e', e''); first sample: z = (e, 0, 0); estimates clamped to +-estimate_max;
+3. sigma = (c z0, c T z1, c T^2 z2), the chain in time t/T;
+4. Hong's HOSMC r = 3 and the RBFNN (codegen.lower.chain_law);
+5. input map: the pitch-reference acceleration a = u / (c T^3 g_sn) (g_sn < 0: the sign
+   that makes it negative feedback), double integration with the rate and position limits
+   (rate zeroed at a position stop), a_eff the realised acceleration;
+6. actuator compensation: beta* = beta_ref + (2 xi / w0) rho + a_eff / w0^2, clamped;
+7. adaptation frozen while the reference is clamped (anti-windup).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import sympy as sp
+
+from .derive import SignedPow, derive
+from .ir import Builder, Program
+from .lower import ExprLowering, chain_law
+from .spec import Spec
+
+
+INPUT_FRAC = {"rotor_speed": 16, "platform_pitch_rate": 14, "blade_pitch": 12}
+OUTPUT_FRAC_CAN = {"pitch_cmd": 16}  # PITCH_CMD signal scaling
+
+
+def levant_order2() -> tuple[tuple[sp.Symbol, ...], tuple[sp.Expr, sp.Expr, sp.Expr]]:
+    """Right-hand side of Levant's differentiator n = 2 in its recursive form (SymPy):
+    v0 = -k0 [z0 - f]^(2/3) + z1, v1 = -k1 [z1 - v0]^(1/2) + z2, v2 = -k2 sgn(z2 - v1)."""
+    z0, z1, z2, f = sp.symbols("z0 z1 z2 f", real=True)
+    k0, k1, k2 = sp.symbols("k0 k1 k2", positive=True)
+    v0 = -k0 * SignedPow(z0 - f, sp.Rational(2, 3)) + z1
+    v1 = -k1 * SignedPow(z1 - v0, sp.Rational(1, 2)) + z2
+    v2 = -k2 * sp.sign(z2 - v1)
+    return (z0, z1, z2, f, k0, k1, k2), (v0, v1, v2)
+
+
+def fowt_program(spec: Spec) -> Program:
+    fw = spec.fowt
+    assert fw is not None
+    c = spec.controller
+    ts = c.sample_time
+    b = Builder(c.name)
+    pitch_lo, pitch_hi = fw.pitch_min - 5.0, fw.pitch_max + 5.0
+    # Q input formats = the CAN signals' scaling in can_bridge/fowt.dbc, so the raw integers on
+    # the bus are exactly what the fixed-point controller consumes
+    w_r = b.input("rotor_speed", fw.rotor_speed_min, fw.rotor_speed_max, "rpm", "measured rotor speed w_r",
+                  frac=INPUT_FRAC["rotor_speed"])
+    w_y = b.input("platform_pitch_rate", -fw.pitch_rate_in_max, fw.pitch_rate_in_max, "deg/s",
+                  "measured platform pitch rate w_y", frac=INPUT_FRAC["platform_pitch_rate"])
+    beta_m = b.input("blade_pitch", pitch_lo, pitch_hi, "deg", "measured collective blade pitch (first sample only)",
+                     frac=INPUT_FRAC["blade_pitch"])
+
+    def prm(name: str, value: object, desc: str, unit: str = "-", lo: float | None = None, hi: float | None = None) -> int:
+        v = float(mpmath.mpf(value))  # type: ignore[arg-type]
+        lo_ = lo if lo is not None else (min(0.0, 2 * v))
+        hi_ = hi if hi is not None else (max(0.0, 2 * v))
+        return b.param(name, value, lo_, hi_, unit, desc)
+
+    def one_m(x: float) -> mpmath.mpf:
+        return mpmath.mpf(x)
+
+    # 1. error: e = w_r - w_rd + (w_rd k_y) w_y
+    wrd = prm("w_rd", one_m(fw.rated_rotor_speed), "rated rotor speed w_rd", "rpm")
+    wrd_ky = prm("w_rd_k_y", one_m(fw.rated_rotor_speed) * one_m(fw.k_y), "w_rd k_y", "rpm s/deg")
+    e = b.add(b.sub(w_r, wrd), b.mul(wrd_ky, w_y))
+
+    # 2. differentiator, started flag selects the first-sample initialisation
+    started = b.state("started", 0.0, 0.0, 1.0, "-", "1 after the first sample")
+    run = b.gt(started, b.const(0.5))
+    zmax = fw.estimate_max
+    z = [b.state(f"z{i}", 0.0, -zmax[i], zmax[i], u, f"differentiator estimate of {n}")
+         for i, (u, n) in enumerate((("rpm", "e"), ("rpm/s", "de/dt"), ("rpm/s^2", "d2e/dt2")))]
+    syms, rhs = levant_order2()
+    L = one_m(fw.diff_lipschitz)
+    lam = [one_m(x) for x in fw.diff_lambda]
+    kvals = {syms[4]: lam[2] * mpmath.cbrt(L), syms[5]: lam[1] * mpmath.sqrt(L), syms[6]: lam[0] * L}
+    kops = {s: prm(n, v, d, u) for (s, v), (n, d, u) in zip(kvals.items(), (
+        ("diff_k0", "lambda2 L^(1/3)", "rpm^(1/3)/s"), ("diff_k1", "lambda1 L^(1/2)", "rpm^(1/2)/s"),
+        ("diff_k2", "lambda0 L", "rpm/s^3")))}
+    low = ExprLowering(b, {syms[0]: z[0], syms[1]: z[1], syms[2]: z[2], syms[3]: e}, {}, lambda v: (0.0, 0.0))
+    low.memo.update({s: kops[s] for s in kops})
+    low.inputs.update(kops)  # k0..k2 are runtime parameters, treated as leaves
+    v = [low(r) for r in rhs]
+    tsp = prm("ts", ts, "sample time Ts", "s")
+    b.flag("EST_SAT", "a differentiator estimate hit +-estimate_max")
+    zn = []
+    for i in range(3):
+        step = b.add(z[i], b.mul(tsp, v[i]))
+        zlim = prm(f"z{i}_max", zmax[i], f"bound of estimate z{i}", "", 0.0, zmax[i])
+        clamped = b.clamp(step, b.neg(zlim), zlim, "EST_SAT")
+        zn.append(b.select(run, clamped, e if i == 0 else b.const(0)))
+
+    # 3. scaling into the chain's units
+    cg, T = one_m(fw.sigma_gain), one_m(fw.time_scale)
+    sig = [b.mul(prm(f"sigma_gain{i + 1}", cg * T**i, f"c T^{i}", f"1/rpm s^{i}"), zn[i]) for i in range(3)]
+
+    # 5. input map (computed before the law's adaptation, which it gates)
+    d = derive(3)
+    # the chain law is built in two halves: u first, then the gated adaptation
+    law = _ChainWithGate(b, d, spec, sig)
+    u = law.u
+    inv = prm("a_per_u", 1 / (cg * T**3 * one_m(fw.input_gain)), "1/(c T^3 g_sn): pitch acceleration per chain input",
+              "deg/s^2")
+    a = b.mul(u, inv)
+    rho = b.state("rho", 0.0, -fw.pitch_rate_max, fw.pitch_rate_max, "deg/s", "pitch-reference rate")
+    beta = b.state("beta_ref", max(fw.pitch_min, 0.0), fw.pitch_min, fw.pitch_max, "deg", "pitch reference")
+    zero = b.const(0)
+    b.flag("PITCH_SAT", "the pitch reference (or the first measured pitch) hit a position limit")
+    rho_old = b.select(run, rho, zero)
+    pmin = prm("pitch_min", fw.pitch_min, "lowest pitch", "deg", fw.pitch_min, fw.pitch_max)
+    pmax = prm("pitch_max", fw.pitch_max, "highest pitch", "deg", fw.pitch_min, fw.pitch_max)
+    beta_old = b.select(run, beta, b.clamp(beta_m, pmin, pmax, "PITCH_SAT"))
+    rmax = prm("rate_max", fw.pitch_rate_max, "pitch-rate limit", "deg/s", 0.0, fw.pitch_rate_max)
+    b.flag("RATE_SAT", "the pitch-reference rate hit +-rate_max (adaptation frozen)")
+    b.flag("CMD_SAT", "the pitch command was clamped to the position limits")
+    rho1 = b.add(rho_old, b.mul(tsp, a))
+    nrmax = b.neg(rmax)
+    rho2 = b.clamp(rho1, nrmax, rmax, "RATE_SAT")
+    beta1 = b.add(beta_old, b.mul(tsp, rho2))
+    beta2 = b.clamp(beta1, pmin, pmax, "PITCH_SAT")
+    above, below = b.gt(beta1, pmax), b.gt(pmin, beta1)
+    rho3 = b.select(above, b.select(b.gt(rho2, zero), zero, rho2),
+                    b.select(below, b.select(b.gt(zero, rho2), zero, rho2), rho2))
+    sat = b.or_(b.or_(b.gt(rho1, rmax), b.gt(nrmax, rho1)), b.or_(above, below))
+    inv_ts = prm("inv_ts", 1 / mpmath.mpf(ts), "1/Ts", "1/s")
+    a_eff = b.mul(b.sub(rho3, rho_old), inv_ts)
+    w0, xi = one_m(fw.actuator_freq), one_m(fw.actuator_damping)
+    k_rate = prm("act_k_rate", 2 * xi / w0, "2 xi / w0 (actuator inverse)", "s")
+    k_acc = prm("act_k_acc", 1 / w0**2, "1 / w0^2 (actuator inverse)", "s^2")
+    cmd0 = b.add(b.add(beta2, b.mul(k_rate, rho3)), b.mul(a_eff, k_acc))
+    cmd = b.clamp(cmd0, pmin, pmax, "CMD_SAT")
+    law.freeze_when(sat)
+
+    b.output("pitch_cmd", cmd, "deg", "collective blade-pitch command beta*")
+    b.output("u", u, "chain units", "u = u0 - uNN")
+    b.output("u0", law.u0, "chain units", "u0 = -l3 sgn(sw)")
+    b.output("unn", law.unn, "chain units", "uNN = w^T h")
+    b.output("e", e, "rpm", "composite error e = w_r - w_rd (1 - k_y w_y)")
+    for i in range(3):
+        b.output(f"sigma{i + 1}", sig[i], "chain units", f"sigma_{i + 1}")
+    b.output("psi_r", law.psi, "psi units", "psi_3 = dV0/dsigma_3")
+    b.output("beta_ref", beta2, "deg", "pitch reference after the limits")
+    b.update("started", b.const(1))
+    for i in range(3):
+        b.update(f"z{i}", zn[i])
+    b.update("rho", rho3)
+    b.update("beta_ref", beta2)
+    for name, op in law.updates.items():
+        b.update(name, op)
+    return b.p
+
+
+class _ChainWithGate:
+    """chain_law with the adaptation gate supplied after u is formed (it depends on u)."""
+
+    def __init__(self, b: Builder, d: object, spec: Spec, sigma: list[int]) -> None:
+        self.b, self.d, self.spec, self.sigma = b, d, spec, sigma
+        # build u without the adaptation: a throwaway gate is not possible in a hash-consed
+        # list, so the law is built once now, and the weight updates once the gate is known
+        r = chain_law(b, d, spec, sigma, adapt=None, build_updates=False)  # type: ignore[arg-type]
+        self.u, self.u0, self.unn, self.psi, self.h, self.g = r["u"], r["u0"], r["unn"], r["psi"], r["h"], r["g"]
+        self.updates: dict[str, int] = {}
+
+    def freeze_when(self, sat: int) -> None:
+        b = self.b
+        g = b.select(sat, b.const(0), self.g)
+        wl = b.param("weight_limit", 0, 0, 0, "", "")
+        self.updates = {f"w{j}": b.acc_add(f"w{j}", g, hj, wl, "W_SAT") for j, hj in enumerate(self.h, 1)}

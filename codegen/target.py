@@ -1,0 +1,133 @@
+"""The generated controller as a Python object: the bit-true reference or the compiled C.
+
+`GeneratedLaw(spec, fmt, impl)` steps one sample at a time with physical inputs (floats in
+the spec's units) and returns physical outputs; quantisation is explicit: f32 rounds to the
+nearest float, q rounds half up to the input's Q format (as a CAN codec with the same
+scaling would). `impl="c"` compiles the generated C into a shared library and calls it
+through ctypes: the same C a PLC runs. Both keep their state between steps; `raw_step`
+exposes the raw values for bit-for-bit comparisons.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .emit_c import FormatEmitter, render
+from .formats import q_layout
+from .ir import Program
+from .lower import program
+from .reference import Reference
+from .replay import C_FLAGS
+from .spec import Spec
+
+CT = {"double": ctypes.c_double, "float": ctypes.c_float, "int32_t": ctypes.c_int32,
+      "int64_t": ctypes.c_int64, "uint32_t": ctypes.c_uint32}
+BUILD_ROOT = Path("build") / "native"
+
+
+def _struct(name: str, members: list[Any]) -> type[ctypes.Structure]:
+    return type(name, (ctypes.Structure,), {"_fields_": [(m.name, CT[m.ctype]) for m in members]})
+
+
+def build_shared(spec: Spec, prog: Program, fmt: str, root: Path = BUILD_ROOT) -> Path:
+    """Generate and compile `<name>_<fmt>.c` into a shared library (cached by content)."""
+    texts = render(spec, prog, [fmt])
+    key = hashlib.sha256("".join(texts[k] for k in sorted(texts)).encode()).hexdigest()[:16]
+    d = root / f"{prog.name}_{fmt}_{key}"
+    lib = d / f"lib{prog.name}_{fmt}.so"
+    if lib.exists():
+        return lib
+    d.mkdir(parents=True, exist_ok=True)
+    for k, v in texts.items():
+        (d / k).write_text(v)
+    cmd = ["gcc", *C_FLAGS, "-fPIC", "-shared", "-I", str(d), str(d / f"{prog.name}_{fmt}.c"), "-o", str(lib)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"C build failed: {' '.join(cmd)}\n{res.stderr}")
+    return lib
+
+
+class GeneratedLaw:
+    def __init__(self, spec: Spec, fmt: str, impl: str = "python", prog: Program | None = None) -> None:
+        if impl not in ("python", "c"):
+            raise ValueError(f"impl must be 'python' or 'c' (got {impl!r})")
+        self.spec, self.fmt, self.impl = spec, fmt, impl
+        self.p = prog or program(spec)
+        self.em = FormatEmitter(self.p, fmt)
+        self.q = q_layout(self.p) if fmt == "q" else None
+        self.in_names = [v.name for v in self.p.inputs]
+        self.out_names = [v.name for v, _ in self.p.outputs] + ["flags"]
+        if impl == "python":
+            self.ref = Reference(self.p, fmt)
+            self.params = self.ref.default_params()
+            self.state = self.ref.init_state(1)
+        else:
+            self._load_c()
+
+    def _load_c(self) -> None:
+        lib = ctypes.CDLL(str(build_shared(self.spec, self.p, self.fmt)))
+        P, f = self.p.name, self.fmt
+        self.Params = _struct("Params", self.em.param_members())
+        self.State = _struct("State", self.em.state_members())
+        self.Input = _struct("Input", self.em.input_members())
+        self.Output = _struct("Output", self.em.output_members())
+        self.c_params = self.Params.in_dll(lib, f"{P}_default_params_{f}")
+        self.c_state, self.c_in, self.c_out = self.State(), self.Input(), self.Output()
+        self._step = getattr(lib, f"{P}_step_{f}")
+        self._step.restype = None
+        init = getattr(lib, f"{P}_init_{f}")
+        init.restype = ctypes.c_int
+        rc = init(ctypes.byref(self.c_params), ctypes.byref(self.c_state))
+        if rc != 0:
+            raise RuntimeError(f"{P}_init_{f} returned {rc}")
+        self._lib = lib
+
+    # ---------------------------------------------------------------- quantisation
+    def quantise(self, name: str, x: float) -> Any:
+        if self.fmt == "f64":
+            return float(x)
+        if self.fmt == "f32":
+            return np.float32(x)
+        assert self.q is not None
+        f = self.q.plan.var_frac[name]
+        return int(max(-(2**31), min(2**31 - 1, int(np.floor(x * 2.0**f + 0.5)))))
+
+    def dequantise(self, name: str, raw: Any) -> float:
+        if self.fmt != "q" or name == "flags":
+            return float(raw) if name != "flags" else int(raw)
+        assert self.q is not None
+        i = dict((v.name, i) for v, i in self.p.outputs)[name]
+        return float(raw) * 2.0 ** -self.q.plan.op_frac[i]
+
+    # ---------------------------------------------------------------- stepping
+    def raw_step(self, raw_inputs: dict[str, Any]) -> dict[str, Any]:
+        if self.impl == "python":
+            dt = {"f64": np.float64, "f32": np.float32, "q": np.int64}[self.fmt]
+            ins = {k: np.asarray([raw_inputs[k]], dtype=dt) for k in self.in_names}
+            out, self.state = self.ref.step(self.params, self.state, ins)
+            return {k: out[k][0] for k in self.out_names}
+        for k in self.in_names:
+            setattr(self.c_in, k, raw_inputs[k])
+        self._step(ctypes.byref(self.c_params), ctypes.byref(self.c_state), ctypes.byref(self.c_in), ctypes.byref(self.c_out))
+        return {k: getattr(self.c_out, k) for k in self.out_names}
+
+    def step(self, inputs: dict[str, float]) -> dict[str, float]:
+        raw = self.raw_step({k: self.quantise(k, inputs[k]) for k in self.in_names})
+        return {k: self.dequantise(k, v) for k, v in raw.items()}
+
+    def save_state(self) -> Any:
+        if self.impl == "python":
+            return {k: v.copy() for k, v in self.state.items()}
+        return bytes(self.c_state)
+
+    def load_state(self, saved: Any) -> None:
+        if self.impl == "python":
+            self.state = {k: v.copy() for k, v in saved.items()}
+        else:
+            ctypes.memmove(ctypes.byref(self.c_state), saved, ctypes.sizeof(self.c_state))
