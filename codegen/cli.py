@@ -14,11 +14,8 @@ from typing import Any, Callable, Sequence
 import sympy as sp
 
 from . import __version__
+from .errors import UserError
 from .spec import SpecError
-
-
-class UserError(Exception):
-    """A mistake in the user's input: printed as one line, exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):

@@ -83,8 +83,8 @@ class FormatEmitter:
             else:
                 out.append(Member(self.T, v.name, self._member_doc(v)))
                 if v.wide:
-                    out.append(Member(self.T, v.name + "_c", f"Kahan compensation of {v.name} (keeps increments "
-                                      "far below the weight's ulp)"))
+                    out.append(Member(self.T, v.name + "_c", f"Kahan compensation of {v.name} [{v.unit}], range "
+                                      "about one ulp of it (keeps increments far below the weight's ulp)"))
         return out
 
     def input_members(self) -> list[Member]:
@@ -98,7 +98,7 @@ class FormatEmitter:
                 f = self.q.plan.op_frac[i]
                 d += f", {_qfmt(f)} (raw = value * 2^{f}), range {self.q.plan.intervals[i].lo:.6g}..{self.q.plan.intervals[i].hi:.6g}"
             out.append(Member(self.T, v.name, d))
-        out.append(Member("uint32_t", "flags", f"limits hit in this step: {self.P.upper()}_FLAG_* bits"))
+        out.append(Member("uint32_t", "flags", f"limits hit in this step [bits]: {self.P.upper()}_FLAG_*"))
         return out
 
     def output_frac(self) -> dict[str, int]:

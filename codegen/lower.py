@@ -152,8 +152,15 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
         unn = t if unn is None else b.add(unn, t)
     assert unn is not None
     u = b.sub(u0, unn)
-    # dV0/dsigma_r: "psi" is eq. (39) typed from the recursion, "v0" the derivative of V0
-    dv = low(d.psi_r if c.dv_form == "psi" else d.dV0_dsigma_r)
+    # dV0/dsigma_r: "psi" is eq. (39) typed from the recursion, "v0" the derivative of V0;
+    # evaluated on sigma clamped to the RBF support (beyond it h ~ 0: the increment is nil)
+    b.flag("ADAPT_CLIP", "sigma outside +-sigma_clip in the adaptation path (h there is negligible)")
+    clip = b.param("sigma_clip", rb.sigma_clip, 0.0, rb.sigma_clip, "sigma units", "sigma clamp of the adaptation path")
+    nclip = b.neg(clip)
+    sig_c = [b.clamp(s, nclip, clip, "ADAPT_CLIP") for s in sigma]
+    low_c = ExprLowering(b, dict(zip(d.sigma, sig_c)), gains, gain_param_range)
+    dv = low_c(d.psi_r if c.dv_form == "psi" else d.dV0_dsigma_r)
+    psi_out = low(d.psi_r)
     pl = b.param("psi_limit", rb.psi_limit, 0.0, 2.0 * rb.psi_limit, "psi units", "clamp of dV0/dsigma_r in the adaptation")
     b.flag("PSI_SAT", "dV0/dsigma_r clamped to +-psi_limit in the adaptation")
     b.flag("W_SAT", "an RBFNN weight hit +-weight_limit")
@@ -165,7 +172,7 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
         g = b.select(adapt, g, b.const(0))
     wlp = b.param("weight_limit", wl, 0.0, wl, "control units", "projection bound of the weights")
     upd = {f"w{j}": b.acc_add(f"w{j}", g, hj, wlp, "W_SAT") for j, hj in enumerate(h, 1)} if build_updates else {}
-    return {"u": u, "u0": u0, "unn": unn, "psi": dv, "sw": sw, "h": h, "g": g,
+    return {"u": u, "u0": u0, "unn": unn, "psi": psi_out, "sw": sw, "h": h, "g": g,
             **{f"upd_{k}": v for k, v in upd.items()}}
 
 

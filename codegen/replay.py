@@ -141,7 +141,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli import UserError
+    from .errors import UserError
     from .generate import generate_files
     from .lower import program
 

@@ -60,6 +60,11 @@ class RbfnnSection:
         "psi units", "> 0",
         "clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q)",
     )
+    sigma_clip: float = _doc(
+        "sigma units", "> 0",
+        "the adaptation evaluates dV0/dsigma_r on sigma clamped to +-sigma_clip: outside the RBF "
+        "support h is negligible, and the clamp bounds psi_r's range so its Q format resolves it",
+    )
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,7 @@ def _plain(v: Any) -> Any:
 
 _DEFAULTS: dict[str, dict[str, Any]] = {
     "controller": {"dv_form": "psi"},
-    "rbfnn": {"weight_limit": 1000.0, "psi_limit": 1.0e6},
+    "rbfnn": {"weight_limit": 1000.0, "psi_limit": 1.0e6, "sigma_clip": 8.0},
     "fowt": {"diff_lambda": [1.1, 1.5, 2.0], "actuator_freq": 2 * math.pi, "actuator_damping": 0.7,
              "estimate_max": [40.0, 50.0, 500.0]},
 }
@@ -235,7 +240,8 @@ def parse(data: dict[str, Any], source: str = "<spec>") -> Spec:
     eta = ck.positive("rbfnn.eta", ck.number("rbfnn.eta", rb["eta"]), strict=False)
     wl = ck.positive("rbfnn.weight_limit", ck.number("rbfnn.weight_limit", rb["weight_limit"]))
     pl = ck.positive("rbfnn.psi_limit", ck.number("rbfnn.psi_limit", rb["psi_limit"]))
-    rbfnn = RbfnnSection(centers, widths, eta, wl, pl)
+    clip = ck.positive("rbfnn.sigma_clip", ck.number("rbfnn.sigma_clip", rb["sigma_clip"]))
+    rbfnn = RbfnnSection(centers, widths, eta, wl, pl, clip)
 
     ip = ck.keys("inputs", ck.table("inputs", data["inputs"]), InputsSection, set())
     smin = ck.vector("inputs.sigma_min", ip["sigma_min"], order, " (r)")

@@ -34,6 +34,17 @@ typedef struct {
     int (*step)(void *ctx, const sensors_t *s, float *pitch_cmd_deg, uint32_t *flags);
     float (*w_norm)(void *ctx); /**< adaptation norm |w| for CTRL_STATUS, may be NULL */
     void *ctx;
+    /** Called once before the main loop, may be NULL; nonzero: the ECU exits with status 1. */
+    int (*init)(void *ctx);
+    /**
+     * Preferred over step() when not NULL: the command already as the PITCH_CMD raw value
+     * (deg, Q.16), rounded by the binding with the DBC rule (round half up), so that f64
+     * outputs need not pass through float. Returns nonzero for "no command" (e.g. NaN); the
+     * ECU clamps the raw value to -5..95 deg.
+     */
+    int (*step_q16)(void *ctx, const sensors_t *s, int32_t *pitch_cmd_q16, uint32_t *flags);
+    /** Preferred over w_norm() when not NULL: |w| as the W_NORM raw value (Q.12, saturated). */
+    uint32_t (*w_norm_q12)(void *ctx);
 } ecu_controller_t;
 
 /** The controller the ECU program runs; defined by the binding file linked with ecu_main.c. */

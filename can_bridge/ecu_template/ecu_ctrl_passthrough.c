@@ -15,4 +15,7 @@ static int passthrough_step(void *ctx, const sensors_t *s, float *pitch_cmd_deg,
     return 0;
 }
 
-const ecu_controller_t ECU_CONTROLLER = { passthrough_step, NULL, NULL };
+const ecu_controller_t ECU_CONTROLLER = {
+    .step = passthrough_step, .w_norm = NULL, .ctx = NULL,
+    .init = NULL, .step_q16 = NULL, .w_norm_q12 = NULL,
+};

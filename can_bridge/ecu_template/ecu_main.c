@@ -2,7 +2,7 @@
  * ecu_main.c - standalone pitch-controller ECU on SocketCAN (hand-written main loop).
  *
  *   ecu [-i IFACE] [-p PERIOD_MS] [-T TIMEOUT_MS] [-H HOLD_MS] [-r RATE_DPS] [-R RECOVER_N]
- *       [-d DURATION_MS]
+ *       [-d DURATION_MS] [-w]
  *
  * Per complete, good sensor sample (SENSORS_A + SENSORS_B with the same SEQ): call the bound
  * controller (ecu_ctrl.h), send PITCH_CMD (SEQ echoed) and CTRL_STATUS. HEARTBEAT_ECU every
@@ -20,7 +20,13 @@
  *    PITCH_CMD + CTRL_STATUS goes out every tick (SEQ = last good SEQ);
  *  - RECOVER_N [3] consecutive good samples return it to NORMAL; until then each good sample
  *    is answered with the fallback command so a lockstep simulator never waits.
- * Exits after DURATION_MS (0 = run until SIGINT/SIGTERM) and prints a summary line.
+ *  - with -w the watchdog is armed by the first good sample: until then (INIT) no timeout,
+ *    so a simulator that starts late is not met by a feathered rotor (SIL start-up).
+ * Exits after DURATION_MS (0 = run until SIGINT/SIGTERM) and prints a summary line
+ * (cmds = PITCH_CMD frames written, for the frame accounting of the SIL).
+ *
+ * The controller binding (ecu_ctrl.h) may hand over the command as the PITCH_CMD raw value
+ * (step_q16): the generated controller bindings do, so f64 outputs never pass through float.
  */
 #define _DEFAULT_SOURCE
 #include <errno.h>
@@ -54,6 +60,7 @@ typedef struct {
     int64_t period_ms, timeout_ms, hold_ms, duration_ms;
     int32_t ramp_step_q16; /* per tick */
     unsigned recover_n;
+    int wait_first;        /* -w: watchdog armed by the first good sample */
 } ecu_cfg_t;
 
 typedef struct {
@@ -71,7 +78,7 @@ typedef struct {
     struct fowt_can_sensors_a_t a;
     int have_a;
     uint8_t alive_cmd, alive_status, alive_hb;
-    unsigned long rx, tx, samples, bad;
+    unsigned long rx, tx, samples, bad, tx_cmd;
 } ecu_t;
 
 static volatile sig_atomic_t stop_flag;
@@ -117,9 +124,10 @@ static void send_command_and_status(ecu_t *e)
     cmd.seq = e->last_seq;
     cmd.mode = (uint8_t)e->mode;
     cmd.pitch_cmd = e->cmd_q16;
-    if (fowt_can_pitch_cmd_pack(buf, &cmd, sizeof buf) == (int)sizeof buf) {
-        (void)send_frame(e, FOWT_CAN_PITCH_CMD_FRAME_ID, buf, sizeof buf,
-                         FOWT_CAN_PITCH_CMD_DATA_ID, &e->alive_cmd);
+    if (fowt_can_pitch_cmd_pack(buf, &cmd, sizeof buf) == (int)sizeof buf &&
+        send_frame(e, FOWT_CAN_PITCH_CMD_FRAME_ID, buf, sizeof buf,
+                   FOWT_CAN_PITCH_CMD_DATA_ID, &e->alive_cmd) == 0) {
+        e->tx_cmd++;
     }
     (void)fowt_can_ctrl_status_init(&st);
     st.mode = (uint8_t)e->mode;
@@ -130,11 +138,16 @@ static void send_command_and_status(ecu_t *e)
     st.fault_stale = (uint8_t)((e->faults & F_STALE) != 0);
     st.fault_out_of_range = (uint8_t)((e->faults & F_RANGE) != 0);
     st.ctrl_flags = (uint16_t)(e->flags & 0xFFFFu);
-    if (ECU_CONTROLLER.w_norm != NULL) {
-        w = ECU_CONTROLLER.w_norm(ECU_CONTROLLER.ctx);
+    if (ECU_CONTROLLER.w_norm_q12 != NULL) {
+        uint32_t wq = ECU_CONTROLLER.w_norm_q12(ECU_CONTROLLER.ctx);
+        st.w_norm = (wq < 0xFFFFFFu) ? wq : 0xFFFFFFu;
+    } else {
+        if (ECU_CONTROLLER.w_norm != NULL) {
+            w = ECU_CONTROLLER.w_norm(ECU_CONTROLLER.ctx);
+        }
+        /* |w| saturates at the DBC maximum instead of wrapping */
+        st.w_norm = (w > 0.0f) ? ((w < 4095.99f) ? (uint32_t)(w * 4096.0f) : 0xFFFFFFu) : 0u;
     }
-    /* |w| saturates at the DBC maximum instead of wrapping */
-    st.w_norm = (w > 0.0f) ? ((w < 4095.99f) ? (uint32_t)(w * 4096.0f) : 0xFFFFFFu) : 0u;
     if (fowt_can_ctrl_status_pack(buf, &st, sizeof buf) == (int)sizeof buf) {
         (void)send_frame(e, FOWT_CAN_CTRL_STATUS_FRAME_ID, buf, sizeof buf,
                          FOWT_CAN_CTRL_STATUS_DATA_ID, &e->alive_status);
@@ -187,11 +200,35 @@ static int32_t to_cmd_q16(float deg)
     return (int32_t)raw;
 }
 
+static int32_t clamp_cmd_q16(int32_t raw)
+{
+    return (raw < CMD_MIN_Q16) ? CMD_MIN_Q16 : ((raw > CMD_MAX_Q16) ? CMD_MAX_Q16 : raw);
+}
+
+/* Run the bound controller: 0 and the PITCH_CMD raw value, or nonzero (no usable command). */
+static int run_step(const sensors_t *s, int32_t *cmd_q16, uint32_t *flags)
+{
+    float cmd = 0.0f;
+
+    if (ECU_CONTROLLER.step_q16 != NULL) {
+        if (ECU_CONTROLLER.step_q16(ECU_CONTROLLER.ctx, s, cmd_q16, flags) != 0) {
+            return -1;
+        }
+        *cmd_q16 = clamp_cmd_q16(*cmd_q16);
+        return 0;
+    }
+    if (ECU_CONTROLLER.step(ECU_CONTROLLER.ctx, s, &cmd, flags) != 0 || isnan(cmd)) {
+        return -1;
+    }
+    *cmd_q16 = to_cmd_q16(cmd);
+    return 0;
+}
+
 static void good_sample(ecu_t *e, const struct fowt_can_sensors_b_t *b, int64_t t,
                         const ecu_cfg_t *cfg)
 {
     sensors_t s;
-    float cmd = 0.0f;
+    int32_t cmd_q16 = 0;
     uint32_t flags = 0u;
 
     s.seq = b->seq;
@@ -203,7 +240,7 @@ static void good_sample(ecu_t *e, const struct fowt_can_sensors_b_t *b, int64_t 
     s.platform_pitch_rate_dps = (float)s.platform_pitch_rate_q14 / 16384.0f;
     s.platform_pitch_deg = (float)s.platform_pitch_q14 / 16384.0f;
     s.blade_pitch_deg = (float)s.blade_pitch_q12 / 4096.0f;
-    if (ECU_CONTROLLER.step(ECU_CONTROLLER.ctx, &s, &cmd, &flags) != 0 || isnan(cmd)) {
+    if (run_step(&s, &cmd_q16, &flags) != 0) {
         bad_sample(e, F_RANGE, t);
         return;
     }
@@ -215,7 +252,7 @@ static void good_sample(ecu_t *e, const struct fowt_can_sensors_b_t *b, int64_t 
     if (e->mode == M_NORMAL || e->mode == M_INIT || ++e->good_run >= cfg->recover_n) {
         e->mode = M_NORMAL;
         e->good_run = 0u;
-        e->cmd_q16 = to_cmd_q16(cmd);
+        e->cmd_q16 = cmd_q16;
     }
     send_command_and_status(e);
 }
@@ -269,7 +306,8 @@ static void on_frame(ecu_t *e, const struct can_frame *f, int64_t t, const ecu_c
 
 static void on_tick(ecu_t *e, int64_t t, const ecu_cfg_t *cfg)
 {
-    if ((e->mode == M_NORMAL || e->mode == M_INIT) && t - e->last_good_ms > cfg->timeout_ms) {
+    if ((e->mode == M_NORMAL || (e->mode == M_INIT && !cfg->wait_first)) &&
+        t - e->last_good_ms > cfg->timeout_ms) {
         e->faults |= F_TIMEOUT;
         enter_hold(e, t);
     }
@@ -335,13 +373,13 @@ static int open_socket(const char *ifname)
 int main(int argc, char **argv)
 {
     const char *ifname = "vcan0";
-    ecu_cfg_t cfg = { 10, 200, 500, 0, 0, 3u };
+    ecu_cfg_t cfg = { 10, 200, 500, 0, 0, 3u, 0 };
     double rate_dps = 8.0;
     ecu_t e;
     int opt;
     int64_t t0, next_tick, next_hb;
 
-    while ((opt = getopt(argc, argv, "i:p:T:H:r:R:d:")) != -1) {
+    while ((opt = getopt(argc, argv, "i:p:T:H:r:R:d:w")) != -1) {
         switch (opt) {
         case 'i': ifname = optarg; break;
         case 'p': cfg.period_ms = atoll(optarg); break;
@@ -350,9 +388,10 @@ int main(int argc, char **argv)
         case 'r': rate_dps = atof(optarg); break;
         case 'R': cfg.recover_n = (unsigned)atoi(optarg); break;
         case 'd': cfg.duration_ms = atoll(optarg); break;
+        case 'w': cfg.wait_first = 1; break;
         default:
             fprintf(stderr, "usage: ecu [-i IFACE] [-p PERIOD_MS] [-T TIMEOUT_MS] [-H HOLD_MS]"
-                            " [-r RATE_DPS] [-R RECOVER_N] [-d DURATION_MS]\n");
+                            " [-r RATE_DPS] [-R RECOVER_N] [-d DURATION_MS] [-w]\n");
             return 2;
         }
     }
@@ -365,6 +404,10 @@ int main(int argc, char **argv)
     memset(&e, 0, sizeof e);
     e.mode = M_INIT;
     e.cmd_q16 = SAFE_Q16;
+    if (ECU_CONTROLLER.init != NULL && ECU_CONTROLLER.init(ECU_CONTROLLER.ctx) != 0) {
+        fprintf(stderr, "ecu: controller init failed\n");
+        return 1;
+    }
     e.sock = open_socket(ifname);
     if (e.sock < 0) {
         return 1;
@@ -402,8 +445,8 @@ int main(int argc, char **argv)
             next_hb = t + 100;
         }
     }
-    printf("ecu: rx=%lu tx=%lu samples=%lu bad=%lu mode=%d\n", e.rx, e.tx, e.samples, e.bad,
-           e.mode);
+    printf("ecu: rx=%lu tx=%lu samples=%lu bad=%lu mode=%d cmds=%lu\n", e.rx, e.tx, e.samples,
+           e.bad, e.mode, e.tx_cmd);
     close(e.sock);
     return 0;
 }
