@@ -18,8 +18,9 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml tools/apt_install.sh
 	@tools/apt_install.sh $(APT_PKGS)
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
-	@$(PY) -m pip install -q --upgrade pip >/dev/null
-	@$(PY) -m pip install -q -e '.[test,lint]'
+	@$(PY) -m pip install -q --upgrade pip >$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
+	@echo "setup: installing the project and its test tools into $(VENV)"
+	@$(PY) -m pip install -q -e '.[test,lint]' >>$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
 	@touch $(STAMP)
 
 gen: setup
