@@ -252,6 +252,15 @@ class FaultInjector:
         """Frames still held (delayed or waiting to be reordered)."""
         return len(self._delayed) + (self._held is not None)
 
+    def pending_frames(self) -> list[can.Message]:
+        """The frames still held (delayed, then the one waiting to be reordered), for accounting."""
+        held = [] if self._held is None else [self._held]
+        return [f for _, _, f in sorted(self._delayed)] + held
+
+    def count(self, kind: str, arbitration_id: int) -> int:
+        """How many events of ``kind`` concerned frames with ``arbitration_id``."""
+        return sum(1 for e in self.events if e.kind == kind and e.arbitration_id == arbitration_id)
+
 
 class FaultyBus(can.BusABC):
     """A bus wrapper that applies :class:`FaultInjector` to everything sent through it.

@@ -139,11 +139,12 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
             sq = b.mul(diff, diff)
             d2 = sq if d2 is None else b.add(d2, sq)
         assert d2 is not None
-        k = mpmath.mpf(1) / (2 * mpmath.mpf(rj) ** 2)
-        kp = b.param(f"k{j}", k, 0.0, 2.0 * float(k), "1/sigma^2", f"1/(2 r_{j}^2), r_{j} = {rj:g}")
+        # the exponent's sign is folded into the parameter: one op less per neuron
+        k = -mpmath.mpf(1) / (2 * mpmath.mpf(rj) ** 2)
+        kp = b.param(f"k{j}", k, 2.0 * float(k), 0.0, "1/sigma^2", f"-1/(2 r_{j}^2), r_{j} = {rj:g}")
         sc = mpmath.mpf(1) / (mpmath.sqrt(2 * mpmath.pi) * rj)
         sp_ = b.param(f"s{j}", sc, 0.0, 2.0 * float(sc), "-", f"1/(sqrt(2 pi) r_{j})")
-        h.append(b.mul(b.exp(b.neg(b.mul(d2, kp))), sp_))
+        h.append(b.mul(b.exp(b.mul(d2, kp)), sp_))
     wl = rb.weight_limit
     ws = [b.state(f"w{j}", 0.0, -wl, wl, "control units", f"RBFNN weight w_{j}", wide=True) for j in range(1, len(h) + 1)]
     unn: int | None = None

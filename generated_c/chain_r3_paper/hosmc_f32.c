@@ -20,27 +20,27 @@ const hosmc_params_f32_t hosmc_default_params_f32 = {
     .c1_1 = -0x1.0000000000000p+0f,
     .c1_2 = -0x1.0000000000000p+0f,
     .c1_3 = -0x1.0000000000000p+0f,
-    .k1 = 0x1.0000000000000p-1f,
+    .k1 = -0x1.0000000000000p-1f,
     .s1 = 0x1.9884540000000p-2f,
     .c2_1 = -0x1.0000000000000p-1f,
     .c2_2 = -0x1.0000000000000p-1f,
     .c2_3 = -0x1.0000000000000p-1f,
-    .k2 = 0x1.0000000000000p-1f,
+    .k2 = -0x1.0000000000000p-1f,
     .s2 = 0x1.9884540000000p-2f,
     .c3_1 = 0x0p+0f,
     .c3_2 = 0x0p+0f,
     .c3_3 = 0x0p+0f,
-    .k3 = 0x1.0000000000000p-1f,
+    .k3 = -0x1.0000000000000p-1f,
     .s3 = 0x1.9884540000000p-2f,
     .c4_1 = 0x1.0000000000000p-1f,
     .c4_2 = 0x1.0000000000000p-1f,
     .c4_3 = 0x1.0000000000000p-1f,
-    .k4 = 0x1.0000000000000p-1f,
+    .k4 = -0x1.0000000000000p-1f,
     .s4 = 0x1.9884540000000p-2f,
     .c5_1 = 0x1.0000000000000p+0f,
     .c5_2 = 0x1.0000000000000p+0f,
     .c5_3 = 0x1.0000000000000p+0f,
-    .k5 = 0x1.0000000000000p-1f,
+    .k5 = -0x1.0000000000000p-1f,
     .s5 = 0x1.9884540000000p-2f,
     .sigma_clip = 0x1.0000000000000p+3f,
     .l2_pow_4 = 0x1.4400000000000p+2f,
@@ -87,7 +87,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     if (!(p->c1_3 >= -0x1.8000000000000p+1f && p->c1_3 <= 0x1.0000000000000p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 5;
     }
-    if (!(p->k1 >= 0x0p+0f && p->k1 <= 0x1.0000000000000p+0f)) {
+    if (!(p->k1 >= -0x1.0000000000000p+0f && p->k1 <= 0x0p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 6;
     }
     if (!(p->s1 >= 0x0p+0f && p->s1 <= 0x1.9884540000000p-1f)) {
@@ -102,7 +102,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     if (!(p->c2_3 >= -0x1.0000000000000p+1f && p->c2_3 <= 0x1.0000000000000p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 10;
     }
-    if (!(p->k2 >= 0x0p+0f && p->k2 <= 0x1.0000000000000p+0f)) {
+    if (!(p->k2 >= -0x1.0000000000000p+0f && p->k2 <= 0x0p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 11;
     }
     if (!(p->s2 >= 0x0p+0f && p->s2 <= 0x1.9884540000000p-1f)) {
@@ -117,7 +117,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     if (!(p->c3_3 >= -0x1.0000000000000p+0f && p->c3_3 <= 0x1.0000000000000p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 15;
     }
-    if (!(p->k3 >= 0x0p+0f && p->k3 <= 0x1.0000000000000p+0f)) {
+    if (!(p->k3 >= -0x1.0000000000000p+0f && p->k3 <= 0x0p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 16;
     }
     if (!(p->s3 >= 0x0p+0f && p->s3 <= 0x1.9884540000000p-1f)) {
@@ -132,7 +132,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     if (!(p->c4_3 >= -0x1.0000000000000p+0f && p->c4_3 <= 0x1.0000000000000p+1f)) {
         return HOSMC_ERR_PARAM_BASE - 20;
     }
-    if (!(p->k4 >= 0x0p+0f && p->k4 <= 0x1.0000000000000p+0f)) {
+    if (!(p->k4 >= -0x1.0000000000000p+0f && p->k4 <= 0x0p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 21;
     }
     if (!(p->s4 >= 0x0p+0f && p->s4 <= 0x1.9884540000000p-1f)) {
@@ -147,7 +147,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     if (!(p->c5_3 >= -0x1.0000000000000p+0f && p->c5_3 <= 0x1.8000000000000p+1f)) {
         return HOSMC_ERR_PARAM_BASE - 25;
     }
-    if (!(p->k5 >= 0x0p+0f && p->k5 <= 0x1.0000000000000p+0f)) {
+    if (!(p->k5 >= -0x1.0000000000000p+0f && p->k5 <= 0x0p+0f)) {
         return HOSMC_ERR_PARAM_BASE - 26;
     }
     if (!(p->s5 >= 0x0p+0f && p->s5 <= 0x1.9884540000000p-1f)) {
@@ -176,7 +176,7 @@ void hosmc_step_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s,
                       const hosmc_input_f32_t *in, hosmc_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (121) */
+    /* Intermediate terms (116) */
     const float t4 = in->sigma1 * p->l1_pow_3_2;
     const float t5 = (in->sigma2 < 0x0p+0f) ? -in->sigma2 : in->sigma2;
     const float t6 = hosmc_rt_sqrt_f32(t5);
@@ -197,151 +197,146 @@ void hosmc_step_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s,
     const float t26 = t25 * t25;
     const float t27 = t23 + t26;
     const float t30 = t27 * p->k1;
-    const float t31 = -t30;
-    const float t32 = hosmc_rt_exp_f32(t31);
-    const float t33 = t32 * p->s1;
-    const float t35 = in->sigma1 - p->c2_1;
-    const float t36 = t35 * t35;
-    const float t38 = in->sigma2 - p->c2_2;
-    const float t39 = t38 * t38;
-    const float t40 = t36 + t39;
-    const float t42 = in->sigma3 - p->c2_3;
-    const float t43 = t42 * t42;
-    const float t44 = t40 + t43;
-    const float t47 = t44 * p->k2;
-    const float t48 = -t47;
-    const float t49 = hosmc_rt_exp_f32(t48);
-    const float t50 = t49 * p->s2;
-    const float t52 = in->sigma1 - p->c3_1;
-    const float t53 = t52 * t52;
-    const float t55 = in->sigma2 - p->c3_2;
-    const float t56 = t55 * t55;
-    const float t57 = t53 + t56;
-    const float t59 = in->sigma3 - p->c3_3;
-    const float t60 = t59 * t59;
-    const float t61 = t57 + t60;
-    const float t64 = t61 * p->k3;
-    const float t65 = -t64;
-    const float t66 = hosmc_rt_exp_f32(t65);
-    const float t67 = t66 * p->s3;
-    const float t69 = in->sigma1 - p->c4_1;
+    const float t31 = hosmc_rt_exp_f32(t30);
+    const float t32 = t31 * p->s1;
+    const float t34 = in->sigma1 - p->c2_1;
+    const float t35 = t34 * t34;
+    const float t37 = in->sigma2 - p->c2_2;
+    const float t38 = t37 * t37;
+    const float t39 = t35 + t38;
+    const float t41 = in->sigma3 - p->c2_3;
+    const float t42 = t41 * t41;
+    const float t43 = t39 + t42;
+    const float t46 = t43 * p->k2;
+    const float t47 = hosmc_rt_exp_f32(t46);
+    const float t48 = t47 * p->s2;
+    const float t50 = in->sigma1 - p->c3_1;
+    const float t51 = t50 * t50;
+    const float t53 = in->sigma2 - p->c3_2;
+    const float t54 = t53 * t53;
+    const float t55 = t51 + t54;
+    const float t57 = in->sigma3 - p->c3_3;
+    const float t58 = t57 * t57;
+    const float t59 = t55 + t58;
+    const float t62 = t59 * p->k3;
+    const float t63 = hosmc_rt_exp_f32(t62);
+    const float t64 = t63 * p->s3;
+    const float t66 = in->sigma1 - p->c4_1;
+    const float t67 = t66 * t66;
+    const float t69 = in->sigma2 - p->c4_2;
     const float t70 = t69 * t69;
-    const float t72 = in->sigma2 - p->c4_2;
-    const float t73 = t72 * t72;
-    const float t74 = t70 + t73;
-    const float t76 = in->sigma3 - p->c4_3;
-    const float t77 = t76 * t76;
-    const float t78 = t74 + t77;
-    const float t81 = t78 * p->k4;
-    const float t82 = -t81;
-    const float t83 = hosmc_rt_exp_f32(t82);
-    const float t84 = t83 * p->s4;
-    const float t86 = in->sigma1 - p->c5_1;
-    const float t87 = t86 * t86;
-    const float t89 = in->sigma2 - p->c5_2;
+    const float t71 = t67 + t70;
+    const float t73 = in->sigma3 - p->c4_3;
+    const float t74 = t73 * t73;
+    const float t75 = t71 + t74;
+    const float t78 = t75 * p->k4;
+    const float t79 = hosmc_rt_exp_f32(t78);
+    const float t80 = t79 * p->s4;
+    const float t82 = in->sigma1 - p->c5_1;
+    const float t83 = t82 * t82;
+    const float t85 = in->sigma2 - p->c5_2;
+    const float t86 = t85 * t85;
+    const float t87 = t83 + t86;
+    const float t89 = in->sigma3 - p->c5_3;
     const float t90 = t89 * t89;
     const float t91 = t87 + t90;
-    const float t93 = in->sigma3 - p->c5_3;
-    const float t94 = t93 * t93;
-    const float t95 = t91 + t94;
-    const float t98 = t95 * p->k5;
-    const float t99 = -t98;
-    const float t100 = hosmc_rt_exp_f32(t99);
-    const float t101 = t100 * p->s5;
-    const float t107 = s->w1 * t33;
-    const float t108 = s->w2 * t50;
-    const float t109 = t107 + t108;
-    const float t110 = s->w3 * t67;
-    const float t111 = t109 + t110;
-    const float t112 = s->w4 * t84;
-    const float t113 = t111 + t112;
-    const float t114 = s->w5 * t101;
-    const float t115 = t113 + t114;
-    const float t116 = t16 - t115;
-    const float t118 = -p->sigma_clip;
-    float t119;
-    if (in->sigma1 < t118) { t119 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma1 > p->sigma_clip) { t119 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t119 = in->sigma1; }
-    float t120;
-    if (in->sigma2 < t118) { t120 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma2 > p->sigma_clip) { t120 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t120 = in->sigma2; }
-    float t121;
-    if (in->sigma3 < t118) { t121 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma3 > p->sigma_clip) { t121 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t121 = in->sigma3; }
-    const float t122 = t119 * p->l1_pow_3_2;
-    const float t123 = (t120 < 0x0p+0f) ? -t120 : t120;
-    const float t124 = hosmc_rt_sqrt_f32(t123);
-    const float t125 = t120 * t124;
-    const float t126 = t122 + t125;
-    const float t127 = (t126 < 0x0p+0f) ? -t126 : t126;
-    const float t128 = hosmc_rt_cbrt_f32(t127);
-    const float t129 = t126 * t128;
-    const float t131 = t129 * p->l2_pow_4;
-    const float t132 = t121 * t121;
-    const float t133 = t132 * t121;
-    const float t134 = (t121 < 0x0p+0f) ? -t121 : t121;
-    const float t135 = t133 * t134;
-    const float t136 = t131 + t135;
-    const float t137 = (t8 < 0x0p+0f) ? -t8 : t8;
-    const float t138 = hosmc_rt_cbrt_f32(t137);
-    const float t139 = t8 * t138;
-    const float t140 = t139 * p->l2_pow_4;
-    const float t141 = in->sigma3 * in->sigma3;
-    const float t142 = t141 * in->sigma3;
-    const float t143 = (in->sigma3 < 0x0p+0f) ? -in->sigma3 : in->sigma3;
-    const float t144 = t142 * t143;
-    const float t145 = t140 + t144;
-    const float t147 = -p->psi_limit;
-    float t148;
-    if (t136 < t147) { t148 = t147; flags |= HOSMC_FLAG_PSI_SAT; }
-    else if (t136 > p->psi_limit) { t148 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
-    else { t148 = t136; }
-    const float t150 = p->eta_ts * t148;
-    const float t152_y = t150 * t33 - s->w1_c;
-    float t152 = s->w1 + t152_y;
-    float t152_c = (t152 - s->w1) - t152_y;
-    if (t152 > p->weight_limit) { t152 = p->weight_limit; t152_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t152 < -p->weight_limit) { t152 = -p->weight_limit; t152_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t153_y = t150 * t50 - s->w2_c;
-    float t153 = s->w2 + t153_y;
-    float t153_c = (t153 - s->w2) - t153_y;
-    if (t153 > p->weight_limit) { t153 = p->weight_limit; t153_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t153 < -p->weight_limit) { t153 = -p->weight_limit; t153_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t154_y = t150 * t67 - s->w3_c;
-    float t154 = s->w3 + t154_y;
-    float t154_c = (t154 - s->w3) - t154_y;
-    if (t154 > p->weight_limit) { t154 = p->weight_limit; t154_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t154 < -p->weight_limit) { t154 = -p->weight_limit; t154_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t155_y = t150 * t84 - s->w4_c;
-    float t155 = s->w4 + t155_y;
-    float t155_c = (t155 - s->w4) - t155_y;
-    if (t155 > p->weight_limit) { t155 = p->weight_limit; t155_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t155 < -p->weight_limit) { t155 = -p->weight_limit; t155_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t156_y = t150 * t101 - s->w5_c;
-    float t156 = s->w5 + t156_y;
-    float t156_c = (t156 - s->w5) - t156_y;
-    if (t156 > p->weight_limit) { t156 = p->weight_limit; t156_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t156 < -p->weight_limit) { t156 = -p->weight_limit; t156_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t94 = t91 * p->k5;
+    const float t95 = hosmc_rt_exp_f32(t94);
+    const float t96 = t95 * p->s5;
+    const float t102 = s->w1 * t32;
+    const float t103 = s->w2 * t48;
+    const float t104 = t102 + t103;
+    const float t105 = s->w3 * t64;
+    const float t106 = t104 + t105;
+    const float t107 = s->w4 * t80;
+    const float t108 = t106 + t107;
+    const float t109 = s->w5 * t96;
+    const float t110 = t108 + t109;
+    const float t111 = t16 - t110;
+    const float t113 = -p->sigma_clip;
+    float t114;
+    if (in->sigma1 < t113) { t114 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma1 > p->sigma_clip) { t114 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t114 = in->sigma1; }
+    float t115;
+    if (in->sigma2 < t113) { t115 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma2 > p->sigma_clip) { t115 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t115 = in->sigma2; }
+    float t116;
+    if (in->sigma3 < t113) { t116 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma3 > p->sigma_clip) { t116 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t116 = in->sigma3; }
+    const float t117 = t114 * p->l1_pow_3_2;
+    const float t118 = (t115 < 0x0p+0f) ? -t115 : t115;
+    const float t119 = hosmc_rt_sqrt_f32(t118);
+    const float t120 = t115 * t119;
+    const float t121 = t117 + t120;
+    const float t122 = (t121 < 0x0p+0f) ? -t121 : t121;
+    const float t123 = hosmc_rt_cbrt_f32(t122);
+    const float t124 = t121 * t123;
+    const float t126 = t124 * p->l2_pow_4;
+    const float t127 = t116 * t116;
+    const float t128 = t127 * t116;
+    const float t129 = (t116 < 0x0p+0f) ? -t116 : t116;
+    const float t130 = t128 * t129;
+    const float t131 = t126 + t130;
+    const float t132 = (t8 < 0x0p+0f) ? -t8 : t8;
+    const float t133 = hosmc_rt_cbrt_f32(t132);
+    const float t134 = t8 * t133;
+    const float t135 = t134 * p->l2_pow_4;
+    const float t136 = in->sigma3 * in->sigma3;
+    const float t137 = t136 * in->sigma3;
+    const float t138 = (in->sigma3 < 0x0p+0f) ? -in->sigma3 : in->sigma3;
+    const float t139 = t137 * t138;
+    const float t140 = t135 + t139;
+    const float t142 = -p->psi_limit;
+    float t143;
+    if (t131 < t142) { t143 = t142; flags |= HOSMC_FLAG_PSI_SAT; }
+    else if (t131 > p->psi_limit) { t143 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
+    else { t143 = t131; }
+    const float t145 = p->eta_ts * t143;
+    const float t147_y = t145 * t32 - s->w1_c;
+    float t147 = s->w1 + t147_y;
+    float t147_c = (t147 - s->w1) - t147_y;
+    if (t147 > p->weight_limit) { t147 = p->weight_limit; t147_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t147 < -p->weight_limit) { t147 = -p->weight_limit; t147_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t148_y = t145 * t48 - s->w2_c;
+    float t148 = s->w2 + t148_y;
+    float t148_c = (t148 - s->w2) - t148_y;
+    if (t148 > p->weight_limit) { t148 = p->weight_limit; t148_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t148 < -p->weight_limit) { t148 = -p->weight_limit; t148_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t149_y = t145 * t64 - s->w3_c;
+    float t149 = s->w3 + t149_y;
+    float t149_c = (t149 - s->w3) - t149_y;
+    if (t149 > p->weight_limit) { t149 = p->weight_limit; t149_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t149 < -p->weight_limit) { t149 = -p->weight_limit; t149_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t150_y = t145 * t80 - s->w4_c;
+    float t150 = s->w4 + t150_y;
+    float t150_c = (t150 - s->w4) - t150_y;
+    if (t150 > p->weight_limit) { t150 = p->weight_limit; t150_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t150 < -p->weight_limit) { t150 = -p->weight_limit; t150_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t151_y = t145 * t96 - s->w5_c;
+    float t151 = s->w5 + t151_y;
+    float t151_c = (t151 - s->w5) - t151_y;
+    if (t151 > p->weight_limit) { t151 = p->weight_limit; t151_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t151 < -p->weight_limit) { t151 = -p->weight_limit; t151_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t116;
+    out->u = t111;
     out->u0 = t16;
-    out->unn = t115;
-    out->psi_r = t145;
+    out->unn = t110;
+    out->psi_r = t140;
     out->sw = t12;
     /* State update */
-    s->w1 = t152;
-    s->w1_c = t152_c;
-    s->w2 = t153;
-    s->w2_c = t153_c;
-    s->w3 = t154;
-    s->w3_c = t154_c;
-    s->w4 = t155;
-    s->w4_c = t155_c;
-    s->w5 = t156;
-    s->w5_c = t156_c;
+    s->w1 = t147;
+    s->w1_c = t147_c;
+    s->w2 = t148;
+    s->w2_c = t148_c;
+    s->w3 = t149;
+    s->w3_c = t149_c;
+    s->w4 = t150;
+    s->w4_c = t150_c;
+    s->w5 = t151;
+    s->w5_c = t151_c;
     out->flags = flags;
     (void)p;
     (void)in;

@@ -20,27 +20,27 @@ const hosmc_params_f64_t hosmc_default_params_f64 = {
     .c1_1 = -0x1.0000000000000p+0,
     .c1_2 = -0x1.0000000000000p+0,
     .c1_3 = -0x1.0000000000000p+0,
-    .k1 = 0x1.0000000000000p-1,
+    .k1 = -0x1.0000000000000p-1,
     .s1 = 0x1.9884533d43651p-2,
     .c2_1 = -0x1.0000000000000p-1,
     .c2_2 = -0x1.0000000000000p-1,
     .c2_3 = -0x1.0000000000000p-1,
-    .k2 = 0x1.0000000000000p-1,
+    .k2 = -0x1.0000000000000p-1,
     .s2 = 0x1.9884533d43651p-2,
     .c3_1 = 0x0p+0,
     .c3_2 = 0x0p+0,
     .c3_3 = 0x0p+0,
-    .k3 = 0x1.0000000000000p-1,
+    .k3 = -0x1.0000000000000p-1,
     .s3 = 0x1.9884533d43651p-2,
     .c4_1 = 0x1.0000000000000p-1,
     .c4_2 = 0x1.0000000000000p-1,
     .c4_3 = 0x1.0000000000000p-1,
-    .k4 = 0x1.0000000000000p-1,
+    .k4 = -0x1.0000000000000p-1,
     .s4 = 0x1.9884533d43651p-2,
     .c5_1 = 0x1.0000000000000p+0,
     .c5_2 = 0x1.0000000000000p+0,
     .c5_3 = 0x1.0000000000000p+0,
-    .k5 = 0x1.0000000000000p-1,
+    .k5 = -0x1.0000000000000p-1,
     .s5 = 0x1.9884533d43651p-2,
     .sigma_clip = 0x1.0000000000000p+3,
     .l2_pow_4 = 0x1.4400000000000p+2,
@@ -87,7 +87,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s)
     if (!(p->c1_3 >= -0x1.8000000000000p+1 && p->c1_3 <= 0x1.0000000000000p+0)) {
         return HOSMC_ERR_PARAM_BASE - 5;
     }
-    if (!(p->k1 >= 0x0p+0 && p->k1 <= 0x1.0000000000000p+0)) {
+    if (!(p->k1 >= -0x1.0000000000000p+0 && p->k1 <= 0x0p+0)) {
         return HOSMC_ERR_PARAM_BASE - 6;
     }
     if (!(p->s1 >= 0x0p+0 && p->s1 <= 0x1.9884533d43651p-1)) {
@@ -102,7 +102,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s)
     if (!(p->c2_3 >= -0x1.0000000000000p+1 && p->c2_3 <= 0x1.0000000000000p+0)) {
         return HOSMC_ERR_PARAM_BASE - 10;
     }
-    if (!(p->k2 >= 0x0p+0 && p->k2 <= 0x1.0000000000000p+0)) {
+    if (!(p->k2 >= -0x1.0000000000000p+0 && p->k2 <= 0x0p+0)) {
         return HOSMC_ERR_PARAM_BASE - 11;
     }
     if (!(p->s2 >= 0x0p+0 && p->s2 <= 0x1.9884533d43651p-1)) {
@@ -117,7 +117,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s)
     if (!(p->c3_3 >= -0x1.0000000000000p+0 && p->c3_3 <= 0x1.0000000000000p+0)) {
         return HOSMC_ERR_PARAM_BASE - 15;
     }
-    if (!(p->k3 >= 0x0p+0 && p->k3 <= 0x1.0000000000000p+0)) {
+    if (!(p->k3 >= -0x1.0000000000000p+0 && p->k3 <= 0x0p+0)) {
         return HOSMC_ERR_PARAM_BASE - 16;
     }
     if (!(p->s3 >= 0x0p+0 && p->s3 <= 0x1.9884533d43651p-1)) {
@@ -132,7 +132,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s)
     if (!(p->c4_3 >= -0x1.0000000000000p+0 && p->c4_3 <= 0x1.0000000000000p+1)) {
         return HOSMC_ERR_PARAM_BASE - 20;
     }
-    if (!(p->k4 >= 0x0p+0 && p->k4 <= 0x1.0000000000000p+0)) {
+    if (!(p->k4 >= -0x1.0000000000000p+0 && p->k4 <= 0x0p+0)) {
         return HOSMC_ERR_PARAM_BASE - 21;
     }
     if (!(p->s4 >= 0x0p+0 && p->s4 <= 0x1.9884533d43651p-1)) {
@@ -147,7 +147,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s)
     if (!(p->c5_3 >= -0x1.0000000000000p+0 && p->c5_3 <= 0x1.8000000000000p+1)) {
         return HOSMC_ERR_PARAM_BASE - 25;
     }
-    if (!(p->k5 >= 0x0p+0 && p->k5 <= 0x1.0000000000000p+0)) {
+    if (!(p->k5 >= -0x1.0000000000000p+0 && p->k5 <= 0x0p+0)) {
         return HOSMC_ERR_PARAM_BASE - 26;
     }
     if (!(p->s5 >= 0x0p+0 && p->s5 <= 0x1.9884533d43651p-1)) {
@@ -176,7 +176,7 @@ void hosmc_step_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s,
                       const hosmc_input_f64_t *in, hosmc_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (121) */
+    /* Intermediate terms (116) */
     const double t4 = in->sigma1 * p->l1_pow_3_2;
     const double t5 = (in->sigma2 < 0x0p+0) ? -in->sigma2 : in->sigma2;
     const double t6 = hosmc_rt_sqrt_f64(t5);
@@ -197,151 +197,146 @@ void hosmc_step_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s,
     const double t26 = t25 * t25;
     const double t27 = t23 + t26;
     const double t30 = t27 * p->k1;
-    const double t31 = -t30;
-    const double t32 = hosmc_rt_exp_f64(t31);
-    const double t33 = t32 * p->s1;
-    const double t35 = in->sigma1 - p->c2_1;
-    const double t36 = t35 * t35;
-    const double t38 = in->sigma2 - p->c2_2;
-    const double t39 = t38 * t38;
-    const double t40 = t36 + t39;
-    const double t42 = in->sigma3 - p->c2_3;
-    const double t43 = t42 * t42;
-    const double t44 = t40 + t43;
-    const double t47 = t44 * p->k2;
-    const double t48 = -t47;
-    const double t49 = hosmc_rt_exp_f64(t48);
-    const double t50 = t49 * p->s2;
-    const double t52 = in->sigma1 - p->c3_1;
-    const double t53 = t52 * t52;
-    const double t55 = in->sigma2 - p->c3_2;
-    const double t56 = t55 * t55;
-    const double t57 = t53 + t56;
-    const double t59 = in->sigma3 - p->c3_3;
-    const double t60 = t59 * t59;
-    const double t61 = t57 + t60;
-    const double t64 = t61 * p->k3;
-    const double t65 = -t64;
-    const double t66 = hosmc_rt_exp_f64(t65);
-    const double t67 = t66 * p->s3;
-    const double t69 = in->sigma1 - p->c4_1;
+    const double t31 = hosmc_rt_exp_f64(t30);
+    const double t32 = t31 * p->s1;
+    const double t34 = in->sigma1 - p->c2_1;
+    const double t35 = t34 * t34;
+    const double t37 = in->sigma2 - p->c2_2;
+    const double t38 = t37 * t37;
+    const double t39 = t35 + t38;
+    const double t41 = in->sigma3 - p->c2_3;
+    const double t42 = t41 * t41;
+    const double t43 = t39 + t42;
+    const double t46 = t43 * p->k2;
+    const double t47 = hosmc_rt_exp_f64(t46);
+    const double t48 = t47 * p->s2;
+    const double t50 = in->sigma1 - p->c3_1;
+    const double t51 = t50 * t50;
+    const double t53 = in->sigma2 - p->c3_2;
+    const double t54 = t53 * t53;
+    const double t55 = t51 + t54;
+    const double t57 = in->sigma3 - p->c3_3;
+    const double t58 = t57 * t57;
+    const double t59 = t55 + t58;
+    const double t62 = t59 * p->k3;
+    const double t63 = hosmc_rt_exp_f64(t62);
+    const double t64 = t63 * p->s3;
+    const double t66 = in->sigma1 - p->c4_1;
+    const double t67 = t66 * t66;
+    const double t69 = in->sigma2 - p->c4_2;
     const double t70 = t69 * t69;
-    const double t72 = in->sigma2 - p->c4_2;
-    const double t73 = t72 * t72;
-    const double t74 = t70 + t73;
-    const double t76 = in->sigma3 - p->c4_3;
-    const double t77 = t76 * t76;
-    const double t78 = t74 + t77;
-    const double t81 = t78 * p->k4;
-    const double t82 = -t81;
-    const double t83 = hosmc_rt_exp_f64(t82);
-    const double t84 = t83 * p->s4;
-    const double t86 = in->sigma1 - p->c5_1;
-    const double t87 = t86 * t86;
-    const double t89 = in->sigma2 - p->c5_2;
+    const double t71 = t67 + t70;
+    const double t73 = in->sigma3 - p->c4_3;
+    const double t74 = t73 * t73;
+    const double t75 = t71 + t74;
+    const double t78 = t75 * p->k4;
+    const double t79 = hosmc_rt_exp_f64(t78);
+    const double t80 = t79 * p->s4;
+    const double t82 = in->sigma1 - p->c5_1;
+    const double t83 = t82 * t82;
+    const double t85 = in->sigma2 - p->c5_2;
+    const double t86 = t85 * t85;
+    const double t87 = t83 + t86;
+    const double t89 = in->sigma3 - p->c5_3;
     const double t90 = t89 * t89;
     const double t91 = t87 + t90;
-    const double t93 = in->sigma3 - p->c5_3;
-    const double t94 = t93 * t93;
-    const double t95 = t91 + t94;
-    const double t98 = t95 * p->k5;
-    const double t99 = -t98;
-    const double t100 = hosmc_rt_exp_f64(t99);
-    const double t101 = t100 * p->s5;
-    const double t107 = s->w1 * t33;
-    const double t108 = s->w2 * t50;
-    const double t109 = t107 + t108;
-    const double t110 = s->w3 * t67;
-    const double t111 = t109 + t110;
-    const double t112 = s->w4 * t84;
-    const double t113 = t111 + t112;
-    const double t114 = s->w5 * t101;
-    const double t115 = t113 + t114;
-    const double t116 = t16 - t115;
-    const double t118 = -p->sigma_clip;
-    double t119;
-    if (in->sigma1 < t118) { t119 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma1 > p->sigma_clip) { t119 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t119 = in->sigma1; }
-    double t120;
-    if (in->sigma2 < t118) { t120 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma2 > p->sigma_clip) { t120 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t120 = in->sigma2; }
-    double t121;
-    if (in->sigma3 < t118) { t121 = t118; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma3 > p->sigma_clip) { t121 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t121 = in->sigma3; }
-    const double t122 = t119 * p->l1_pow_3_2;
-    const double t123 = (t120 < 0x0p+0) ? -t120 : t120;
-    const double t124 = hosmc_rt_sqrt_f64(t123);
-    const double t125 = t120 * t124;
-    const double t126 = t122 + t125;
-    const double t127 = (t126 < 0x0p+0) ? -t126 : t126;
-    const double t128 = hosmc_rt_cbrt_f64(t127);
-    const double t129 = t126 * t128;
-    const double t131 = t129 * p->l2_pow_4;
-    const double t132 = t121 * t121;
-    const double t133 = t132 * t121;
-    const double t134 = (t121 < 0x0p+0) ? -t121 : t121;
-    const double t135 = t133 * t134;
-    const double t136 = t131 + t135;
-    const double t137 = (t8 < 0x0p+0) ? -t8 : t8;
-    const double t138 = hosmc_rt_cbrt_f64(t137);
-    const double t139 = t8 * t138;
-    const double t140 = t139 * p->l2_pow_4;
-    const double t141 = in->sigma3 * in->sigma3;
-    const double t142 = t141 * in->sigma3;
-    const double t143 = (in->sigma3 < 0x0p+0) ? -in->sigma3 : in->sigma3;
-    const double t144 = t142 * t143;
-    const double t145 = t140 + t144;
-    const double t147 = -p->psi_limit;
-    double t148;
-    if (t136 < t147) { t148 = t147; flags |= HOSMC_FLAG_PSI_SAT; }
-    else if (t136 > p->psi_limit) { t148 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
-    else { t148 = t136; }
-    const double t150 = p->eta_ts * t148;
-    const double t152_y = t150 * t33 - s->w1_c;
-    double t152 = s->w1 + t152_y;
-    double t152_c = (t152 - s->w1) - t152_y;
-    if (t152 > p->weight_limit) { t152 = p->weight_limit; t152_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t152 < -p->weight_limit) { t152 = -p->weight_limit; t152_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    const double t153_y = t150 * t50 - s->w2_c;
-    double t153 = s->w2 + t153_y;
-    double t153_c = (t153 - s->w2) - t153_y;
-    if (t153 > p->weight_limit) { t153 = p->weight_limit; t153_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t153 < -p->weight_limit) { t153 = -p->weight_limit; t153_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    const double t154_y = t150 * t67 - s->w3_c;
-    double t154 = s->w3 + t154_y;
-    double t154_c = (t154 - s->w3) - t154_y;
-    if (t154 > p->weight_limit) { t154 = p->weight_limit; t154_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t154 < -p->weight_limit) { t154 = -p->weight_limit; t154_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    const double t155_y = t150 * t84 - s->w4_c;
-    double t155 = s->w4 + t155_y;
-    double t155_c = (t155 - s->w4) - t155_y;
-    if (t155 > p->weight_limit) { t155 = p->weight_limit; t155_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t155 < -p->weight_limit) { t155 = -p->weight_limit; t155_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    const double t156_y = t150 * t101 - s->w5_c;
-    double t156 = s->w5 + t156_y;
-    double t156_c = (t156 - s->w5) - t156_y;
-    if (t156 > p->weight_limit) { t156 = p->weight_limit; t156_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t156 < -p->weight_limit) { t156 = -p->weight_limit; t156_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    const double t94 = t91 * p->k5;
+    const double t95 = hosmc_rt_exp_f64(t94);
+    const double t96 = t95 * p->s5;
+    const double t102 = s->w1 * t32;
+    const double t103 = s->w2 * t48;
+    const double t104 = t102 + t103;
+    const double t105 = s->w3 * t64;
+    const double t106 = t104 + t105;
+    const double t107 = s->w4 * t80;
+    const double t108 = t106 + t107;
+    const double t109 = s->w5 * t96;
+    const double t110 = t108 + t109;
+    const double t111 = t16 - t110;
+    const double t113 = -p->sigma_clip;
+    double t114;
+    if (in->sigma1 < t113) { t114 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma1 > p->sigma_clip) { t114 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t114 = in->sigma1; }
+    double t115;
+    if (in->sigma2 < t113) { t115 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma2 > p->sigma_clip) { t115 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t115 = in->sigma2; }
+    double t116;
+    if (in->sigma3 < t113) { t116 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma3 > p->sigma_clip) { t116 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t116 = in->sigma3; }
+    const double t117 = t114 * p->l1_pow_3_2;
+    const double t118 = (t115 < 0x0p+0) ? -t115 : t115;
+    const double t119 = hosmc_rt_sqrt_f64(t118);
+    const double t120 = t115 * t119;
+    const double t121 = t117 + t120;
+    const double t122 = (t121 < 0x0p+0) ? -t121 : t121;
+    const double t123 = hosmc_rt_cbrt_f64(t122);
+    const double t124 = t121 * t123;
+    const double t126 = t124 * p->l2_pow_4;
+    const double t127 = t116 * t116;
+    const double t128 = t127 * t116;
+    const double t129 = (t116 < 0x0p+0) ? -t116 : t116;
+    const double t130 = t128 * t129;
+    const double t131 = t126 + t130;
+    const double t132 = (t8 < 0x0p+0) ? -t8 : t8;
+    const double t133 = hosmc_rt_cbrt_f64(t132);
+    const double t134 = t8 * t133;
+    const double t135 = t134 * p->l2_pow_4;
+    const double t136 = in->sigma3 * in->sigma3;
+    const double t137 = t136 * in->sigma3;
+    const double t138 = (in->sigma3 < 0x0p+0) ? -in->sigma3 : in->sigma3;
+    const double t139 = t137 * t138;
+    const double t140 = t135 + t139;
+    const double t142 = -p->psi_limit;
+    double t143;
+    if (t131 < t142) { t143 = t142; flags |= HOSMC_FLAG_PSI_SAT; }
+    else if (t131 > p->psi_limit) { t143 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
+    else { t143 = t131; }
+    const double t145 = p->eta_ts * t143;
+    const double t147_y = t145 * t32 - s->w1_c;
+    double t147 = s->w1 + t147_y;
+    double t147_c = (t147 - s->w1) - t147_y;
+    if (t147 > p->weight_limit) { t147 = p->weight_limit; t147_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t147 < -p->weight_limit) { t147 = -p->weight_limit; t147_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    const double t148_y = t145 * t48 - s->w2_c;
+    double t148 = s->w2 + t148_y;
+    double t148_c = (t148 - s->w2) - t148_y;
+    if (t148 > p->weight_limit) { t148 = p->weight_limit; t148_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t148 < -p->weight_limit) { t148 = -p->weight_limit; t148_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    const double t149_y = t145 * t64 - s->w3_c;
+    double t149 = s->w3 + t149_y;
+    double t149_c = (t149 - s->w3) - t149_y;
+    if (t149 > p->weight_limit) { t149 = p->weight_limit; t149_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t149 < -p->weight_limit) { t149 = -p->weight_limit; t149_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    const double t150_y = t145 * t80 - s->w4_c;
+    double t150 = s->w4 + t150_y;
+    double t150_c = (t150 - s->w4) - t150_y;
+    if (t150 > p->weight_limit) { t150 = p->weight_limit; t150_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t150 < -p->weight_limit) { t150 = -p->weight_limit; t150_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    const double t151_y = t145 * t96 - s->w5_c;
+    double t151 = s->w5 + t151_y;
+    double t151_c = (t151 - s->w5) - t151_y;
+    if (t151 > p->weight_limit) { t151 = p->weight_limit; t151_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t151 < -p->weight_limit) { t151 = -p->weight_limit; t151_c = 0x0p+0; flags |= HOSMC_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t116;
+    out->u = t111;
     out->u0 = t16;
-    out->unn = t115;
-    out->psi_r = t145;
+    out->unn = t110;
+    out->psi_r = t140;
     out->sw = t12;
     /* State update */
-    s->w1 = t152;
-    s->w1_c = t152_c;
-    s->w2 = t153;
-    s->w2_c = t153_c;
-    s->w3 = t154;
-    s->w3_c = t154_c;
-    s->w4 = t155;
-    s->w4_c = t155_c;
-    s->w5 = t156;
-    s->w5_c = t156_c;
+    s->w1 = t147;
+    s->w1_c = t147_c;
+    s->w2 = t148;
+    s->w2_c = t148_c;
+    s->w3 = t149;
+    s->w3_c = t149_c;
+    s->w4 = t150;
+    s->w4_c = t150_c;
+    s->w5 = t151;
+    s->w5_c = t151_c;
     out->flags = flags;
     (void)p;
     (void)in;

@@ -20,27 +20,27 @@ const hosmc_params_q_t hosmc_default_params_q = {
     .c1_1 = -536870912,
     .c1_2 = -536870912,
     .c1_3 = -536870912,
-    .k1 = 536870912,
+    .k1 = -536870912,
     .s1 = 856722024,
     .c2_1 = -268435456,
     .c2_2 = -268435456,
     .c2_3 = -268435456,
-    .k2 = 536870912,
+    .k2 = -536870912,
     .s2 = 856722024,
     .c3_1 = 0,
     .c3_2 = 0,
     .c3_3 = 0,
-    .k3 = 536870912,
+    .k3 = -536870912,
     .s3 = 856722024,
     .c4_1 = 268435456,
     .c4_2 = 268435456,
     .c4_3 = 268435456,
-    .k4 = 536870912,
+    .k4 = -536870912,
     .s4 = 856722024,
     .c5_1 = 536870912,
     .c5_2 = 536870912,
     .c5_3 = 536870912,
-    .k5 = 536870912,
+    .k5 = -536870912,
     .s5 = 856722024,
     .sigma_clip = 1073741824,
     .l2_pow_4 = 679477248,
@@ -82,7 +82,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     if (!(p->c1_3 >= -1610612736 && p->c1_3 <= 536870912)) {
         return HOSMC_ERR_PARAM_BASE - 5;
     }
-    if (!(p->k1 >= 0 && p->k1 <= 1073741824)) {
+    if (!(p->k1 >= -1073741824 && p->k1 <= 0)) {
         return HOSMC_ERR_PARAM_BASE - 6;
     }
     if (!(p->s1 >= 0 && p->s1 <= 1713444047)) {
@@ -97,7 +97,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     if (!(p->c2_3 >= -1073741824 && p->c2_3 <= 536870912)) {
         return HOSMC_ERR_PARAM_BASE - 10;
     }
-    if (!(p->k2 >= 0 && p->k2 <= 1073741824)) {
+    if (!(p->k2 >= -1073741824 && p->k2 <= 0)) {
         return HOSMC_ERR_PARAM_BASE - 11;
     }
     if (!(p->s2 >= 0 && p->s2 <= 1713444047)) {
@@ -112,7 +112,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     if (!(p->c3_3 >= -1073741824 && p->c3_3 <= 1073741824)) {
         return HOSMC_ERR_PARAM_BASE - 15;
     }
-    if (!(p->k3 >= 0 && p->k3 <= 1073741824)) {
+    if (!(p->k3 >= -1073741824 && p->k3 <= 0)) {
         return HOSMC_ERR_PARAM_BASE - 16;
     }
     if (!(p->s3 >= 0 && p->s3 <= 1713444047)) {
@@ -127,7 +127,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     if (!(p->c4_3 >= -536870912 && p->c4_3 <= 1073741824)) {
         return HOSMC_ERR_PARAM_BASE - 20;
     }
-    if (!(p->k4 >= 0 && p->k4 <= 1073741824)) {
+    if (!(p->k4 >= -1073741824 && p->k4 <= 0)) {
         return HOSMC_ERR_PARAM_BASE - 21;
     }
     if (!(p->s4 >= 0 && p->s4 <= 1713444047)) {
@@ -142,7 +142,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     if (!(p->c5_3 >= -536870912 && p->c5_3 <= 1610612736)) {
         return HOSMC_ERR_PARAM_BASE - 25;
     }
-    if (!(p->k5 >= 0 && p->k5 <= 1073741824)) {
+    if (!(p->k5 >= -1073741824 && p->k5 <= 0)) {
         return HOSMC_ERR_PARAM_BASE - 26;
     }
     if (!(p->s5 >= 0 && p->s5 <= 1713444047)) {
@@ -171,7 +171,7 @@ void hosmc_step_q(const hosmc_params_q_t *p, hosmc_state_q_t *s,
                       const hosmc_input_q_t *in, hosmc_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (121) */
+    /* Intermediate terms (116) */
     const int32_t t4 = hosmc_q_mul(in->sigma1, p->l1_pow_3_2, 31, &flags);
     const int32_t t5 = hosmc_q_abs(in->sigma2, 0, &flags);
     const int32_t t6 = hosmc_q_sqrt(t5, 31);
@@ -192,119 +192,114 @@ void hosmc_step_q(const hosmc_params_q_t *p, hosmc_state_q_t *s,
     const int32_t t26 = hosmc_q_mul(t25, t25, 31, &flags);
     const int32_t t27 = hosmc_q_add(t23, -1, t26, 0, 1, &flags);
     const int32_t t30 = hosmc_q_mul(t27, p->k1, 30, &flags);
-    const int32_t t31 = hosmc_q_neg(t30, 0, &flags);
-    const int32_t t32 = hosmc_rt_exp_q(t31, 22u, 30u);
-    const int32_t t33 = hosmc_q_mul(t32, p->s1, 30, &flags);
-    const int32_t t35 = hosmc_q_sub(in->sigma1, -2, p->c2_1, 0, 2, &flags);
-    const int32_t t36 = hosmc_q_mul(t35, t35, 31, &flags);
-    const int32_t t38 = hosmc_q_sub(in->sigma2, -2, p->c2_2, 0, 2, &flags);
-    const int32_t t39 = hosmc_q_mul(t38, t38, 31, &flags);
-    const int32_t t40 = hosmc_q_add(t36, 0, t39, 0, 1, &flags);
-    const int32_t t42 = hosmc_q_sub(in->sigma3, -2, p->c2_3, 0, 2, &flags);
-    const int32_t t43 = hosmc_q_mul(t42, t42, 31, &flags);
-    const int32_t t44 = hosmc_q_add(t40, -1, t43, 0, 1, &flags);
-    const int32_t t47 = hosmc_q_mul(t44, p->k2, 30, &flags);
-    const int32_t t48 = hosmc_q_neg(t47, 0, &flags);
-    const int32_t t49 = hosmc_rt_exp_q(t48, 22u, 30u);
-    const int32_t t50 = hosmc_q_mul(t49, p->s2, 30, &flags);
-    const int32_t t52 = hosmc_q_sub(in->sigma1, -3, p->c3_1, 0, 3, &flags);
-    const int32_t t53 = hosmc_q_mul(t52, t52, 30, &flags);
-    const int32_t t55 = hosmc_q_sub(in->sigma2, -3, p->c3_2, 0, 3, &flags);
-    const int32_t t56 = hosmc_q_mul(t55, t55, 30, &flags);
-    const int32_t t57 = hosmc_q_add(t53, 0, t56, 0, 1, &flags);
-    const int32_t t59 = hosmc_q_sub(in->sigma3, -3, p->c3_3, 0, 3, &flags);
-    const int32_t t60 = hosmc_q_mul(t59, t59, 30, &flags);
-    const int32_t t61 = hosmc_q_add(t57, -1, t60, 0, 2, &flags);
-    const int32_t t64 = hosmc_q_mul(t61, p->k3, 30, &flags);
-    const int32_t t65 = hosmc_q_neg(t64, 0, &flags);
-    const int32_t t66 = hosmc_rt_exp_q(t65, 22u, 30u);
-    const int32_t t67 = hosmc_q_mul(t66, p->s3, 30, &flags);
-    const int32_t t69 = hosmc_q_sub(in->sigma1, -2, p->c4_1, 0, 2, &flags);
+    const int32_t t31 = hosmc_rt_exp_q(t30, 22u, 30u);
+    const int32_t t32 = hosmc_q_mul(t31, p->s1, 30, &flags);
+    const int32_t t34 = hosmc_q_sub(in->sigma1, -2, p->c2_1, 0, 2, &flags);
+    const int32_t t35 = hosmc_q_mul(t34, t34, 31, &flags);
+    const int32_t t37 = hosmc_q_sub(in->sigma2, -2, p->c2_2, 0, 2, &flags);
+    const int32_t t38 = hosmc_q_mul(t37, t37, 31, &flags);
+    const int32_t t39 = hosmc_q_add(t35, 0, t38, 0, 1, &flags);
+    const int32_t t41 = hosmc_q_sub(in->sigma3, -2, p->c2_3, 0, 2, &flags);
+    const int32_t t42 = hosmc_q_mul(t41, t41, 31, &flags);
+    const int32_t t43 = hosmc_q_add(t39, -1, t42, 0, 1, &flags);
+    const int32_t t46 = hosmc_q_mul(t43, p->k2, 30, &flags);
+    const int32_t t47 = hosmc_rt_exp_q(t46, 22u, 30u);
+    const int32_t t48 = hosmc_q_mul(t47, p->s2, 30, &flags);
+    const int32_t t50 = hosmc_q_sub(in->sigma1, -3, p->c3_1, 0, 3, &flags);
+    const int32_t t51 = hosmc_q_mul(t50, t50, 30, &flags);
+    const int32_t t53 = hosmc_q_sub(in->sigma2, -3, p->c3_2, 0, 3, &flags);
+    const int32_t t54 = hosmc_q_mul(t53, t53, 30, &flags);
+    const int32_t t55 = hosmc_q_add(t51, 0, t54, 0, 1, &flags);
+    const int32_t t57 = hosmc_q_sub(in->sigma3, -3, p->c3_3, 0, 3, &flags);
+    const int32_t t58 = hosmc_q_mul(t57, t57, 30, &flags);
+    const int32_t t59 = hosmc_q_add(t55, -1, t58, 0, 2, &flags);
+    const int32_t t62 = hosmc_q_mul(t59, p->k3, 30, &flags);
+    const int32_t t63 = hosmc_rt_exp_q(t62, 22u, 30u);
+    const int32_t t64 = hosmc_q_mul(t63, p->s3, 30, &flags);
+    const int32_t t66 = hosmc_q_sub(in->sigma1, -2, p->c4_1, 0, 2, &flags);
+    const int32_t t67 = hosmc_q_mul(t66, t66, 31, &flags);
+    const int32_t t69 = hosmc_q_sub(in->sigma2, -2, p->c4_2, 0, 2, &flags);
     const int32_t t70 = hosmc_q_mul(t69, t69, 31, &flags);
-    const int32_t t72 = hosmc_q_sub(in->sigma2, -2, p->c4_2, 0, 2, &flags);
-    const int32_t t73 = hosmc_q_mul(t72, t72, 31, &flags);
-    const int32_t t74 = hosmc_q_add(t70, 0, t73, 0, 1, &flags);
-    const int32_t t76 = hosmc_q_sub(in->sigma3, -2, p->c4_3, 0, 2, &flags);
-    const int32_t t77 = hosmc_q_mul(t76, t76, 31, &flags);
-    const int32_t t78 = hosmc_q_add(t74, -1, t77, 0, 1, &flags);
-    const int32_t t81 = hosmc_q_mul(t78, p->k4, 30, &flags);
-    const int32_t t82 = hosmc_q_neg(t81, 0, &flags);
-    const int32_t t83 = hosmc_rt_exp_q(t82, 22u, 30u);
-    const int32_t t84 = hosmc_q_mul(t83, p->s4, 30, &flags);
-    const int32_t t86 = hosmc_q_sub(in->sigma1, -2, p->c5_1, 0, 2, &flags);
-    const int32_t t87 = hosmc_q_mul(t86, t86, 31, &flags);
-    const int32_t t89 = hosmc_q_sub(in->sigma2, -2, p->c5_2, 0, 2, &flags);
+    const int32_t t71 = hosmc_q_add(t67, 0, t70, 0, 1, &flags);
+    const int32_t t73 = hosmc_q_sub(in->sigma3, -2, p->c4_3, 0, 2, &flags);
+    const int32_t t74 = hosmc_q_mul(t73, t73, 31, &flags);
+    const int32_t t75 = hosmc_q_add(t71, -1, t74, 0, 1, &flags);
+    const int32_t t78 = hosmc_q_mul(t75, p->k4, 30, &flags);
+    const int32_t t79 = hosmc_rt_exp_q(t78, 22u, 30u);
+    const int32_t t80 = hosmc_q_mul(t79, p->s4, 30, &flags);
+    const int32_t t82 = hosmc_q_sub(in->sigma1, -2, p->c5_1, 0, 2, &flags);
+    const int32_t t83 = hosmc_q_mul(t82, t82, 31, &flags);
+    const int32_t t85 = hosmc_q_sub(in->sigma2, -2, p->c5_2, 0, 2, &flags);
+    const int32_t t86 = hosmc_q_mul(t85, t85, 31, &flags);
+    const int32_t t87 = hosmc_q_add(t83, 0, t86, 0, 1, &flags);
+    const int32_t t89 = hosmc_q_sub(in->sigma3, -2, p->c5_3, 0, 2, &flags);
     const int32_t t90 = hosmc_q_mul(t89, t89, 31, &flags);
-    const int32_t t91 = hosmc_q_add(t87, 0, t90, 0, 1, &flags);
-    const int32_t t93 = hosmc_q_sub(in->sigma3, -2, p->c5_3, 0, 2, &flags);
-    const int32_t t94 = hosmc_q_mul(t93, t93, 31, &flags);
-    const int32_t t95 = hosmc_q_add(t91, -1, t94, 0, 1, &flags);
-    const int32_t t98 = hosmc_q_mul(t95, p->k5, 30, &flags);
-    const int32_t t99 = hosmc_q_neg(t98, 0, &flags);
-    const int32_t t100 = hosmc_rt_exp_q(t99, 22u, 30u);
-    const int32_t t101 = hosmc_q_mul(t100, p->s5, 30, &flags);
-    const int32_t t102 = hosmc_q_rescale(s->w1, 31, &flags);
-    const int32_t t103 = hosmc_q_rescale(s->w2, 31, &flags);
-    const int32_t t104 = hosmc_q_rescale(s->w3, 31, &flags);
-    const int32_t t105 = hosmc_q_rescale(s->w4, 31, &flags);
-    const int32_t t106 = hosmc_q_rescale(s->w5, 31, &flags);
-    const int32_t t107 = hosmc_q_mul(t102, t33, 31, &flags);
-    const int32_t t108 = hosmc_q_mul(t103, t50, 31, &flags);
-    const int32_t t109 = hosmc_q_add(t107, 0, t108, 0, 1, &flags);
-    const int32_t t110 = hosmc_q_mul(t104, t67, 31, &flags);
-    const int32_t t111 = hosmc_q_add(t109, -1, t110, 0, 2, &flags);
-    const int32_t t112 = hosmc_q_mul(t105, t84, 31, &flags);
-    const int32_t t113 = hosmc_q_add(t111, -2, t112, 0, 2, &flags);
-    const int32_t t114 = hosmc_q_mul(t106, t101, 31, &flags);
-    const int32_t t115 = hosmc_q_add(t113, -2, t114, 0, 2, &flags);
-    const int32_t t116 = hosmc_q_sub(t16, 0, t115, -8, 8, &flags);
-    const int32_t t118 = hosmc_q_neg(p->sigma_clip, 0, &flags);
-    const int32_t t119 = hosmc_q_clamp(in->sigma1, hosmc_q_bound(t118, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t120 = hosmc_q_clamp(in->sigma2, hosmc_q_bound(t118, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t121 = hosmc_q_clamp(in->sigma3, hosmc_q_bound(t118, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t122 = hosmc_q_mul(t119, p->l1_pow_3_2, 30, &flags);
-    const int32_t t123 = hosmc_q_abs(t120, 0, &flags);
-    const int32_t t124 = hosmc_q_sqrt(t123, 31);
-    const int32_t t125 = hosmc_q_mul(t120, t124, 30, &flags);
-    const int32_t t126 = hosmc_q_add(t122, 0, t125, 0, 1, &flags);
-    const int32_t t127 = hosmc_q_abs(t126, 0, &flags);
-    const int32_t t128 = hosmc_q_cbrt(t127, 29);
-    const int32_t t129 = hosmc_q_mul(t126, t128, 20, &flags);
-    const int32_t t131 = hosmc_q_mul(t129, p->l2_pow_4, 30, &flags);
-    const int32_t t132 = hosmc_q_mul(t121, t121, 30, &flags);
-    const int32_t t133 = hosmc_q_mul(t132, t121, 30, &flags);
-    const int32_t t134 = hosmc_q_abs(t121, 0, &flags);
-    const int32_t t135 = hosmc_q_mul(t133, t134, 30, &flags);
-    const int32_t t136 = hosmc_q_add(t131, 0, t135, -2, 2, &flags);
-    const int32_t t137 = hosmc_q_abs(t8, 0, &flags);
-    const int32_t t138 = hosmc_q_cbrt(t137, 30);
-    const int32_t t139 = hosmc_q_mul(t8, t138, 20, &flags);
-    const int32_t t140 = hosmc_q_mul(t139, p->l2_pow_4, 30, &flags);
-    const int32_t t141 = hosmc_q_mul(in->sigma3, in->sigma3, 30, &flags);
-    const int32_t t142 = hosmc_q_mul(t141, in->sigma3, 30, &flags);
-    const int32_t t143 = hosmc_q_abs(in->sigma3, 0, &flags);
-    const int32_t t144 = hosmc_q_mul(t142, t143, 31, &flags);
-    const int32_t t145 = hosmc_q_add(t140, 0, t144, -2, 2, &flags);
-    const int32_t t147 = hosmc_q_neg(p->psi_limit, 0, &flags);
-    const int32_t t148 = hosmc_q_clamp(t136, hosmc_q_bound(t147, -8), hosmc_q_bound(p->psi_limit, -8), HOSMC_FLAG_PSI_SAT, &flags);
-    const int32_t t150 = hosmc_q_mul(p->eta_ts, t148, 31, &flags);
-    const int64_t t152 = hosmc_q_acc_add(s->w1, t150, t33, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t153 = hosmc_q_acc_add(s->w2, t150, t50, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t154 = hosmc_q_acc_add(s->w3, t150, t67, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t155 = hosmc_q_acc_add(s->w4, t150, t84, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t156 = hosmc_q_acc_add(s->w5, t150, t101, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int32_t t91 = hosmc_q_add(t87, -1, t90, 0, 1, &flags);
+    const int32_t t94 = hosmc_q_mul(t91, p->k5, 30, &flags);
+    const int32_t t95 = hosmc_rt_exp_q(t94, 22u, 30u);
+    const int32_t t96 = hosmc_q_mul(t95, p->s5, 30, &flags);
+    const int32_t t97 = hosmc_q_rescale(s->w1, 31, &flags);
+    const int32_t t98 = hosmc_q_rescale(s->w2, 31, &flags);
+    const int32_t t99 = hosmc_q_rescale(s->w3, 31, &flags);
+    const int32_t t100 = hosmc_q_rescale(s->w4, 31, &flags);
+    const int32_t t101 = hosmc_q_rescale(s->w5, 31, &flags);
+    const int32_t t102 = hosmc_q_mul(t97, t32, 31, &flags);
+    const int32_t t103 = hosmc_q_mul(t98, t48, 31, &flags);
+    const int32_t t104 = hosmc_q_add(t102, 0, t103, 0, 1, &flags);
+    const int32_t t105 = hosmc_q_mul(t99, t64, 31, &flags);
+    const int32_t t106 = hosmc_q_add(t104, -1, t105, 0, 2, &flags);
+    const int32_t t107 = hosmc_q_mul(t100, t80, 31, &flags);
+    const int32_t t108 = hosmc_q_add(t106, -2, t107, 0, 2, &flags);
+    const int32_t t109 = hosmc_q_mul(t101, t96, 31, &flags);
+    const int32_t t110 = hosmc_q_add(t108, -2, t109, 0, 2, &flags);
+    const int32_t t111 = hosmc_q_sub(t16, 0, t110, -8, 8, &flags);
+    const int32_t t113 = hosmc_q_neg(p->sigma_clip, 0, &flags);
+    const int32_t t114 = hosmc_q_clamp(in->sigma1, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t115 = hosmc_q_clamp(in->sigma2, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t116 = hosmc_q_clamp(in->sigma3, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t117 = hosmc_q_mul(t114, p->l1_pow_3_2, 30, &flags);
+    const int32_t t118 = hosmc_q_abs(t115, 0, &flags);
+    const int32_t t119 = hosmc_q_sqrt(t118, 31);
+    const int32_t t120 = hosmc_q_mul(t115, t119, 30, &flags);
+    const int32_t t121 = hosmc_q_add(t117, 0, t120, 0, 1, &flags);
+    const int32_t t122 = hosmc_q_abs(t121, 0, &flags);
+    const int32_t t123 = hosmc_q_cbrt(t122, 29);
+    const int32_t t124 = hosmc_q_mul(t121, t123, 20, &flags);
+    const int32_t t126 = hosmc_q_mul(t124, p->l2_pow_4, 30, &flags);
+    const int32_t t127 = hosmc_q_mul(t116, t116, 30, &flags);
+    const int32_t t128 = hosmc_q_mul(t127, t116, 30, &flags);
+    const int32_t t129 = hosmc_q_abs(t116, 0, &flags);
+    const int32_t t130 = hosmc_q_mul(t128, t129, 30, &flags);
+    const int32_t t131 = hosmc_q_add(t126, 0, t130, -2, 2, &flags);
+    const int32_t t132 = hosmc_q_abs(t8, 0, &flags);
+    const int32_t t133 = hosmc_q_cbrt(t132, 30);
+    const int32_t t134 = hosmc_q_mul(t8, t133, 20, &flags);
+    const int32_t t135 = hosmc_q_mul(t134, p->l2_pow_4, 30, &flags);
+    const int32_t t136 = hosmc_q_mul(in->sigma3, in->sigma3, 30, &flags);
+    const int32_t t137 = hosmc_q_mul(t136, in->sigma3, 30, &flags);
+    const int32_t t138 = hosmc_q_abs(in->sigma3, 0, &flags);
+    const int32_t t139 = hosmc_q_mul(t137, t138, 31, &flags);
+    const int32_t t140 = hosmc_q_add(t135, 0, t139, -2, 2, &flags);
+    const int32_t t142 = hosmc_q_neg(p->psi_limit, 0, &flags);
+    const int32_t t143 = hosmc_q_clamp(t131, hosmc_q_bound(t142, -8), hosmc_q_bound(p->psi_limit, -8), HOSMC_FLAG_PSI_SAT, &flags);
+    const int32_t t145 = hosmc_q_mul(p->eta_ts, t143, 31, &flags);
+    const int64_t t147 = hosmc_q_acc_add(s->w1, t145, t32, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t148 = hosmc_q_acc_add(s->w2, t145, t48, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t149 = hosmc_q_acc_add(s->w3, t145, t64, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t150 = hosmc_q_acc_add(s->w4, t145, t80, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t151 = hosmc_q_acc_add(s->w5, t145, t96, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->u = t116;
+    out->u = t111;
     out->u0 = t16;
-    out->unn = t115;
-    out->psi_r = t145;
+    out->unn = t110;
+    out->psi_r = t140;
     out->sw = t12;
     /* State update */
-    s->w1 = t152;
-    s->w2 = t153;
-    s->w3 = t154;
-    s->w4 = t155;
-    s->w5 = t156;
+    s->w1 = t147;
+    s->w2 = t148;
+    s->w3 = t149;
+    s->w4 = t150;
+    s->w5 = t151;
     out->flags = flags;
     (void)p;
     (void)in;

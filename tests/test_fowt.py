@@ -1,0 +1,73 @@
+"""The FOWT adapter in the op list: equal to the float64 design prototype in closed loop, and
+the generated C equal to the reference bit for bit on the same closed loop."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from codegen.fowt import INPUT_FRAC
+from codegen.spec import SpecError, parse, shipped_spec
+from sim_python.controllers import ControllerContext, make_controller
+from sim_python.plant import Plant
+from sim_python.runner import simulate
+from sim_python.scenario import build_inputs, get_scenario, initial_state
+
+D = 30.0
+
+
+@pytest.fixture(scope="module")
+def paper_inputs():
+    sc = get_scenario("paper")
+    return sc, build_inputs(sc, D, 0.005, 1)
+
+
+def run(name, paper_inputs):
+    sc, inp = paper_inputs
+    return simulate(make_controller(name, ControllerContext(ts=0.01)), inp, D, initial_state(sc, Plant()))
+
+
+def test_op_list_f64_equals_prototype_in_closed_loop(paper_inputs):
+    proto = run("rbfnn-hosmc", paper_inputs)
+    ref = run("rbfnn-hosmc-ref:f64", paper_inputs)
+    for ch in ("pitch_cmd_deg", "rotor_speed_rpm", "platform_pitch_deg"):
+        assert np.max(np.abs(ref[ch] - proto[ch])) < 1e-9, ch
+    assert np.ptp(proto["pitch_cmd_deg"]) > 1.0  # the law was active
+
+
+@pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
+def test_generated_c_equals_reference_in_closed_loop(fmt, paper_inputs):
+    c = run(f"rbfnn-hosmc-c:{fmt}", paper_inputs)
+    ref = run(f"rbfnn-hosmc-ref:{fmt}", paper_inputs)
+    for ch in ("pitch_cmd_deg", "rotor_speed_rpm", "platform_pitch_rate_deg_s"):
+        assert np.array_equal(c[ch], ref[ch]), ch
+    assert np.all(np.isfinite(c["pitch_cmd_deg"])) and c["pitch_cmd_deg"].min() >= 0 and c["pitch_cmd_deg"].max() <= 90
+
+
+def test_q_inputs_use_the_dbc_scaling():
+    import cantools
+
+    from importlib.resources import files
+
+    db = cantools.database.load_file(str(files("can_bridge") / "fowt.dbc"))
+    sig = {s.name: s for m in db.messages for s in m.signals}
+    assert sig["ROTOR_SPEED"].scale == 2.0 ** -INPUT_FRAC["rotor_speed"]
+    assert sig["PLATFORM_PITCH_RATE"].scale == 2.0 ** -INPUT_FRAC["platform_pitch_rate"]
+    assert sig["BLADE_PITCH"].scale == 2.0 ** -INPUT_FRAC["blade_pitch"]
+
+
+def test_fowt_section_rules():
+    data = tomllib.loads(shipped_spec("fowt_r3.toml").read_text())
+    data["fowt"]["input_gain"] = 0
+    with pytest.raises(SpecError, match=r"fowt.input_gain: must be non-zero"):
+        parse(data, "f.toml")
+    data = tomllib.loads(shipped_spec("fowt_r3.toml").read_text())
+    data["fowt"]["estimate_max"] = [1, 2]
+    with pytest.raises(SpecError, match=r"fowt.estimate_max: must have 3 entries"):
+        parse(data, "f.toml")
+    data = tomllib.loads(shipped_spec("fowt_r3.toml").read_text())
+    data["fowt"]["pitch_min"] = 95
+    with pytest.raises(SpecError, match=r"fowt.pitch_min: must be < fowt.pitch_max"):
+        parse(data, "f.toml")
