@@ -95,14 +95,14 @@ def missing_packages() -> list[str]:
     """ARM packages not installed (dpkg), or all of them if dpkg is unavailable."""
     out = []
     for p in ARM_PKGS:
-        r = subprocess.run(["dpkg-query", "-W", "-f=${Status}", p], capture_output=True, text=True)
+        r = subprocess.run(["dpkg-query", "-W", "-f=${Status}", p], check=False, capture_output=True, text=True)
         if "install ok installed" not in r.stdout:
             out.append(p)
     return out
 
 
 def _run(cmd: list[str]) -> str:
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    r = subprocess.run(cmd, check=False, capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)}\n{r.stderr}")
     return r.stdout
@@ -135,7 +135,7 @@ def measure(build: Path = ROOT / "build" / "arm") -> list[ArmSize]:
                 elf = d / f"{name}.elf"
                 _run(["arm-none-eabi-gcc", *CFLAGS, *LDFLAGS, "-I", str(src), str(main), *extra,
                       "-o", str(elf)])
-                t, dt, b = _size(elf)
+                t, dt, _bss = _size(elf)
                 images.append(t + dt)  # flash: code + initialised data
             libgcc = _libgcc_pulled(d / "base.elf", d / "with.elf")
             rows.append(ArmSize(folder, fmt, text, data, bss, images[0], images[1],
@@ -154,8 +154,8 @@ def _libgcc_pulled(base: Path, with_: Path) -> list[str]:
 
 
 def table(rows: list[ArmSize]) -> str:
-    lines = ["| controller | format | .text | .data | .bss | image growth init+step [B] | <= 1.5 KB "
-             "| growth reset+step [B] | libgcc helpers |",
+    lines = [("| controller | format | .text | .data | .bss | image growth init+step [B] | <= 1.5 KB "
+              "| growth reset+step [B] | libgcc helpers |"),
              "|---|---|---:|---:|---:|---:|---|---:|---|"]
     for r in rows:
         ok = "yes" if r.growth <= GOAL_BYTES else "no"

@@ -53,7 +53,7 @@ class BenchError(RuntimeError):
 
 
 def _run(cmd: list[str], cwd: Path | None = None) -> str:
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    r = subprocess.run(cmd, check=False, capture_output=True, text=True, cwd=cwd)
     if r.returncode != 0:
         raise BenchError(f"{' '.join(cmd)} failed: {r.stderr.strip().splitlines()[-1:] or ''}")
     return r.stdout
@@ -69,7 +69,7 @@ def callgrind_ir(exe: Path, fn: str, work: Path) -> int:
     out = work / f"callgrind.{exe.parent.name}.out"
     _run(["valgrind", "--tool=callgrind", f"--toggle-collect={fn}", f"--callgrind-out-file={out}",
           str(exe)])
-    m = re.search(r"^(?:summary|totals):\s*(\d+)", out.read_text(), re.M)
+    m = re.search(r"^(?:summary|totals):\s*(\d+)", out.read_text(), re.MULTILINE)
     if not m:
         raise BenchError(f"no totals in {out}")
     return int(m.group(1))

@@ -18,7 +18,9 @@ the inputs, the torque law and the logged channels are the same code:
     after each send: deterministic and as fast as the CPU, for fault runs on the virtual bus.
 
 Faults (``can_bridge.faults`` SPEC) go on the simulator's transmit path, and for the Python ECU
-also on its transmit path (same spec, seed + 1), so lost commands are exercised and counted.
+also on its transmit path (same spec with seed + 1, but without ``silence``: silence is the
+simulator going quiet while the ECU keeps talking, so its hold/ramp/safe commands are seen), so
+lost, duplicated, corrupted and late commands are exercised and counted too.
 """
 
 from __future__ import annotations
@@ -215,21 +217,27 @@ class SilController:
         return cmd
 
     def _wait(self, seq: int, until: float, t_send: float, clock: Callable[[], float],
-              block: bool) -> CanCommand | None:
-        """Take frames until the PITCH_CMD for ``seq`` or ``until``; the newest good command."""
-        newest = None
+              block: bool) -> tuple[CanCommand | None, bool]:
+        """Take frames: (newest good command, whether the one for ``seq`` came).
+
+        ``block``: wait until the PITCH_CMD for ``seq`` or ``until`` (later frames are taken
+        next sample). Otherwise take everything already received, without waiting.
+        """
+        newest, matched = None, False
         while True:
             left = until - clock() if block else 0.0
             msg = self.node._recv(max(0.0, left))
             if msg is None:
-                return newest
+                return newest, matched
             cmd = self._take(msg)
             if cmd is None:
                 continue
             newest = cmd
-            if cmd.seq == seq:
-                self.latency.append(clock() - t_send)
-                return cmd  # the matching answer; later frames are taken next sample
+            if cmd.seq == seq and not matched:
+                matched = True
+                if block:
+                    self.latency.append(clock() - t_send)
+                    return cmd, True
 
     def step(self, m: Measurement) -> Command:
         k, self.k = self.k, self.k + 1
@@ -254,20 +262,17 @@ class SilController:
         self.node.send_sensors(sensors_of(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep":
-            cmd = self._wait(seq, t_send + self.node.timeout, t_send, clock, True)
-            if cmd is None or cmd.seq != seq:
+            cmd, matched = self._wait(seq, t_send + self.node.timeout, t_send, clock, True)
+            if not matched:
                 raise LockstepTimeout(f"no PITCH_CMD for SEQ {seq} within {self.node.timeout} s")
         elif self.mode == "simtime":
             assert self.ecu_poll is not None
             self.ecu_poll(round(m.t * 1000))
-            cmd = self._wait(seq, 0.0, t_send, clock, False)
-            newer = self._wait(-1, 0.0, t_send, clock, False)  # HOLD ticks after the answer
-            cmd = newer or cmd
+            # everything the ECU sent at this tick: the answer, then any HOLD/ramp command
+            cmd, matched = self._wait(seq, 0.0, t_send, clock, False)
         else:
-            cmd = self._wait(seq, target + self.deadline, t_send, clock, True)
-        matched = cmd is not None and (self.mode != "simtime" or cmd.seq == seq)
-        if cmd is None or cmd.seq != seq:
-            self.misses += self.mode != "simtime" or not matched
+            cmd, matched = self._wait(seq, target + self.deadline, t_send, clock, True)
+        self.misses += not matched
         if cmd is not None:
             self.applied, self.applied_mode = cmd.pitch_cmd_deg, cmd.mode
         self.samples.append((m.t, int(self.applied_mode), self.applied, matched))
@@ -437,19 +442,27 @@ def run(cfg: SilConfig, progress: Callable[[float], None] | None = None) -> SilO
         raw_sim = make_bus(bus_spec)
         closers.append(raw_sim.shutdown)
         sim_bus: can.BusABC = FaultyBus(raw_sim, fault, clock) if fault.active else raw_sim
+        if sim_bus is not raw_sim:
+            closers.append(sim_bus.shutdown)
         node = SilSimNode(sim_bus, log=log)
         ecu: EcuNode | None = None
+        ecu_bus: can.BusABC | None = None
         proc = None
         stop = threading.Event()
         thread = None
         if cfg.ecu == "python":
             ids = [codec.message(n).frame_id for n in (codec.SENSORS_A, codec.SENSORS_B)]
-            raw_ecu = make_bus(bus_spec, can_filters=[
-                {"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids])
+            # Kernel filters only: python-can's software filter makes recv(0) return None
+            # after a filtered frame although more wait, which would starve EcuNode.poll.
+            kw: dict[str, Any] = ({"can_filters": [{"can_id": i, "can_mask": 0x7FF,
+                                                    "extended": False} for i in ids]}
+                                  if spec.interface == "socketcan" else {})
+            raw_ecu = make_bus(bus_spec, **kw)
             closers.append(raw_ecu.shutdown)
-            cmd_fault = dataclasses.replace(fault, seed=fault.seed + 1)
-            ecu_bus: can.BusABC = (FaultyBus(raw_ecu, cmd_fault, clock) if fault.active
-                                   else raw_ecu)
+            cmd_fault = dataclasses.replace(fault, seed=fault.seed + 1, silence=None)
+            ecu_bus = FaultyBus(raw_ecu, cmd_fault, clock) if cmd_fault.active else raw_ecu
+            if ecu_bus is not raw_ecu:
+                closers.append(ecu_bus.shutdown)
             ecu = EcuNode(ecu_bus, GeneratedStep(cfg.fmt), wd)
             if cfg.mode != "simtime":
                 thread = threading.Thread(target=ecu.serve, args=(stop, 0.01), daemon=True)
@@ -474,7 +487,7 @@ def run(cfg: SilConfig, progress: Callable[[float], None] | None = None) -> SilO
             if isinstance(ecu_bus, FaultyBus):
                 ecu_bus.flush_due()
         ctrl.drain(0.0 if cfg.mode == "simtime" else 0.3)
-        accounting = _account(summary["cmds"], node, ecu, ecu_bus if ecu else None)
+        accounting = _account(summary["cmds"], node, ecu_bus)
         onset, end = _fault_window(sim_bus, ts)
     finally:
         if log is not None:
@@ -485,8 +498,7 @@ def run(cfg: SilConfig, progress: Callable[[float], None] | None = None) -> SilO
                       time.perf_counter() - wall0)
 
 
-def _account(sent: int, node: SilSimNode, ecu: EcuNode | None,
-             ecu_bus: can.BusABC | None) -> dict[str, int]:
+def _account(sent: int, node: SilSimNode, ecu_bus: can.BusABC | None) -> dict[str, int]:
     """Every PITCH_CMD the ECU sent: received by the simulator, dropped, or still held."""
     pid = codec.message(codec.PITCH_CMD).frame_id
     dropped = dup = pending = 0

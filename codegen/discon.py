@@ -66,10 +66,10 @@ def render_wrapper(spec: Spec) -> dict[str, str]:
     if names != ["rotor_speed", "platform_pitch_rate", "blade_pitch"] or "pitch_cmd" not in out_frac:
         raise ValueError(f"{spec.source}: the DISCON wrapper needs the FOWT inputs "
                          f"(rotor_speed, platform_pitch_rate, blade_pitch) and pitch_cmd; got {names}")
-    ctx = dict(P=P, PU=P.upper(), banner=banner(spec), Ts=spec.controller.sample_time,
-               Ts_literal=_c_double(spec.controller.sample_time), n_instances=N_INSTANCES,
-               default_format=DEFAULT_FORMAT, inputs=inputs, pitch_cmd_frac=out_frac["pitch_cmd"],
-               params=[(v.name, ql.plan.var_frac[v.name]) for v in prog.params])
+    ctx = {"P": P, "PU": P.upper(), "banner": banner(spec), "Ts": spec.controller.sample_time,
+           "Ts_literal": _c_double(spec.controller.sample_time), "n_instances": N_INSTANCES,
+           "default_format": DEFAULT_FORMAT, "inputs": inputs, "pitch_cmd_frac": out_frac["pitch_cmd"],
+           "params": [(v.name, ql.plan.var_frac[v.name]) for v in prog.params]}
     c = _env().get_template("discon.c.jinja").render(**ctx)
     infile = (f"# {P} DISCON input file (accINFILE). key = value; '#' or '!' start a comment.\n"
               f"format = {DEFAULT_FORMAT}            # f32 | f64 | q\n"
@@ -112,7 +112,7 @@ def build(src: Path = Path("generated_c/discon"), out: Path = Path("build/discon
     out.mkdir(parents=True, exist_ok=True)
     lib = out / LIB_NAME
     cmd = [cc, *CFLAGS, "-shared", "-I", str(src), *srcs, "-o", str(lib)]
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    res = subprocess.run(cmd, check=False, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"DISCON build failed: {' '.join(cmd)}\n{res.stderr}")
     return lib
@@ -134,8 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(build(Path(args.src), Path(args.out)))
     except (OSError, RuntimeError, ValueError) as e:
-        print(f"codegen.discon: {e}".splitlines()[0] if args.cmd == "generate" else f"codegen.discon: {e}",
-              file=sys.stderr)
+        print(f"codegen.discon: {e}", file=sys.stderr)  # a build error keeps the compiler's lines
         return 2
     return 0
 

@@ -106,7 +106,7 @@ def clamp(a: A, lo: A, hi: A, bit: int, flags: A) -> A:
     return np.where(below, lo, np.where(above, hi, a))
 
 
-def acc_add(acc: A, g: A, h: A, sh: int, lim: int, bit: int, flags: A) -> A:
+def acc_add(acc: A, g: A, h: A, sh: int, lim: A, bit: int, flags: A) -> A:
     v = acc + shift64(g * h, sh)
     hi, lo = v > lim, v < -lim
     flags |= np.where(hi | lo, bit, 0)

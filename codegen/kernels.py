@@ -56,7 +56,7 @@ def _f64(v: float | str) -> np.float64:
 
 
 def _in(x: Any, dt: type) -> tuple[npt.NDArray[Any], tuple[int, ...]]:
-    a = np.asarray(x, dtype=dt)
+    a: Any = np.asarray(x, dtype=dt)
     return np.atleast_1d(a).astype(dt, copy=True).ravel(), a.shape
 
 
@@ -235,7 +235,7 @@ def exp_f64(x: Any) -> Any:
         kf = (xs * _f64("0x1.71547652b82fep+0") + sh) - sh
         r = (xs - kf * _f64("0x1.62e42feep-1")) - kf * _f64("0x1.a39ef35793c76p-33")
         c = _EXP_Q_F64
-        q = c[9]
+        q: Any = c[9]
         for ci in c[8::-1]:
             q = ci + r * q
         p = F64(1) + (r + (r * r) * (F64(0.5) + r * q))
@@ -372,7 +372,13 @@ def exp_q(x: Any, fx: int, fy: int) -> Any:
     fx = min(int(fx), 30)
     fy = min(max(int(fy), 1), 30)
     if isinstance(x, (int, np.integer)):
-        xi = ((int(x) + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
+        return _exp_q_scalar(int(x), fx, fy)
+    return _exp_q_array(x, fx, fy)
+
+
+def _exp_q_scalar(x: int, fx: int, fy: int) -> int:
+    if True:
+        xi = ((x + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
         if xi >= 0:
             return 1 << fy
         a = -xi
@@ -386,11 +392,14 @@ def exp_q(x: Any, fx: int, fy: int) -> Any:
             e = c + ((e * r + (1 << 31)) >> 32)
         sh = 31 + k - fy
         return (e + (1 << (sh - 1))) >> sh
-    arr = np.asarray(x)
+
+
+def _exp_q_array(x: Any, fx: int, fy: int) -> Any:
+    arr: Any = np.asarray(x)
     if arr.dtype.kind not in "iu":
         raise TypeError(f"integer input expected, got {arr.dtype}")
     shape = arr.shape
-    xa = np.atleast_1d(arr).ravel().astype(np.int32).astype(np.int64)
+    xa: Any = np.atleast_1d(arr).ravel().astype(np.int32).astype(np.int64)
     with np.errstate(all="ignore"):
         pos = xa >= 0
         a = np.where(pos, 0, -xa)
@@ -416,10 +425,10 @@ def exp_q(x: Any, fx: int, fy: int) -> Any:
 
 def _root_generic(a: npt.NDArray[Any], n: int, dt: type) -> npt.NDArray[Any]:
     f32 = dt is F32
-    ut = U32 if f32 else U64
+    ut: Any = U32 if f32 else U64
     mbits, bias, steps = (23, 127, 3) if f32 else (52, 1023, 4)
     one = ut(bias << mbits)
-    ix = a.view(ut)
+    ix: Any = a.view(ut)
     sub = ix < ut(1 << mbits)
     xs = np.where(sub, a * dt(2.0 ** (32 if f32 else 64)), a)
     ix = xs.view(ut)
@@ -432,7 +441,7 @@ def _root_generic(a: npt.NDArray[Any], n: int, dt: type) -> npt.NDArray[Any]:
     fn1 = dt(n + 1)
     fm1 = dt(n - 1)
     for _ in range(steps):
-        p = np.full(a.shape, dt(1), dtype=dt)
+        p: Any = np.full(a.shape, dt(1), dtype=dt)
         b = t
         for j in range(5):
             if n & (1 << j):
@@ -454,6 +463,7 @@ def _root(x: Any, n: int, dt: type) -> Any:
         pos = a > dt(0)
         inf = a.view(ut) == inf_bits
         xs = np.where(pos & ~inf, a, dt(1))
+        y: Any
         if n == 3:
             y = np.asarray(cbrt_f32(xs) if dt is F32 else cbrt_f64(xs), dtype=dt)
         else:

@@ -24,12 +24,9 @@ def main(argv: list[str]) -> int:
         if out.exists():
             shutil.rmtree(out)  # files the generator no longer makes must go too
         generate_files(load(path), ["f64", "f32", "q"], out)
-    try:
-        from can_bridge.gen_codec import generate as gen_can
-    except ImportError:
-        gen_can = None
-    if gen_can is not None:
-        gen_can(root)
+    from can_bridge.gen_codec import generate as gen_can
+
+    gen_can(root)
     return 0
 
 

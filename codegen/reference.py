@@ -92,6 +92,7 @@ class Reference:
         for o in self.p.ops:
             a = [v[i] for i in o.args]
             k = o.kind
+            r: Any
             if k == "input":
                 r = np.asarray(inputs[o.attr[0]], dtype=dt)
             elif k == "param":
@@ -143,7 +144,7 @@ class Reference:
                 hi_, lo_ = t > lim, t < -lim
                 flags |= np.where(hi_ | lo_, 1 << self.bits[o.attr[1]], 0)
                 t = np.where(hi_, lim, np.where(lo_, -lim, t))
-                cn = np.where(hi_ | lo_, dt(0), cn)
+                cn = np.where(hi_ | lo_, np.zeros_like(cn), cn)
                 r = (t, {name: t.astype(dt), name + "_c": cn.astype(dt)})
             else:
                 raise ValueError(f"no float rule for {k}")
@@ -161,6 +162,7 @@ class Reference:
         for o, d in zip(self.p.ops, q.op):
             a = [v[i] for i in o.args]
             k = o.kind
+            r: Any
             if k == "input":
                 r = np.asarray(inputs[o.attr[0]], dtype=np.int64)
             elif k == "param":

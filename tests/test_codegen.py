@@ -193,9 +193,15 @@ def chain_closed_loop_inputs(spec, fmt, seconds=20.0):
         rows.append([raw[f"sigma{i + 1}"] for i in range(3)])
         u = law.dequantise("u", law.raw_step(raw)["u"])
         h = ts / 4
+
+        def f(x, u=u):
+            return np.array([x[1], x[2], u])
+
         for _ in range(4):
-            f = lambda x: np.array([x[1], x[2], u])  # noqa: E731
-            k1 = f(s); k2 = f(s + h / 2 * k1); k3 = f(s + h / 2 * k2); k4 = f(s + h * k3)  # noqa: E702
+            k1 = f(s)
+            k2 = f(s + h / 2 * k1)
+            k3 = f(s + h / 2 * k2)
+            k4 = f(s + h * k3)
             s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     dt = {"f64": np.float64, "f32": np.float32, "q": np.int64}[fmt]
     return prog, np.array(rows, dtype=dt), s
@@ -289,7 +295,7 @@ def test_init_rejects_out_of_range_params():
 
     bad = law.Params.from_buffer_copy(bytes(law.c_params))
     bad.l3 = -1
-    init = getattr(law._lib, "hosmc_init_q")
+    init = law._lib.hosmc_init_q
     init.restype = ctypes.c_int
     assert init(ctypes.byref(bad), ctypes.byref(law.c_state)) < -1
     assert init(None, ctypes.byref(law.c_state)) == -1

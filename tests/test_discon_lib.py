@@ -206,7 +206,9 @@ def test_two_instances_in_one_process_are_independent(lib: ctypes.CDLL, tmp_path
     a, b = Host(lib, a_in, "turbine1"), Host(lib, b_in, "turbine2")
     # same file, other OUTNAME: a third instance
     c = Host(lib, a_in, "turbine3")
-    got_a, got_b, got_c = [], [], []
+    got_a: list[float] = []
+    got_b: list[float] = []
+    got_c: list[float] = []
     for k in range(300):
         for h, s, acc in ((a, sa, got_a), (b, sb, got_b), (c, sb, got_c)):
             fail, msg = h.call(0.0 if k == 0 else 1.0, k * TS, *s[k][:2], s[k][2])

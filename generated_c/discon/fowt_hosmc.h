@@ -58,27 +58,27 @@ typedef struct {
     double c1_1; /**< centre c_1, component 1 [sigma units], range [-3, 1] */
     double c1_2; /**< centre c_1, component 2 [sigma units], range [-3, 1] */
     double c1_3; /**< centre c_1, component 3 [sigma units], range [-3, 1] */
-    double k1; /**< 1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [0, 1] */
+    double k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
     double s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
     double c2_1; /**< centre c_2, component 1 [sigma units], range [-2, 1] */
     double c2_2; /**< centre c_2, component 2 [sigma units], range [-2, 1] */
     double c2_3; /**< centre c_2, component 3 [sigma units], range [-2, 1] */
-    double k2; /**< 1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [0, 1] */
+    double k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
     double s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
     double c3_1; /**< centre c_3, component 1 [sigma units], range [-1, 1] */
     double c3_2; /**< centre c_3, component 2 [sigma units], range [-1, 1] */
     double c3_3; /**< centre c_3, component 3 [sigma units], range [-1, 1] */
-    double k3; /**< 1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [0, 1] */
+    double k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
     double s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
     double c4_1; /**< centre c_4, component 1 [sigma units], range [-1, 2] */
     double c4_2; /**< centre c_4, component 2 [sigma units], range [-1, 2] */
     double c4_3; /**< centre c_4, component 3 [sigma units], range [-1, 2] */
-    double k4; /**< 1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [0, 1] */
+    double k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
     double s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
     double c5_1; /**< centre c_5, component 1 [sigma units], range [-1, 3] */
     double c5_2; /**< centre c_5, component 2 [sigma units], range [-1, 3] */
     double c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
-    double k5; /**< 1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [0, 1] */
+    double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     double sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
     double l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
@@ -146,7 +146,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (188 operations); reports
+/** One controller step: never fails; bounded time (183 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s,
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out);
@@ -173,27 +173,27 @@ typedef struct {
     float c1_1; /**< centre c_1, component 1 [sigma units], range [-3, 1] */
     float c1_2; /**< centre c_1, component 2 [sigma units], range [-3, 1] */
     float c1_3; /**< centre c_1, component 3 [sigma units], range [-3, 1] */
-    float k1; /**< 1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [0, 1] */
+    float k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
     float s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
     float c2_1; /**< centre c_2, component 1 [sigma units], range [-2, 1] */
     float c2_2; /**< centre c_2, component 2 [sigma units], range [-2, 1] */
     float c2_3; /**< centre c_2, component 3 [sigma units], range [-2, 1] */
-    float k2; /**< 1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [0, 1] */
+    float k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
     float s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
     float c3_1; /**< centre c_3, component 1 [sigma units], range [-1, 1] */
     float c3_2; /**< centre c_3, component 2 [sigma units], range [-1, 1] */
     float c3_3; /**< centre c_3, component 3 [sigma units], range [-1, 1] */
-    float k3; /**< 1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [0, 1] */
+    float k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
     float s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
     float c4_1; /**< centre c_4, component 1 [sigma units], range [-1, 2] */
     float c4_2; /**< centre c_4, component 2 [sigma units], range [-1, 2] */
     float c4_3; /**< centre c_4, component 3 [sigma units], range [-1, 2] */
-    float k4; /**< 1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [0, 1] */
+    float k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
     float s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
     float c5_1; /**< centre c_5, component 1 [sigma units], range [-1, 3] */
     float c5_2; /**< centre c_5, component 2 [sigma units], range [-1, 3] */
     float c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
-    float k5; /**< 1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [0, 1] */
+    float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     float sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
     float l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
@@ -261,7 +261,7 @@ int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (188 operations); reports
+/** One controller step: never fails; bounded time (183 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s,
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out);
@@ -288,27 +288,27 @@ typedef struct {
     int32_t c1_1; /**< centre c_1, component 1 [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
     int32_t c1_2; /**< centre c_1, component 2 [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
     int32_t c1_3; /**< centre c_1, component 3 [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k1; /**< 1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [0, 1], Q1.30 (raw = value * 2^30) */
+    int32_t k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t c2_1; /**< centre c_2, component 1 [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
     int32_t c2_2; /**< centre c_2, component 2 [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
     int32_t c2_3; /**< centre c_2, component 3 [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k2; /**< 1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [0, 1], Q1.30 (raw = value * 2^30) */
+    int32_t k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t c3_1; /**< centre c_3, component 1 [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
     int32_t c3_2; /**< centre c_3, component 2 [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
     int32_t c3_3; /**< centre c_3, component 3 [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t k3; /**< 1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [0, 1], Q1.30 (raw = value * 2^30) */
+    int32_t k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t c4_1; /**< centre c_4, component 1 [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
     int32_t c4_2; /**< centre c_4, component 2 [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
     int32_t c4_3; /**< centre c_4, component 3 [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t k4; /**< 1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [0, 1], Q1.30 (raw = value * 2^30) */
+    int32_t k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t c5_1; /**< centre c_5, component 1 [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
     int32_t c5_2; /**< centre c_5, component 2 [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
     int32_t c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t k5; /**< 1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [0, 1], Q1.30 (raw = value * 2^30) */
+    int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
     int32_t l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125], Q4.27 (raw = value * 2^27) */
@@ -371,7 +371,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 
-/** One controller step: never fails; bounded time (188 operations); reports
+/** One controller step: never fails; bounded time (183 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out);

@@ -32,27 +32,27 @@ const fowt_hosmc_params_f64_t fowt_hosmc_default_params_f64 = {
     .c1_1 = -0x1.0000000000000p+0,
     .c1_2 = -0x1.0000000000000p+0,
     .c1_3 = -0x1.0000000000000p+0,
-    .k1 = 0x1.0000000000000p-1,
+    .k1 = -0x1.0000000000000p-1,
     .s1 = 0x1.9884533d43651p-2,
     .c2_1 = -0x1.0000000000000p-1,
     .c2_2 = -0x1.0000000000000p-1,
     .c2_3 = -0x1.0000000000000p-1,
-    .k2 = 0x1.0000000000000p-1,
+    .k2 = -0x1.0000000000000p-1,
     .s2 = 0x1.9884533d43651p-2,
     .c3_1 = 0x0p+0,
     .c3_2 = 0x0p+0,
     .c3_3 = 0x0p+0,
-    .k3 = 0x1.0000000000000p-1,
+    .k3 = -0x1.0000000000000p-1,
     .s3 = 0x1.9884533d43651p-2,
     .c4_1 = 0x1.0000000000000p-1,
     .c4_2 = 0x1.0000000000000p-1,
     .c4_3 = 0x1.0000000000000p-1,
-    .k4 = 0x1.0000000000000p-1,
+    .k4 = -0x1.0000000000000p-1,
     .s4 = 0x1.9884533d43651p-2,
     .c5_1 = 0x1.0000000000000p+0,
     .c5_2 = 0x1.0000000000000p+0,
     .c5_3 = 0x1.0000000000000p+0,
-    .k5 = 0x1.0000000000000p-1,
+    .k5 = -0x1.0000000000000p-1,
     .s5 = 0x1.9884533d43651p-2,
     .sigma_clip = 0x1.0000000000000p+3,
     .l2_pow_4 = 0x1.4400000000000p+2,
@@ -148,7 +148,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     if (!(p->c1_3 >= -0x1.8000000000000p+1 && p->c1_3 <= 0x1.0000000000000p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 17;
     }
-    if (!(p->k1 >= 0x0p+0 && p->k1 <= 0x1.0000000000000p+0)) {
+    if (!(p->k1 >= -0x1.0000000000000p+0 && p->k1 <= 0x0p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 18;
     }
     if (!(p->s1 >= 0x0p+0 && p->s1 <= 0x1.9884533d43651p-1)) {
@@ -163,7 +163,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     if (!(p->c2_3 >= -0x1.0000000000000p+1 && p->c2_3 <= 0x1.0000000000000p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 22;
     }
-    if (!(p->k2 >= 0x0p+0 && p->k2 <= 0x1.0000000000000p+0)) {
+    if (!(p->k2 >= -0x1.0000000000000p+0 && p->k2 <= 0x0p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 23;
     }
     if (!(p->s2 >= 0x0p+0 && p->s2 <= 0x1.9884533d43651p-1)) {
@@ -178,7 +178,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     if (!(p->c3_3 >= -0x1.0000000000000p+0 && p->c3_3 <= 0x1.0000000000000p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 27;
     }
-    if (!(p->k3 >= 0x0p+0 && p->k3 <= 0x1.0000000000000p+0)) {
+    if (!(p->k3 >= -0x1.0000000000000p+0 && p->k3 <= 0x0p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 28;
     }
     if (!(p->s3 >= 0x0p+0 && p->s3 <= 0x1.9884533d43651p-1)) {
@@ -193,7 +193,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     if (!(p->c4_3 >= -0x1.0000000000000p+0 && p->c4_3 <= 0x1.0000000000000p+1)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 32;
     }
-    if (!(p->k4 >= 0x0p+0 && p->k4 <= 0x1.0000000000000p+0)) {
+    if (!(p->k4 >= -0x1.0000000000000p+0 && p->k4 <= 0x0p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 33;
     }
     if (!(p->s4 >= 0x0p+0 && p->s4 <= 0x1.9884533d43651p-1)) {
@@ -208,7 +208,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     if (!(p->c5_3 >= -0x1.0000000000000p+0 && p->c5_3 <= 0x1.8000000000000p+1)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 37;
     }
-    if (!(p->k5 >= 0x0p+0 && p->k5 <= 0x1.0000000000000p+0)) {
+    if (!(p->k5 >= -0x1.0000000000000p+0 && p->k5 <= 0x0p+0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 38;
     }
     if (!(p->s5 >= 0x0p+0 && p->s5 <= 0x1.9884533d43651p-1)) {
@@ -258,7 +258,7 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (188) */
+    /* Intermediate terms (183) */
     const double t5 = in->rotor_speed - p->w_rd;
     const double t6 = p->w_rd_k_y * in->platform_pitch_rate;
     const double t7 = t5 + t6;
@@ -323,206 +323,201 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t79 = t78 * t78;
     const double t80 = t76 + t79;
     const double t83 = t80 * p->k1;
-    const double t84 = -t83;
-    const double t85 = hosmc_rt_exp_f64(t84);
-    const double t86 = t85 * p->s1;
-    const double t88 = t51 - p->c2_1;
-    const double t89 = t88 * t88;
-    const double t91 = t53 - p->c2_2;
-    const double t92 = t91 * t91;
-    const double t93 = t89 + t92;
-    const double t95 = t55 - p->c2_3;
-    const double t96 = t95 * t95;
-    const double t97 = t93 + t96;
-    const double t100 = t97 * p->k2;
-    const double t101 = -t100;
-    const double t102 = hosmc_rt_exp_f64(t101);
-    const double t103 = t102 * p->s2;
-    const double t105 = t51 - p->c3_1;
-    const double t106 = t105 * t105;
-    const double t108 = t53 - p->c3_2;
-    const double t109 = t108 * t108;
-    const double t110 = t106 + t109;
-    const double t112 = t55 - p->c3_3;
-    const double t113 = t112 * t112;
-    const double t114 = t110 + t113;
-    const double t117 = t114 * p->k3;
-    const double t118 = -t117;
-    const double t119 = hosmc_rt_exp_f64(t118);
-    const double t120 = t119 * p->s3;
-    const double t122 = t51 - p->c4_1;
+    const double t84 = hosmc_rt_exp_f64(t83);
+    const double t85 = t84 * p->s1;
+    const double t87 = t51 - p->c2_1;
+    const double t88 = t87 * t87;
+    const double t90 = t53 - p->c2_2;
+    const double t91 = t90 * t90;
+    const double t92 = t88 + t91;
+    const double t94 = t55 - p->c2_3;
+    const double t95 = t94 * t94;
+    const double t96 = t92 + t95;
+    const double t99 = t96 * p->k2;
+    const double t100 = hosmc_rt_exp_f64(t99);
+    const double t101 = t100 * p->s2;
+    const double t103 = t51 - p->c3_1;
+    const double t104 = t103 * t103;
+    const double t106 = t53 - p->c3_2;
+    const double t107 = t106 * t106;
+    const double t108 = t104 + t107;
+    const double t110 = t55 - p->c3_3;
+    const double t111 = t110 * t110;
+    const double t112 = t108 + t111;
+    const double t115 = t112 * p->k3;
+    const double t116 = hosmc_rt_exp_f64(t115);
+    const double t117 = t116 * p->s3;
+    const double t119 = t51 - p->c4_1;
+    const double t120 = t119 * t119;
+    const double t122 = t53 - p->c4_2;
     const double t123 = t122 * t122;
-    const double t125 = t53 - p->c4_2;
-    const double t126 = t125 * t125;
-    const double t127 = t123 + t126;
-    const double t129 = t55 - p->c4_3;
-    const double t130 = t129 * t129;
-    const double t131 = t127 + t130;
-    const double t134 = t131 * p->k4;
-    const double t135 = -t134;
-    const double t136 = hosmc_rt_exp_f64(t135);
-    const double t137 = t136 * p->s4;
-    const double t139 = t51 - p->c5_1;
-    const double t140 = t139 * t139;
-    const double t142 = t53 - p->c5_2;
+    const double t124 = t120 + t123;
+    const double t126 = t55 - p->c4_3;
+    const double t127 = t126 * t126;
+    const double t128 = t124 + t127;
+    const double t131 = t128 * p->k4;
+    const double t132 = hosmc_rt_exp_f64(t131);
+    const double t133 = t132 * p->s4;
+    const double t135 = t51 - p->c5_1;
+    const double t136 = t135 * t135;
+    const double t138 = t53 - p->c5_2;
+    const double t139 = t138 * t138;
+    const double t140 = t136 + t139;
+    const double t142 = t55 - p->c5_3;
     const double t143 = t142 * t142;
     const double t144 = t140 + t143;
-    const double t146 = t55 - p->c5_3;
-    const double t147 = t146 * t146;
-    const double t148 = t144 + t147;
-    const double t151 = t148 * p->k5;
-    const double t152 = -t151;
-    const double t153 = hosmc_rt_exp_f64(t152);
-    const double t154 = t153 * p->s5;
-    const double t160 = s->w1 * t86;
-    const double t161 = s->w2 * t103;
-    const double t162 = t160 + t161;
-    const double t163 = s->w3 * t120;
-    const double t164 = t162 + t163;
-    const double t165 = s->w4 * t137;
-    const double t166 = t164 + t165;
-    const double t167 = s->w5 * t154;
-    const double t168 = t166 + t167;
-    const double t169 = t69 - t168;
-    const double t171 = -p->sigma_clip;
-    double t172;
-    if (t51 < t171) { t172 = t171; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t51 > p->sigma_clip) { t172 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t172 = t51; }
-    double t173;
-    if (t53 < t171) { t173 = t171; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t53 > p->sigma_clip) { t173 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t173 = t53; }
-    double t174;
-    if (t55 < t171) { t174 = t171; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t55 > p->sigma_clip) { t174 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t174 = t55; }
-    const double t175 = t172 * p->l1_pow_3_2;
-    const double t176 = (t173 < 0x0p+0) ? -t173 : t173;
-    const double t177 = hosmc_rt_sqrt_f64(t176);
-    const double t178 = t173 * t177;
-    const double t179 = t175 + t178;
-    const double t180 = (t179 < 0x0p+0) ? -t179 : t179;
-    const double t181 = hosmc_rt_cbrt_f64(t180);
-    const double t182 = t179 * t181;
-    const double t184 = t182 * p->l2_pow_4;
-    const double t185 = t174 * t174;
-    const double t186 = t185 * t174;
-    const double t187 = (t174 < 0x0p+0) ? -t174 : t174;
-    const double t188 = t186 * t187;
-    const double t189 = t184 + t188;
-    const double t190 = (t61 < 0x0p+0) ? -t61 : t61;
-    const double t191 = hosmc_rt_cbrt_f64(t190);
-    const double t192 = t61 * t191;
-    const double t193 = t192 * p->l2_pow_4;
-    const double t194 = t55 * t55;
-    const double t195 = t194 * t55;
-    const double t196 = (t55 < 0x0p+0) ? -t55 : t55;
-    const double t197 = t195 * t196;
-    const double t198 = t193 + t197;
-    const double t200 = -p->psi_limit;
-    double t201;
-    if (t189 < t200) { t201 = t200; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
-    else if (t189 > p->psi_limit) { t201 = p->psi_limit; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
-    else { t201 = t189; }
-    const double t203 = p->eta_ts * t201;
-    const double t206 = t169 * p->a_per_u;
-    const double t209 = t10 ? s->rho : 0x0p+0;
-    double t212;
-    if (in->blade_pitch < p->pitch_min) { t212 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (in->blade_pitch > p->pitch_max) { t212 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t212 = in->blade_pitch; }
-    const double t213 = t10 ? s->beta_ref : t212;
-    const double t215 = p->ts * t206;
-    const double t216 = t209 + t215;
-    const double t217 = -p->rate_max;
-    double t218;
-    if (t216 < t217) { t218 = t217; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
-    else if (t216 > p->rate_max) { t218 = p->rate_max; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
-    else { t218 = t216; }
-    const double t219 = p->ts * t218;
-    const double t220 = t213 + t219;
-    double t221;
-    if (t220 < p->pitch_min) { t221 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t220 > p->pitch_max) { t221 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t221 = t220; }
-    const bool t222 = t220 > p->pitch_max;
-    const bool t223 = p->pitch_min > t220;
-    const bool t224 = t218 > 0x0p+0;
-    const double t225 = t224 ? 0x0p+0 : t218;
-    const bool t226 = 0x0p+0 > t218;
-    const double t227 = t226 ? 0x0p+0 : t218;
-    const double t228 = t223 ? t227 : t218;
-    const double t229 = t222 ? t225 : t228;
-    const bool t230 = t216 > p->rate_max;
-    const bool t231 = t217 > t216;
-    const bool t232 = t230 || t231;
-    const bool t233 = t222 || t223;
-    const bool t234 = t232 || t233;
-    const double t236 = t229 - t209;
-    const double t237 = t236 * p->inv_ts;
-    const double t240 = p->act_k_rate * t229;
-    const double t241 = t221 + t240;
-    const double t242 = t237 * p->act_k_acc;
-    const double t243 = t241 + t242;
-    double t244;
-    if (t243 < p->pitch_min) { t244 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
-    else if (t243 > p->pitch_max) { t244 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
-    else { t244 = t243; }
-    const double t245 = t234 ? 0x0p+0 : t203;
-    const double t246_y = t245 * t86 - s->w1_c;
-    double t246 = s->w1 + t246_y;
-    double t246_c = (t246 - s->w1) - t246_y;
-    if (t246 > p->weight_limit) { t246 = p->weight_limit; t246_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t246 < -p->weight_limit) { t246 = -p->weight_limit; t246_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const double t247_y = t245 * t103 - s->w2_c;
-    double t247 = s->w2 + t247_y;
-    double t247_c = (t247 - s->w2) - t247_y;
-    if (t247 > p->weight_limit) { t247 = p->weight_limit; t247_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t247 < -p->weight_limit) { t247 = -p->weight_limit; t247_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const double t248_y = t245 * t120 - s->w3_c;
-    double t248 = s->w3 + t248_y;
-    double t248_c = (t248 - s->w3) - t248_y;
-    if (t248 > p->weight_limit) { t248 = p->weight_limit; t248_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t248 < -p->weight_limit) { t248 = -p->weight_limit; t248_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const double t249_y = t245 * t137 - s->w4_c;
-    double t249 = s->w4 + t249_y;
-    double t249_c = (t249 - s->w4) - t249_y;
-    if (t249 > p->weight_limit) { t249 = p->weight_limit; t249_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t249 < -p->weight_limit) { t249 = -p->weight_limit; t249_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const double t250_y = t245 * t154 - s->w5_c;
-    double t250 = s->w5 + t250_y;
-    double t250_c = (t250 - s->w5) - t250_y;
-    if (t250 > p->weight_limit) { t250 = p->weight_limit; t250_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t250 < -p->weight_limit) { t250 = -p->weight_limit; t250_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const double t147 = t144 * p->k5;
+    const double t148 = hosmc_rt_exp_f64(t147);
+    const double t149 = t148 * p->s5;
+    const double t155 = s->w1 * t85;
+    const double t156 = s->w2 * t101;
+    const double t157 = t155 + t156;
+    const double t158 = s->w3 * t117;
+    const double t159 = t157 + t158;
+    const double t160 = s->w4 * t133;
+    const double t161 = t159 + t160;
+    const double t162 = s->w5 * t149;
+    const double t163 = t161 + t162;
+    const double t164 = t69 - t163;
+    const double t166 = -p->sigma_clip;
+    double t167;
+    if (t51 < t166) { t167 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t51 > p->sigma_clip) { t167 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else { t167 = t51; }
+    double t168;
+    if (t53 < t166) { t168 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t53 > p->sigma_clip) { t168 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else { t168 = t53; }
+    double t169;
+    if (t55 < t166) { t169 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t55 > p->sigma_clip) { t169 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else { t169 = t55; }
+    const double t170 = t167 * p->l1_pow_3_2;
+    const double t171 = (t168 < 0x0p+0) ? -t168 : t168;
+    const double t172 = hosmc_rt_sqrt_f64(t171);
+    const double t173 = t168 * t172;
+    const double t174 = t170 + t173;
+    const double t175 = (t174 < 0x0p+0) ? -t174 : t174;
+    const double t176 = hosmc_rt_cbrt_f64(t175);
+    const double t177 = t174 * t176;
+    const double t179 = t177 * p->l2_pow_4;
+    const double t180 = t169 * t169;
+    const double t181 = t180 * t169;
+    const double t182 = (t169 < 0x0p+0) ? -t169 : t169;
+    const double t183 = t181 * t182;
+    const double t184 = t179 + t183;
+    const double t185 = (t61 < 0x0p+0) ? -t61 : t61;
+    const double t186 = hosmc_rt_cbrt_f64(t185);
+    const double t187 = t61 * t186;
+    const double t188 = t187 * p->l2_pow_4;
+    const double t189 = t55 * t55;
+    const double t190 = t189 * t55;
+    const double t191 = (t55 < 0x0p+0) ? -t55 : t55;
+    const double t192 = t190 * t191;
+    const double t193 = t188 + t192;
+    const double t195 = -p->psi_limit;
+    double t196;
+    if (t184 < t195) { t196 = t195; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
+    else if (t184 > p->psi_limit) { t196 = p->psi_limit; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
+    else { t196 = t184; }
+    const double t198 = p->eta_ts * t196;
+    const double t201 = t164 * p->a_per_u;
+    const double t204 = t10 ? s->rho : 0x0p+0;
+    double t207;
+    if (in->blade_pitch < p->pitch_min) { t207 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (in->blade_pitch > p->pitch_max) { t207 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t207 = in->blade_pitch; }
+    const double t208 = t10 ? s->beta_ref : t207;
+    const double t210 = p->ts * t201;
+    const double t211 = t204 + t210;
+    const double t212 = -p->rate_max;
+    double t213;
+    if (t211 < t212) { t213 = t212; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
+    else if (t211 > p->rate_max) { t213 = p->rate_max; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
+    else { t213 = t211; }
+    const double t214 = p->ts * t213;
+    const double t215 = t208 + t214;
+    double t216;
+    if (t215 < p->pitch_min) { t216 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t215 > p->pitch_max) { t216 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t216 = t215; }
+    const bool t217 = t215 > p->pitch_max;
+    const bool t218 = p->pitch_min > t215;
+    const bool t219 = t213 > 0x0p+0;
+    const double t220 = t219 ? 0x0p+0 : t213;
+    const bool t221 = 0x0p+0 > t213;
+    const double t222 = t221 ? 0x0p+0 : t213;
+    const double t223 = t218 ? t222 : t213;
+    const double t224 = t217 ? t220 : t223;
+    const bool t225 = t211 > p->rate_max;
+    const bool t226 = t212 > t211;
+    const bool t227 = t225 || t226;
+    const bool t228 = t217 || t218;
+    const bool t229 = t227 || t228;
+    const double t231 = t224 - t204;
+    const double t232 = t231 * p->inv_ts;
+    const double t235 = p->act_k_rate * t224;
+    const double t236 = t216 + t235;
+    const double t237 = t232 * p->act_k_acc;
+    const double t238 = t236 + t237;
+    double t239;
+    if (t238 < p->pitch_min) { t239 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
+    else if (t238 > p->pitch_max) { t239 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
+    else { t239 = t238; }
+    const double t240 = t229 ? 0x0p+0 : t198;
+    const double t241_y = t240 * t85 - s->w1_c;
+    double t241 = s->w1 + t241_y;
+    double t241_c = (t241 - s->w1) - t241_y;
+    if (t241 > p->weight_limit) { t241 = p->weight_limit; t241_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t241 < -p->weight_limit) { t241 = -p->weight_limit; t241_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const double t242_y = t240 * t101 - s->w2_c;
+    double t242 = s->w2 + t242_y;
+    double t242_c = (t242 - s->w2) - t242_y;
+    if (t242 > p->weight_limit) { t242 = p->weight_limit; t242_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t242 < -p->weight_limit) { t242 = -p->weight_limit; t242_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const double t243_y = t240 * t117 - s->w3_c;
+    double t243 = s->w3 + t243_y;
+    double t243_c = (t243 - s->w3) - t243_y;
+    if (t243 > p->weight_limit) { t243 = p->weight_limit; t243_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t243 < -p->weight_limit) { t243 = -p->weight_limit; t243_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const double t244_y = t240 * t133 - s->w4_c;
+    double t244 = s->w4 + t244_y;
+    double t244_c = (t244 - s->w4) - t244_y;
+    if (t244 > p->weight_limit) { t244 = p->weight_limit; t244_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t244 < -p->weight_limit) { t244 = -p->weight_limit; t244_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const double t245_y = t240 * t149 - s->w5_c;
+    double t245 = s->w5 + t245_y;
+    double t245_c = (t245 - s->w5) - t245_y;
+    if (t245 > p->weight_limit) { t245 = p->weight_limit; t245_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t245 < -p->weight_limit) { t245 = -p->weight_limit; t245_c = 0x0p+0; flags |= FOWT_HOSMC_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t244;
-    out->u = t169;
+    out->pitch_cmd = t239;
+    out->u = t164;
     out->u0 = t69;
-    out->unn = t168;
+    out->unn = t163;
     out->e = t7;
     out->sigma1 = t51;
     out->sigma2 = t53;
     out->sigma3 = t55;
-    out->psi_r = t198;
-    out->beta_ref = t221;
+    out->psi_r = t193;
+    out->beta_ref = t216;
     /* State update */
     s->started = 0x1.0000000000000p+0;
     s->z0 = t36;
     s->z1 = t43;
     s->z2 = t49;
-    s->rho = t229;
-    s->beta_ref = t221;
-    s->w1 = t246;
-    s->w1_c = t246_c;
-    s->w2 = t247;
-    s->w2_c = t247_c;
-    s->w3 = t248;
-    s->w3_c = t248_c;
-    s->w4 = t249;
-    s->w4_c = t249_c;
-    s->w5 = t250;
-    s->w5_c = t250_c;
+    s->rho = t224;
+    s->beta_ref = t216;
+    s->w1 = t241;
+    s->w1_c = t241_c;
+    s->w2 = t242;
+    s->w2_c = t242_c;
+    s->w3 = t243;
+    s->w3_c = t243_c;
+    s->w4 = t244;
+    s->w4_c = t244_c;
+    s->w5 = t245;
+    s->w5_c = t245_c;
     out->flags = flags;
     (void)p;
     (void)in;

@@ -32,27 +32,27 @@ const fowt_hosmc_params_q_t fowt_hosmc_default_params_q = {
     .c1_1 = -536870912,
     .c1_2 = -536870912,
     .c1_3 = -536870912,
-    .k1 = 536870912,
+    .k1 = -536870912,
     .s1 = 856722024,
     .c2_1 = -268435456,
     .c2_2 = -268435456,
     .c2_3 = -268435456,
-    .k2 = 536870912,
+    .k2 = -536870912,
     .s2 = 856722024,
     .c3_1 = 0,
     .c3_2 = 0,
     .c3_3 = 0,
-    .k3 = 536870912,
+    .k3 = -536870912,
     .s3 = 856722024,
     .c4_1 = 268435456,
     .c4_2 = 268435456,
     .c4_3 = 268435456,
-    .k4 = 536870912,
+    .k4 = -536870912,
     .s4 = 856722024,
     .c5_1 = 536870912,
     .c5_2 = 536870912,
     .c5_3 = 536870912,
-    .k5 = 536870912,
+    .k5 = -536870912,
     .s5 = 856722024,
     .sigma_clip = 1073741824,
     .l2_pow_4 = 679477248,
@@ -143,7 +143,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     if (!(p->c1_3 >= -1610612736 && p->c1_3 <= 536870912)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 17;
     }
-    if (!(p->k1 >= 0 && p->k1 <= 1073741824)) {
+    if (!(p->k1 >= -1073741824 && p->k1 <= 0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 18;
     }
     if (!(p->s1 >= 0 && p->s1 <= 1713444047)) {
@@ -158,7 +158,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     if (!(p->c2_3 >= -1073741824 && p->c2_3 <= 536870912)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 22;
     }
-    if (!(p->k2 >= 0 && p->k2 <= 1073741824)) {
+    if (!(p->k2 >= -1073741824 && p->k2 <= 0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 23;
     }
     if (!(p->s2 >= 0 && p->s2 <= 1713444047)) {
@@ -173,7 +173,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     if (!(p->c3_3 >= -1073741824 && p->c3_3 <= 1073741824)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 27;
     }
-    if (!(p->k3 >= 0 && p->k3 <= 1073741824)) {
+    if (!(p->k3 >= -1073741824 && p->k3 <= 0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 28;
     }
     if (!(p->s3 >= 0 && p->s3 <= 1713444047)) {
@@ -188,7 +188,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     if (!(p->c4_3 >= -536870912 && p->c4_3 <= 1073741824)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 32;
     }
-    if (!(p->k4 >= 0 && p->k4 <= 1073741824)) {
+    if (!(p->k4 >= -1073741824 && p->k4 <= 0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 33;
     }
     if (!(p->s4 >= 0 && p->s4 <= 1713444047)) {
@@ -203,7 +203,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     if (!(p->c5_3 >= -536870912 && p->c5_3 <= 1610612736)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 37;
     }
-    if (!(p->k5 >= 0 && p->k5 <= 1073741824)) {
+    if (!(p->k5 >= -1073741824 && p->k5 <= 0)) {
         return FOWT_HOSMC_ERR_PARAM_BASE - 38;
     }
     if (!(p->s5 >= 0 && p->s5 <= 1713444047)) {
@@ -253,7 +253,7 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (188) */
+    /* Intermediate terms (183) */
     const int32_t t5 = hosmc_q_sub(in->rotor_speed, -10, p->w_rd, 0, 0, &flags);
     const int32_t t6 = hosmc_q_mul(p->w_rd_k_y, in->platform_pitch_rate, 18, &flags);
     const int32_t t7 = hosmc_q_add(t5, -2, t6, 0, 3, &flags);
@@ -309,162 +309,157 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t79 = hosmc_q_mul(t78, t78, 30, &flags);
     const int32_t t80 = hosmc_q_add(t76, 0, t79, -6, 6, &flags);
     const int32_t t83 = hosmc_q_mul(t80, p->k1, 30, &flags);
-    const int32_t t84 = hosmc_q_neg(t83, 0, &flags);
-    const int32_t t85 = hosmc_rt_exp_q(t84, 6u, 30u);
-    const int32_t t86 = hosmc_q_mul(t85, p->s1, 30, &flags);
-    const int32_t t88 = hosmc_q_sub(t51, -7, p->c2_1, 0, 7, &flags);
-    const int32_t t89 = hosmc_q_mul(t88, t88, 31, &flags);
-    const int32_t t91 = hosmc_q_sub(t53, -7, p->c2_2, 0, 7, &flags);
-    const int32_t t92 = hosmc_q_mul(t91, t91, 31, &flags);
-    const int32_t t93 = hosmc_q_add(t89, 0, t92, 0, 1, &flags);
-    const int32_t t95 = hosmc_q_sub(t55, -11, p->c2_3, 0, 11, &flags);
-    const int32_t t96 = hosmc_q_mul(t95, t95, 30, &flags);
-    const int32_t t97 = hosmc_q_add(t93, 0, t96, -6, 6, &flags);
-    const int32_t t100 = hosmc_q_mul(t97, p->k2, 30, &flags);
-    const int32_t t101 = hosmc_q_neg(t100, 0, &flags);
-    const int32_t t102 = hosmc_rt_exp_q(t101, 6u, 30u);
-    const int32_t t103 = hosmc_q_mul(t102, p->s2, 30, &flags);
-    const int32_t t105 = hosmc_q_sub(t51, -8, p->c3_1, 0, 8, &flags);
-    const int32_t t106 = hosmc_q_mul(t105, t105, 31, &flags);
-    const int32_t t108 = hosmc_q_sub(t53, -8, p->c3_2, 0, 8, &flags);
-    const int32_t t109 = hosmc_q_mul(t108, t108, 31, &flags);
-    const int32_t t110 = hosmc_q_add(t106, 0, t109, 0, 1, &flags);
-    const int32_t t112 = hosmc_q_sub(t55, -12, p->c3_3, 0, 12, &flags);
-    const int32_t t113 = hosmc_q_mul(t112, t112, 30, &flags);
-    const int32_t t114 = hosmc_q_add(t110, 0, t113, -6, 6, &flags);
-    const int32_t t117 = hosmc_q_mul(t114, p->k3, 30, &flags);
-    const int32_t t118 = hosmc_q_neg(t117, 0, &flags);
-    const int32_t t119 = hosmc_rt_exp_q(t118, 6u, 30u);
-    const int32_t t120 = hosmc_q_mul(t119, p->s3, 30, &flags);
-    const int32_t t122 = hosmc_q_sub(t51, -7, p->c4_1, 0, 7, &flags);
+    const int32_t t84 = hosmc_rt_exp_q(t83, 6u, 30u);
+    const int32_t t85 = hosmc_q_mul(t84, p->s1, 30, &flags);
+    const int32_t t87 = hosmc_q_sub(t51, -7, p->c2_1, 0, 7, &flags);
+    const int32_t t88 = hosmc_q_mul(t87, t87, 31, &flags);
+    const int32_t t90 = hosmc_q_sub(t53, -7, p->c2_2, 0, 7, &flags);
+    const int32_t t91 = hosmc_q_mul(t90, t90, 31, &flags);
+    const int32_t t92 = hosmc_q_add(t88, 0, t91, 0, 1, &flags);
+    const int32_t t94 = hosmc_q_sub(t55, -11, p->c2_3, 0, 11, &flags);
+    const int32_t t95 = hosmc_q_mul(t94, t94, 30, &flags);
+    const int32_t t96 = hosmc_q_add(t92, 0, t95, -6, 6, &flags);
+    const int32_t t99 = hosmc_q_mul(t96, p->k2, 30, &flags);
+    const int32_t t100 = hosmc_rt_exp_q(t99, 6u, 30u);
+    const int32_t t101 = hosmc_q_mul(t100, p->s2, 30, &flags);
+    const int32_t t103 = hosmc_q_sub(t51, -8, p->c3_1, 0, 8, &flags);
+    const int32_t t104 = hosmc_q_mul(t103, t103, 31, &flags);
+    const int32_t t106 = hosmc_q_sub(t53, -8, p->c3_2, 0, 8, &flags);
+    const int32_t t107 = hosmc_q_mul(t106, t106, 31, &flags);
+    const int32_t t108 = hosmc_q_add(t104, 0, t107, 0, 1, &flags);
+    const int32_t t110 = hosmc_q_sub(t55, -12, p->c3_3, 0, 12, &flags);
+    const int32_t t111 = hosmc_q_mul(t110, t110, 30, &flags);
+    const int32_t t112 = hosmc_q_add(t108, 0, t111, -6, 6, &flags);
+    const int32_t t115 = hosmc_q_mul(t112, p->k3, 30, &flags);
+    const int32_t t116 = hosmc_rt_exp_q(t115, 6u, 30u);
+    const int32_t t117 = hosmc_q_mul(t116, p->s3, 30, &flags);
+    const int32_t t119 = hosmc_q_sub(t51, -7, p->c4_1, 0, 7, &flags);
+    const int32_t t120 = hosmc_q_mul(t119, t119, 31, &flags);
+    const int32_t t122 = hosmc_q_sub(t53, -7, p->c4_2, 0, 7, &flags);
     const int32_t t123 = hosmc_q_mul(t122, t122, 31, &flags);
-    const int32_t t125 = hosmc_q_sub(t53, -7, p->c4_2, 0, 7, &flags);
-    const int32_t t126 = hosmc_q_mul(t125, t125, 31, &flags);
-    const int32_t t127 = hosmc_q_add(t123, 0, t126, 0, 1, &flags);
-    const int32_t t129 = hosmc_q_sub(t55, -11, p->c4_3, 0, 11, &flags);
-    const int32_t t130 = hosmc_q_mul(t129, t129, 30, &flags);
-    const int32_t t131 = hosmc_q_add(t127, 0, t130, -6, 6, &flags);
-    const int32_t t134 = hosmc_q_mul(t131, p->k4, 30, &flags);
-    const int32_t t135 = hosmc_q_neg(t134, 0, &flags);
-    const int32_t t136 = hosmc_rt_exp_q(t135, 6u, 30u);
-    const int32_t t137 = hosmc_q_mul(t136, p->s4, 30, &flags);
-    const int32_t t139 = hosmc_q_sub(t51, -7, p->c5_1, 0, 7, &flags);
-    const int32_t t140 = hosmc_q_mul(t139, t139, 31, &flags);
-    const int32_t t142 = hosmc_q_sub(t53, -7, p->c5_2, 0, 7, &flags);
-    const int32_t t143 = hosmc_q_mul(t142, t142, 31, &flags);
-    const int32_t t144 = hosmc_q_add(t140, 0, t143, 0, 1, &flags);
-    const int32_t t146 = hosmc_q_sub(t55, -11, p->c5_3, 0, 11, &flags);
-    const int32_t t147 = hosmc_q_mul(t146, t146, 30, &flags);
-    const int32_t t148 = hosmc_q_add(t144, 0, t147, -6, 6, &flags);
-    const int32_t t151 = hosmc_q_mul(t148, p->k5, 30, &flags);
-    const int32_t t152 = hosmc_q_neg(t151, 0, &flags);
-    const int32_t t153 = hosmc_rt_exp_q(t152, 6u, 30u);
-    const int32_t t154 = hosmc_q_mul(t153, p->s5, 30, &flags);
-    const int32_t t155 = hosmc_q_rescale(s->w1, 31, &flags);
-    const int32_t t156 = hosmc_q_rescale(s->w2, 31, &flags);
-    const int32_t t157 = hosmc_q_rescale(s->w3, 31, &flags);
-    const int32_t t158 = hosmc_q_rescale(s->w4, 31, &flags);
-    const int32_t t159 = hosmc_q_rescale(s->w5, 31, &flags);
-    const int32_t t160 = hosmc_q_mul(t155, t86, 31, &flags);
-    const int32_t t161 = hosmc_q_mul(t156, t103, 31, &flags);
-    const int32_t t162 = hosmc_q_add(t160, 0, t161, 0, 1, &flags);
-    const int32_t t163 = hosmc_q_mul(t157, t120, 31, &flags);
-    const int32_t t164 = hosmc_q_add(t162, -1, t163, 0, 2, &flags);
-    const int32_t t165 = hosmc_q_mul(t158, t137, 31, &flags);
-    const int32_t t166 = hosmc_q_add(t164, -2, t165, 0, 2, &flags);
-    const int32_t t167 = hosmc_q_mul(t159, t154, 31, &flags);
-    const int32_t t168 = hosmc_q_add(t166, -2, t167, 0, 2, &flags);
-    const int32_t t169 = hosmc_q_sub(t69, 0, t168, -6, 6, &flags);
-    const int32_t t171 = hosmc_q_neg(p->sigma_clip, 0, &flags);
-    const int32_t t172 = hosmc_q_clamp(t51, hosmc_q_bound(t171, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t173 = hosmc_q_clamp(t53, hosmc_q_bound(t171, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t174 = hosmc_q_clamp(t55, hosmc_q_bound(t171, 9), hosmc_q_bound(p->sigma_clip, 9), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t175 = hosmc_q_mul(t172, p->l1_pow_3_2, 25, &flags);
-    const int32_t t176 = hosmc_q_abs(t173, -5, &flags);
-    const int32_t t177 = hosmc_q_sqrt(t176, 31);
-    const int32_t t178 = hosmc_q_mul(t173, t177, 25, &flags);
-    const int32_t t179 = hosmc_q_add(t175, 0, t178, 0, 1, &flags);
-    const int32_t t180 = hosmc_q_abs(t179, 0, &flags);
-    const int32_t t181 = hosmc_q_cbrt(t180, 29);
-    const int32_t t182 = hosmc_q_mul(t179, t181, 20, &flags);
-    const int32_t t184 = hosmc_q_mul(t182, p->l2_pow_4, 30, &flags);
-    const int32_t t185 = hosmc_q_mul(t174, t174, 12, &flags);
-    const int32_t t186 = hosmc_q_mul(t185, t174, 21, &flags);
-    const int32_t t187 = hosmc_q_abs(t174, -9, &flags);
-    const int32_t t188 = hosmc_q_mul(t186, t187, 30, &flags);
-    const int32_t t189 = hosmc_q_add(t184, 0, t188, -2, 2, &flags);
-    const int32_t t190 = hosmc_q_abs(t61, 0, &flags);
-    const int32_t t191 = hosmc_q_cbrt(t190, 28);
-    const int32_t t192 = hosmc_q_mul(t61, t191, 20, &flags);
-    const int32_t t193 = hosmc_q_mul(t192, p->l2_pow_4, 30, &flags);
-    const int32_t t194 = hosmc_q_mul(t55, t55, 30, &flags);
-    const int32_t t195 = hosmc_q_mul(t194, t55, 30, &flags);
-    const int32_t t196 = hosmc_q_abs(t55, 0, &flags);
-    const int32_t t197 = hosmc_q_mul(t195, t196, 20, &flags);
-    const int32_t t198 = hosmc_q_add(t193, 0, t197, -17, 17, &flags);
-    const int32_t t200 = hosmc_q_neg(p->psi_limit, 0, &flags);
-    const int32_t t201 = hosmc_q_clamp(t189, hosmc_q_bound(t200, -8), hosmc_q_bound(p->psi_limit, -8), FOWT_HOSMC_FLAG_PSI_SAT, &flags);
-    const int32_t t203 = hosmc_q_mul(p->eta_ts, t201, 31, &flags);
-    const int32_t t206 = hosmc_q_mul(t169, p->a_per_u, 30, &flags);
-    const int32_t t209 = t10 ? hosmc_q_rescale(s->rho, 0, &flags) : hosmc_q_rescale(0, 19, &flags);
-    const int32_t t212 = hosmc_q_clamp(in->blade_pitch, hosmc_q_bound(p->pitch_min, 12), hosmc_q_bound(p->pitch_max, 12), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
-    const int32_t t213 = t10 ? hosmc_q_rescale(s->beta_ref, 0, &flags) : hosmc_q_rescale(t212, -12, &flags);
-    const int32_t t215 = hosmc_q_mul(p->ts, t206, 31, &flags);
-    const int32_t t216 = hosmc_q_add(t209, 0, t215, -4, 4, &flags);
-    const int32_t t217 = hosmc_q_neg(p->rate_max, 0, &flags);
-    const int32_t t218 = hosmc_q_clamp(t216, hosmc_q_bound(t217, 4), hosmc_q_bound(p->rate_max, 4), FOWT_HOSMC_FLAG_RATE_SAT, &flags);
-    const int32_t t219 = hosmc_q_mul(p->ts, t218, 26, &flags);
-    const int32_t t220 = hosmc_q_add(t213, -9, t219, 0, 9, &flags);
-    const int32_t t221 = hosmc_q_clamp(t220, hosmc_q_bound(p->pitch_min, 0), hosmc_q_bound(p->pitch_max, 0), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
-    const bool t222 = hosmc_q_shift64(t220, 0) > hosmc_q_shift64(p->pitch_max, 0);
-    const bool t223 = hosmc_q_shift64(p->pitch_min, 0) > hosmc_q_shift64(t220, 0);
-    const bool t224 = hosmc_q_shift64(t218, -23) > hosmc_q_shift64(0, 0);
-    const int32_t t225 = t224 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t218, -4, &flags);
-    const bool t226 = hosmc_q_shift64(0, 0) > hosmc_q_shift64(t218, -23);
-    const int32_t t227 = t226 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t218, -4, &flags);
-    const int32_t t228 = t223 ? hosmc_q_rescale(t227, 0, &flags) : hosmc_q_rescale(t218, -4, &flags);
-    const int32_t t229 = t222 ? hosmc_q_rescale(t225, 0, &flags) : hosmc_q_rescale(t228, 0, &flags);
-    const bool t230 = hosmc_q_shift64(t216, -4) > hosmc_q_shift64(p->rate_max, 0);
-    const bool t231 = hosmc_q_shift64(t217, 0) > hosmc_q_shift64(t216, -4);
-    const bool t232 = t230 || t231;
-    const bool t233 = t222 || t223;
-    const bool t234 = t232 || t233;
-    const int32_t t236 = hosmc_q_sub(t229, 0, t209, 0, 1, &flags);
-    const int32_t t237 = hosmc_q_mul(t236, p->inv_ts, 30, &flags);
-    const int32_t t240 = hosmc_q_mul(p->act_k_rate, t229, 30, &flags);
-    const int32_t t241 = hosmc_q_add(t221, -5, t240, 0, 5, &flags);
-    const int32_t t242 = hosmc_q_mul(t237, p->act_k_acc, 31, &flags);
-    const int32_t t243 = hosmc_q_add(t241, 0, t242, -1, 1, &flags);
-    const int32_t t244 = hosmc_q_clamp(t243, hosmc_q_bound(p->pitch_min, 1), hosmc_q_bound(p->pitch_max, 1), FOWT_HOSMC_FLAG_CMD_SAT, &flags);
-    const int32_t t245 = t234 ? hosmc_q_rescale(0, 16, &flags) : hosmc_q_rescale(t203, 0, &flags);
-    const int64_t t246 = hosmc_q_acc_add(s->w1, t245, t86, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t247 = hosmc_q_acc_add(s->w2, t245, t103, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t248 = hosmc_q_acc_add(s->w3, t245, t120, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t249 = hosmc_q_acc_add(s->w4, t245, t137, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t250 = hosmc_q_acc_add(s->w5, t245, t154, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int32_t t124 = hosmc_q_add(t120, 0, t123, 0, 1, &flags);
+    const int32_t t126 = hosmc_q_sub(t55, -11, p->c4_3, 0, 11, &flags);
+    const int32_t t127 = hosmc_q_mul(t126, t126, 30, &flags);
+    const int32_t t128 = hosmc_q_add(t124, 0, t127, -6, 6, &flags);
+    const int32_t t131 = hosmc_q_mul(t128, p->k4, 30, &flags);
+    const int32_t t132 = hosmc_rt_exp_q(t131, 6u, 30u);
+    const int32_t t133 = hosmc_q_mul(t132, p->s4, 30, &flags);
+    const int32_t t135 = hosmc_q_sub(t51, -7, p->c5_1, 0, 7, &flags);
+    const int32_t t136 = hosmc_q_mul(t135, t135, 31, &flags);
+    const int32_t t138 = hosmc_q_sub(t53, -7, p->c5_2, 0, 7, &flags);
+    const int32_t t139 = hosmc_q_mul(t138, t138, 31, &flags);
+    const int32_t t140 = hosmc_q_add(t136, 0, t139, 0, 1, &flags);
+    const int32_t t142 = hosmc_q_sub(t55, -11, p->c5_3, 0, 11, &flags);
+    const int32_t t143 = hosmc_q_mul(t142, t142, 30, &flags);
+    const int32_t t144 = hosmc_q_add(t140, 0, t143, -6, 6, &flags);
+    const int32_t t147 = hosmc_q_mul(t144, p->k5, 30, &flags);
+    const int32_t t148 = hosmc_rt_exp_q(t147, 6u, 30u);
+    const int32_t t149 = hosmc_q_mul(t148, p->s5, 30, &flags);
+    const int32_t t150 = hosmc_q_rescale(s->w1, 31, &flags);
+    const int32_t t151 = hosmc_q_rescale(s->w2, 31, &flags);
+    const int32_t t152 = hosmc_q_rescale(s->w3, 31, &flags);
+    const int32_t t153 = hosmc_q_rescale(s->w4, 31, &flags);
+    const int32_t t154 = hosmc_q_rescale(s->w5, 31, &flags);
+    const int32_t t155 = hosmc_q_mul(t150, t85, 31, &flags);
+    const int32_t t156 = hosmc_q_mul(t151, t101, 31, &flags);
+    const int32_t t157 = hosmc_q_add(t155, 0, t156, 0, 1, &flags);
+    const int32_t t158 = hosmc_q_mul(t152, t117, 31, &flags);
+    const int32_t t159 = hosmc_q_add(t157, -1, t158, 0, 2, &flags);
+    const int32_t t160 = hosmc_q_mul(t153, t133, 31, &flags);
+    const int32_t t161 = hosmc_q_add(t159, -2, t160, 0, 2, &flags);
+    const int32_t t162 = hosmc_q_mul(t154, t149, 31, &flags);
+    const int32_t t163 = hosmc_q_add(t161, -2, t162, 0, 2, &flags);
+    const int32_t t164 = hosmc_q_sub(t69, 0, t163, -6, 6, &flags);
+    const int32_t t166 = hosmc_q_neg(p->sigma_clip, 0, &flags);
+    const int32_t t167 = hosmc_q_clamp(t51, hosmc_q_bound(t166, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t168 = hosmc_q_clamp(t53, hosmc_q_bound(t166, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t169 = hosmc_q_clamp(t55, hosmc_q_bound(t166, 9), hosmc_q_bound(p->sigma_clip, 9), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t170 = hosmc_q_mul(t167, p->l1_pow_3_2, 25, &flags);
+    const int32_t t171 = hosmc_q_abs(t168, -5, &flags);
+    const int32_t t172 = hosmc_q_sqrt(t171, 31);
+    const int32_t t173 = hosmc_q_mul(t168, t172, 25, &flags);
+    const int32_t t174 = hosmc_q_add(t170, 0, t173, 0, 1, &flags);
+    const int32_t t175 = hosmc_q_abs(t174, 0, &flags);
+    const int32_t t176 = hosmc_q_cbrt(t175, 29);
+    const int32_t t177 = hosmc_q_mul(t174, t176, 20, &flags);
+    const int32_t t179 = hosmc_q_mul(t177, p->l2_pow_4, 30, &flags);
+    const int32_t t180 = hosmc_q_mul(t169, t169, 12, &flags);
+    const int32_t t181 = hosmc_q_mul(t180, t169, 21, &flags);
+    const int32_t t182 = hosmc_q_abs(t169, -9, &flags);
+    const int32_t t183 = hosmc_q_mul(t181, t182, 30, &flags);
+    const int32_t t184 = hosmc_q_add(t179, 0, t183, -2, 2, &flags);
+    const int32_t t185 = hosmc_q_abs(t61, 0, &flags);
+    const int32_t t186 = hosmc_q_cbrt(t185, 28);
+    const int32_t t187 = hosmc_q_mul(t61, t186, 20, &flags);
+    const int32_t t188 = hosmc_q_mul(t187, p->l2_pow_4, 30, &flags);
+    const int32_t t189 = hosmc_q_mul(t55, t55, 30, &flags);
+    const int32_t t190 = hosmc_q_mul(t189, t55, 30, &flags);
+    const int32_t t191 = hosmc_q_abs(t55, 0, &flags);
+    const int32_t t192 = hosmc_q_mul(t190, t191, 20, &flags);
+    const int32_t t193 = hosmc_q_add(t188, 0, t192, -17, 17, &flags);
+    const int32_t t195 = hosmc_q_neg(p->psi_limit, 0, &flags);
+    const int32_t t196 = hosmc_q_clamp(t184, hosmc_q_bound(t195, -8), hosmc_q_bound(p->psi_limit, -8), FOWT_HOSMC_FLAG_PSI_SAT, &flags);
+    const int32_t t198 = hosmc_q_mul(p->eta_ts, t196, 31, &flags);
+    const int32_t t201 = hosmc_q_mul(t164, p->a_per_u, 30, &flags);
+    const int32_t t204 = t10 ? hosmc_q_rescale(s->rho, 0, &flags) : hosmc_q_rescale(0, 19, &flags);
+    const int32_t t207 = hosmc_q_clamp(in->blade_pitch, hosmc_q_bound(p->pitch_min, 12), hosmc_q_bound(p->pitch_max, 12), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
+    const int32_t t208 = t10 ? hosmc_q_rescale(s->beta_ref, 0, &flags) : hosmc_q_rescale(t207, -12, &flags);
+    const int32_t t210 = hosmc_q_mul(p->ts, t201, 31, &flags);
+    const int32_t t211 = hosmc_q_add(t204, 0, t210, -4, 4, &flags);
+    const int32_t t212 = hosmc_q_neg(p->rate_max, 0, &flags);
+    const int32_t t213 = hosmc_q_clamp(t211, hosmc_q_bound(t212, 4), hosmc_q_bound(p->rate_max, 4), FOWT_HOSMC_FLAG_RATE_SAT, &flags);
+    const int32_t t214 = hosmc_q_mul(p->ts, t213, 26, &flags);
+    const int32_t t215 = hosmc_q_add(t208, -9, t214, 0, 9, &flags);
+    const int32_t t216 = hosmc_q_clamp(t215, hosmc_q_bound(p->pitch_min, 0), hosmc_q_bound(p->pitch_max, 0), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
+    const bool t217 = hosmc_q_shift64(t215, 0) > hosmc_q_shift64(p->pitch_max, 0);
+    const bool t218 = hosmc_q_shift64(p->pitch_min, 0) > hosmc_q_shift64(t215, 0);
+    const bool t219 = hosmc_q_shift64(t213, -23) > hosmc_q_shift64(0, 0);
+    const int32_t t220 = t219 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t213, -4, &flags);
+    const bool t221 = hosmc_q_shift64(0, 0) > hosmc_q_shift64(t213, -23);
+    const int32_t t222 = t221 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t213, -4, &flags);
+    const int32_t t223 = t218 ? hosmc_q_rescale(t222, 0, &flags) : hosmc_q_rescale(t213, -4, &flags);
+    const int32_t t224 = t217 ? hosmc_q_rescale(t220, 0, &flags) : hosmc_q_rescale(t223, 0, &flags);
+    const bool t225 = hosmc_q_shift64(t211, -4) > hosmc_q_shift64(p->rate_max, 0);
+    const bool t226 = hosmc_q_shift64(t212, 0) > hosmc_q_shift64(t211, -4);
+    const bool t227 = t225 || t226;
+    const bool t228 = t217 || t218;
+    const bool t229 = t227 || t228;
+    const int32_t t231 = hosmc_q_sub(t224, 0, t204, 0, 1, &flags);
+    const int32_t t232 = hosmc_q_mul(t231, p->inv_ts, 30, &flags);
+    const int32_t t235 = hosmc_q_mul(p->act_k_rate, t224, 30, &flags);
+    const int32_t t236 = hosmc_q_add(t216, -5, t235, 0, 5, &flags);
+    const int32_t t237 = hosmc_q_mul(t232, p->act_k_acc, 31, &flags);
+    const int32_t t238 = hosmc_q_add(t236, 0, t237, -1, 1, &flags);
+    const int32_t t239 = hosmc_q_clamp(t238, hosmc_q_bound(p->pitch_min, 1), hosmc_q_bound(p->pitch_max, 1), FOWT_HOSMC_FLAG_CMD_SAT, &flags);
+    const int32_t t240 = t229 ? hosmc_q_rescale(0, 16, &flags) : hosmc_q_rescale(t198, 0, &flags);
+    const int64_t t241 = hosmc_q_acc_add(s->w1, t240, t85, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t242 = hosmc_q_acc_add(s->w2, t240, t101, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t243 = hosmc_q_acc_add(s->w3, t240, t117, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t244 = hosmc_q_acc_add(s->w4, t240, t133, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t245 = hosmc_q_acc_add(s->w5, t240, t149, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->pitch_cmd = t244;
-    out->u = t169;
+    out->pitch_cmd = t239;
+    out->u = t164;
     out->u0 = t69;
-    out->unn = t168;
+    out->unn = t163;
     out->e = t7;
     out->sigma1 = t51;
     out->sigma2 = t53;
     out->sigma3 = t55;
-    out->psi_r = t198;
-    out->beta_ref = t221;
+    out->psi_r = t193;
+    out->beta_ref = t216;
     /* State update */
     s->started = 1073741824;
     s->z0 = t36;
     s->z1 = t43;
     s->z2 = t49;
-    s->rho = t229;
-    s->beta_ref = t221;
-    s->w1 = t246;
-    s->w2 = t247;
-    s->w3 = t248;
-    s->w4 = t249;
-    s->w5 = t250;
+    s->rho = t224;
+    s->beta_ref = t216;
+    s->w1 = t241;
+    s->w2 = t242;
+    s->w3 = t243;
+    s->w4 = t244;
+    s->w5 = t245;
     out->flags = flags;
     (void)p;
     (void)in;
