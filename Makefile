@@ -11,7 +11,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build test test-host test-vcan lint sil bench arm run clean
+.PHONY: setup gen check-gen build discon test test-host test-vcan lint sil bench arm run clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,9 @@ check-gen: setup
 	  echo "check-gen: generated_c/ differs from what the generator makes now:"; \
 	  git status --porcelain -- generated_c; exit 1; fi
 	@echo "check-gen: generated_c/ is up to date"
+
+discon: setup
+	$(PY) -m codegen.discon build --src generated_c/discon --out build/discon
 
 test: test-host test-vcan
 

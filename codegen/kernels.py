@@ -377,21 +377,20 @@ def exp_q(x: Any, fx: int, fy: int) -> Any:
 
 
 def _exp_q_scalar(x: int, fx: int, fy: int) -> int:
-    if True:
-        xi = ((x + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
-        if xi >= 0:
-            return 1 << fy
-        a = -xi
-        if a > (22 << fx):
-            return 0
-        big_a = a << (56 - fx)
-        k = ((big_a >> 28) * _LOG2E_Q28 + (1 << 55)) >> 56
-        r = (big_a - k * _LN2_Q56 + (1 << 23)) >> 24
-        e = _EXP_Q_C[7]
-        for c in _EXP_Q_C[6::-1]:
-            e = c + ((e * r + (1 << 31)) >> 32)
-        sh = 31 + k - fy
-        return (e + (1 << (sh - 1))) >> sh
+    xi = ((x + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
+    if xi >= 0:
+        return 1 << fy
+    a = -xi
+    if a > (22 << fx):
+        return 0
+    big_a = a << (56 - fx)
+    k = ((big_a >> 28) * _LOG2E_Q28 + (1 << 55)) >> 56
+    r = (big_a - k * _LN2_Q56 + (1 << 23)) >> 24
+    e = _EXP_Q_C[7]
+    for c in _EXP_Q_C[6::-1]:
+        e = c + ((e * r + (1 << 31)) >> 32)
+    sh = 31 + k - fy
+    return (e + (1 << (sh - 1))) >> sh
 
 
 def _exp_q_array(x: Any, fx: int, fy: int) -> Any:

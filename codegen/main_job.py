@@ -1,39 +1,208 @@
-"""`make run`: the main job on the embedded default spec.
+"""`make run`: the main job end to end on the embedded default.
 
-Derives and checks the default spec; later stages (generate, build, simulate, SIL) are added
-as they land, each writing into the one output folder whose path is printed at the end.
+1. derive Hong's HOSMC for r = 3 (exact exponents) and check the chain spec;
+2. generate C for the default FOWT spec in every format, compile it warning-free and replay
+   random trajectories through it: C == Python reference, bit for bit;
+3. simulate the paper scenario (600 s) with the baseline PI and the generated C in process;
+4. run the generated C controller over SIL: lockstep over real SocketCAN vcan0 with the C
+   ECU program (inside user-mode Linux when the kernel has no CAN), else the virtual bus;
+5. write Table I beside the paper's numbers, the figures and a Markdown report into one
+   folder, and print its path.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
+import subprocess
 import sys
+import time
 from pathlib import Path
 
-from .check import check, format_result
+import numpy as np
+
+from .check import check
 from .cli import derive_document
+from .generate import generate_files
+from .lower import program
+from .replay import build_c, encode_inputs, fields
 from .spec import load, shipped_spec
 
-DEFAULT_SPEC = "chain_r3_stable.toml"
+DEFAULT_SPEC = "fowt_r3.toml"
+CHAIN_SPEC = "chain_r3_stable.toml"
+DEFAULT_FORMAT = "q"  # what a PLC without an FPU runs; f32/f64 are one option away
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def replay_proof(spec_path: Path, gen: Path, build: Path, steps: int = 2000) -> dict[str, int]:
+    """Random trajectory through the compiled C and the reference; mismatching records."""
+    from codegen.formats import q_layout
+    from codegen.reference import Reference
+
+    spec = load(spec_path)
+    prog = program(spec)
+    out = {}
+    rng = np.random.default_rng(0)
+    for fmt in ("f64", "f32", "q"):
+        exe = build_c(gen, prog.name, fmt, build)
+        lo = np.array([v.lo for v in prog.inputs])
+        hi = np.array([v.hi for v in prog.inputs])
+        x = rng.uniform(lo, hi, size=(steps, len(lo)))
+        if fmt == "f32":
+            x = x.astype(np.float32)
+        elif fmt == "q":
+            ql = q_layout(prog)
+            x = np.floor(x * 2.0 ** np.array([ql.plan.var_frac[v.name] for v in prog.inputs]) + 0.5).astype(np.int64)
+        text = encode_inputs(prog, fmt, x)
+        c = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.splitlines()
+        ref = Reference(prog, fmt)
+        params, state = ref.default_params(), ref.init_state(1)
+        fl = [f for f in fields(prog, fmt) if f["role"] != "input"]
+        from codegen.replay import _to_raw
+        from codegen.formats import HEX_DIGITS
+
+        bad = 0
+        for k in range(steps):
+            o, state = ref.step(params, state, {v.name: x[k:k + 1, i] for i, v in enumerate(prog.inputs)})
+            rec = " ".join(f"{_to_raw((o if f['role'] == 'output' else state)[f['name']][0], f['ctype']):0{HEX_DIGITS[f['ctype']]}x}"
+                           for f in fl)
+            bad += rec != c[k]
+        out[fmt] = bad
+    return out
+
+
+def vcan_mode() -> tuple[str, list[str]]:
+    """How to reach a real vcan0: ('native'|'uml'|'none', command prefix)."""
+    if Path("/sys/class/net/vcan0").exists():
+        return "native", []
+    runner = ROOT / ".ci" / "uml-vcan-run"
+    if runner.exists():
+        res = subprocess.run([str(runner), "--check"], capture_output=True, text=True)
+        if res.returncode == 0:
+            return "uml", [str(runner), "-t", "1200", "--"]
+        return "none", [res.stdout.strip().splitlines()[-1] if res.stdout.strip() else "uml-vcan-run --check failed"]
+    return "none", ["no .ci/uml-vcan-run"]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="make run")
     ap.add_argument("--out", default="out/run")
-    ap.add_argument("--spec", default=str(shipped_spec(DEFAULT_SPEC)))
+    ap.add_argument("--format", default=DEFAULT_FORMAT, choices=["f64", "f32", "q"])
+    ap.add_argument("--duration", type=float, default=600.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--bus", choices=["auto", "virtual", "vcan"], default="auto")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    spec = load(args.spec)
-    doc = derive_document(spec.order, [repr(g) for g in spec.controller.gains])
-    print(f"[1] derive r = {spec.order}: beta = {doc['beta']}, homogeneous = {doc['homogeneity']['homogeneous']}")
-    print(f"    psi_r = {doc['psi_r']}")
-    res = check(spec)
-    text = format_result(spec, res)
-    print("[2] " + text)
-    (out / "check.md").write_text(text + "\n")
-    print(f"output folder: {out.resolve()}")
+    t0 = time.perf_counter()
+    out = Path(args.out).resolve()
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    py = sys.executable
+    hosmc = [py, "-m", "codegen.cli"]
+    report: list[str] = ["# hosmc-plc main job", ""]
+
+    say("[1/5] derive and check")
+    doc = derive_document(3, None)
+    chain = load(shipped_spec(CHAIN_SPEC))
+    res = check(chain)
+    say(f"      r = 3: beta = {doc['beta']}, homogeneous = {doc['homogeneity']['homogeneous']}, "
+        f"dV0/dsigma_3 == psi_3: {doc['dV0_dsigma_r_equals_psi_r']}; check {CHAIN_SPEC}: "
+        f"{'converges' if res.converged else 'does not converge'}")
+    report += ["## Derivation", "", f"- r = 3, kappa = {doc['kappa']}, beta = {', '.join(doc['beta'])}, "
+               f"homogeneous: {doc['homogeneity']['homogeneous']}", f"- psi_3 = `{doc['psi_r']}`",
+               f"- `hosmc check` {CHAIN_SPEC}: {'converges' if res.converged else 'does not converge'}", ""]
+
+    say("[2/5] generate, build and prove the C (f64, f32, q)")
+    spec_path = shipped_spec(DEFAULT_SPEC)
+    gen = out / "generated_c"
+    generate_files(load(spec_path), ["f64", "f32", "q"], gen)
+    build = out / "build"
+    build.mkdir()
+    mism = replay_proof(spec_path, gen, build)
+    say(f"      {DEFAULT_SPEC}: compiled with -Werror; replay of 2000 random steps, mismatching records: {mism}")
+    report += ["## Generated C", "", f"- spec `{DEFAULT_SPEC}`, files in `generated_c/`, compiled with "
+               "`-std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wdouble-promotion -Wshadow`",
+               f"- replay, 2000 random steps per format, records differing C vs Python: {mism}", ""]
+
+    say(f"[3/5] simulate the paper scenario, {args.duration:g} s: baseline and the generated C ({args.format}) in process")
+    sim_dir = out / "simulate"
+    cmd = [*hosmc, "simulate", "--scenario", "paper", "--controller", "baseline", "--controller",
+           f"rbfnn-hosmc-c:{args.format}", "--duration", str(args.duration), "--seed", str(args.seed),
+           "--out", str(sim_dir), "--no-progress"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        say(r.stdout + r.stderr)
+        return 1
+    sim_metrics = json.loads((sim_dir / "metrics.json").read_text())
+
+    say("[4/5] SIL: the generated C controller over CAN, lockstep")
+    mode, prefix = ("none", ["--bus virtual"]) if args.bus == "virtual" else vcan_mode()
+    sil_dir = out / "sil"
+    if mode in ("native", "uml"):
+        bus_desc = f"real SocketCAN vcan0 ({'kernel' if mode == 'native' else 'inside user-mode Linux'}), C ECU program"
+        cmd = [*prefix, *hosmc, "sil", "--bus", "socketcan:vcan0", "--ecu", "c", "--format", args.format]
+    else:
+        bus_desc = f"python-can virtual bus, Python node running the generated C (no vcan: {prefix[0]})"
+        cmd = [*hosmc, "sil", "--bus", "virtual", "--ecu", "python", "--format", args.format]
+    cmd += ["--scenario", "paper", "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir)]
+    say(f"      bus: {bus_desc}")
+    env = dict(os.environ)
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
+    sil_ok = r.returncode == 0 and (sil_dir / "metrics.json").exists()
+    if not sil_ok and mode != "none":
+        say(f"      vcan SIL failed (exit {r.returncode}): {(r.stdout + r.stderr).strip().splitlines()[-1:]}; "
+            "falling back to the virtual bus")
+        bus_desc = "python-can virtual bus (the vcan run failed), Python node running the generated C"
+        cmd = [*hosmc, "sil", "--bus", "virtual", "--ecu", "python", "--format", args.format, "--scenario", "paper",
+               "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir)]
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        sil_ok = r.returncode == 0 and (sil_dir / "metrics.json").exists()
+    if not sil_ok:
+        say((r.stdout + r.stderr)[-2000:])
+        return 1
+    sil_metrics = json.loads((sil_dir / "metrics.json").read_text())
+
+    say("[5/5] Table I and the report")
+    table = table_one(sim_metrics, sil_metrics, args.format)
+    say(table)
+    report += ["## Paper scenario (600 s, wind 18 m/s TI 15 %, waves Hs 5.18 m Tp 12 s, seed "
+               f"{args.seed})", "", f"SIL bus: {bus_desc}.", "", table, "",
+               "Figures: `simulate/*.png` (baseline and generated C in process); SIL: `sil/`.", ""]
+    if "latency" in sil_metrics:
+        report += ["SIL latency (sensor frame to command frame): "
+                   + json.dumps(sil_metrics["latency"]), ""]
+    for png in sorted(sim_dir.glob("*.png")):
+        report.append(f"![{png.stem}](simulate/{png.name})")
+    (out / "report.md").write_text("\n".join(report) + "\n")
+    say(f"done in {time.perf_counter() - t0:.0f} s; output folder: {out}")
     return 0
+
+
+def table_one(sim: dict, sil: dict, fmt: str) -> str:  # type: ignore[type-arg]
+    """Table I: baseline (in process) and the generated C over SIL beside the paper."""
+    paper = {"baseline": {"rotor_speed_rpm": (12.2808, 1.3930), "platform_pitch_deg": (1.9693, 1.1694),
+                          "platform_pitch_rate_deg_s": (-6.32e-4, 0.4088)},
+             "hosmc": {"rotor_speed_rpm": (11.9771, 0.4340), "platform_pitch_deg": (1.9952, 0.8875),
+                       "platform_pitch_rate_deg_s": (3.1236e-5, 0.3473)}}
+    base = sim["controllers"]["baseline"]
+    gen_in = sim["controllers"][f"rbfnn-hosmc-c:{fmt}"]
+    sil_c = next(iter(sil["controllers"].values()))
+    rows = ["| quantity | baseline | generated C in process | generated C over SIL | paper baseline | paper RBFNN-HOSMC |",
+            "|---|---|---|---|---|---|"]
+    for key, label in (("rotor_speed_rpm", "rotor speed [rpm]"), ("platform_pitch_deg", "platform pitch [deg]"),
+                       ("platform_pitch_rate_deg_s", "platform pitch rate [deg/s]")):
+        for i, stat in enumerate(("mean", "std")):
+            rows.append(f"| {stat} {label} | {base[key][stat]:.4g} | {gen_in[key][stat]:.4g} | {sil_c[key][stat]:.4g} | "
+                        f"{paper['baseline'][key][i]:.4g} | {paper['hosmc'][key][i]:.4g} |")
+    rows.append(f"| blade-pitch travel [deg] | {base['blade_pitch_travel_deg']:.4g} | "
+                f"{gen_in['blade_pitch_travel_deg']:.4g} | {sil_c['blade_pitch_travel_deg']:.4g} | - | - |")
+    return "\n".join(rows)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,10 @@ def main(argv: list[str]) -> int:
         generate_files(load(path), ["f64", "f32", "q"], out)
     from can_bridge.gen_codec import generate as gen_can
 
-    gen_can(root)
+    from .discon import generate as gen_discon
+
+    gen_can(root)  # CAN codec, E2E helper and the ECU program
+    gen_discon(root)  # the Bladed-style DISCON wrapper
     return 0
 
 

@@ -449,7 +449,7 @@ static inline int32_t hosmc_rt_exp_q(int32_t x, unsigned fx, unsigned fy)
  * Algorithm: x = 2^(qn) y with y in [1, 2^n) (exponent arithmetic), guess
  * t = bits((bits(y) - bits(1))/n + bits(1)), 3 Halley steps in correction form
  * t += 2 t (y - t^n) / ((n+1) t^n + (n-1) y), t^n by binary powering, times 2^q.
- * Accuracy: <= 1.5 ulp for every n (measured; see docs/kernels.md).
+ * Accuracy: <= 1.5 ulp for every n (max 1.02 measured at n = 16; see docs/kernels.md).
  */
 static inline float hosmc_rt_root_f32(float x, unsigned n)
 {
@@ -505,7 +505,7 @@ static inline float hosmc_rt_root_f32(float x, unsigned n)
  * @brief Principal n-th root, float64.
  * Domain: as root_f32 (subnormals scaled by 2^64). n = 2, 3 use sqrt_f64 / cbrt_f64.
  * Algorithm: as root_f32 with 4 Halley steps.
- * Accuracy: <= 1.5 ulp for every n (measured; see docs/kernels.md).
+ * Accuracy: <= 1.5 ulp for every n (max 1.02 measured at n = 16; see docs/kernels.md).
  */
 static inline double hosmc_rt_root_f64(double x, unsigned n)
 {
