@@ -11,9 +11,10 @@ import sympy as sp
 from .derive import AbsPow, SignedPow
 
 
-def to_casadi(expr: sp.Expr, env: dict[sp.Symbol, Any]) -> Any:
-    """Translate expr with symbols mapped by env; signed powers become sign(x)*fabs(x)^a."""
-    cache: dict[sp.Expr, Any] = {}
+def to_casadi(expr: sp.Expr, env: dict[sp.Symbol, Any], cache: dict[sp.Expr, Any] | None = None) -> Any:
+    """Translate expr with symbols mapped by env; signed powers become sign(x)*fabs(x)^a.
+    Pass one cache to several calls so their common subexpressions are built once."""
+    cache = {} if cache is None else cache
 
     def tr(e: sp.Expr) -> Any:
         if e in cache:
@@ -61,4 +62,5 @@ def casadi_function(name: str, args: Sequence[sp.Symbol], outs: dict[str, sp.Exp
     """A CasADi Function of one vector input x = args, one scalar output per entry of outs."""
     x = ca.SX.sym("x", len(args))
     env = {s: x[i] for i, s in enumerate(args)}
-    return ca.Function(name, [x], [to_casadi(e, env) for e in outs.values()], ["x"], list(outs))
+    cache: dict[sp.Expr, Any] = {}
+    return ca.Function(name, [x], [to_casadi(e, env, cache) for e in outs.values()], ["x"], list(outs))

@@ -153,15 +153,25 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
         unn = t if unn is None else b.add(unn, t)
     assert unn is not None
     u = b.sub(u0, unn)
-    # dV0/dsigma_r: "psi" is eq. (39) typed from the recursion, "v0" the derivative of V0;
-    # evaluated on sigma clamped to the RBF support (beyond it h ~ 0: the increment is nil)
-    b.flag("ADAPT_CLIP", "sigma outside +-sigma_clip in the adaptation path (h there is negligible)")
-    clip = b.param("sigma_clip", rb.sigma_clip, 0.0, rb.sigma_clip, "sigma units", "sigma clamp of the adaptation path")
+    # dV0/dsigma_r = psi_r: "psi" (eq. 39) and "v0" (the derivative of Hong's V0) are the same
+    # expression (test_derive proves it), lowered in its definition form
+    # [sigma_r]^beta - [v_(r-1)]^beta, beta = 2r - 2: integer powers of two degree-1 terms
+    # that the switching argument already computed, so no root is evaluated twice. The
+    # adaptation clamps both terms to +-sigma_clip: beyond, every Gaussian is negligible, and
+    # the clamp bounds psi_r's range so that its Q format resolves it.
+    b.flag("ADAPT_CLIP", "sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible)")
+    clip = b.param("sigma_clip", rb.sigma_clip, 0.0, rb.sigma_clip, "sigma units", "clamp of the adaptation path")
     nclip = b.neg(clip)
-    sig_c = [b.clamp(s, nclip, clip, "ADAPT_CLIP") for s in sigma]
-    low_c = ExprLowering(b, dict(zip(d.sigma, sig_c)), gains, gain_param_range)
-    dv = low_c(d.psi_r if c.dv_form == "psi" else d.dV0_dsigma_r)
-    psi_out = low(d.psi_r)
+    r = spec.order
+    if r == 1:
+        psi_out = b.sgn(sigma[0])
+        dv = psi_out
+    else:
+        beta = int(d.ex.beta[r - 1])
+        v_prev = low(d.v[r - 2])
+        psi_out = b.sub(b.spow(sigma[-1], beta, 1), b.spow(v_prev, beta, 1))
+        sc, vc = b.clamp(sigma[-1], nclip, clip, "ADAPT_CLIP"), b.clamp(v_prev, nclip, clip, "ADAPT_CLIP")
+        dv = b.sub(b.spow(sc, beta, 1), b.spow(vc, beta, 1))
     pl = b.param("psi_limit", rb.psi_limit, 0.0, 2.0 * rb.psi_limit, "psi units", "clamp of dV0/dsigma_r in the adaptation")
     b.flag("PSI_SAT", "dV0/dsigma_r clamped to +-psi_limit in the adaptation")
     b.flag("W_SAT", "an RBFNN weight hit +-weight_limit")

@@ -62,8 +62,9 @@ class RbfnnSection:
     )
     sigma_clip: float = _doc(
         "sigma units", "> 0",
-        "the adaptation evaluates dV0/dsigma_r on sigma clamped to +-sigma_clip: outside the RBF "
-        "support h is negligible, and the clamp bounds psi_r's range so its Q format resolves it",
+        "the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped "
+        "to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range "
+        "so that its Q format resolves it",
     )
 
 

@@ -43,7 +43,6 @@ const hosmc_params_f32_t hosmc_default_params_f32 = {
     .k5 = -0x1.0000000000000p-1f,
     .s5 = 0x1.9884540000000p-2f,
     .sigma_clip = 0x1.0000000000000p+3f,
-    .l2_pow_4 = 0x1.4400000000000p+2f,
     .psi_limit = 0x1.e848000000000p+19f,
     .eta_ts = 0x1.a36e2e0000000p-14f,
     .weight_limit = 0x1.f400000000000p+9f,
@@ -64,109 +63,122 @@ void hosmc_reset_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
     s->w5_c = 0x0p+0f;
 }
 
+/* Validated ranges of the parameters, in header order (constants, not state). */
+static const size_t hosmc_param_offset_f32[32] = {
+    offsetof(hosmc_params_f32_t, l1_pow_3_2),
+    offsetof(hosmc_params_f32_t, l2),
+    offsetof(hosmc_params_f32_t, l3),
+    offsetof(hosmc_params_f32_t, c1_1),
+    offsetof(hosmc_params_f32_t, c1_2),
+    offsetof(hosmc_params_f32_t, c1_3),
+    offsetof(hosmc_params_f32_t, k1),
+    offsetof(hosmc_params_f32_t, s1),
+    offsetof(hosmc_params_f32_t, c2_1),
+    offsetof(hosmc_params_f32_t, c2_2),
+    offsetof(hosmc_params_f32_t, c2_3),
+    offsetof(hosmc_params_f32_t, k2),
+    offsetof(hosmc_params_f32_t, s2),
+    offsetof(hosmc_params_f32_t, c3_1),
+    offsetof(hosmc_params_f32_t, c3_2),
+    offsetof(hosmc_params_f32_t, c3_3),
+    offsetof(hosmc_params_f32_t, k3),
+    offsetof(hosmc_params_f32_t, s3),
+    offsetof(hosmc_params_f32_t, c4_1),
+    offsetof(hosmc_params_f32_t, c4_2),
+    offsetof(hosmc_params_f32_t, c4_3),
+    offsetof(hosmc_params_f32_t, k4),
+    offsetof(hosmc_params_f32_t, s4),
+    offsetof(hosmc_params_f32_t, c5_1),
+    offsetof(hosmc_params_f32_t, c5_2),
+    offsetof(hosmc_params_f32_t, c5_3),
+    offsetof(hosmc_params_f32_t, k5),
+    offsetof(hosmc_params_f32_t, s5),
+    offsetof(hosmc_params_f32_t, sigma_clip),
+    offsetof(hosmc_params_f32_t, psi_limit),
+    offsetof(hosmc_params_f32_t, eta_ts),
+    offsetof(hosmc_params_f32_t, weight_limit),
+};
+static const float hosmc_param_lo_f32[32] = {
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    -0x1.8000000000000p+1f,
+    -0x1.8000000000000p+1f,
+    -0x1.8000000000000p+1f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+};
+static const float hosmc_param_hi_f32[32] = {
+    0x1.d64d520000000p+1f,
+    0x1.8000000000000p+1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+3f,
+    0x1.e848000000000p+20f,
+    0x1.a36e2e0000000p-13f,
+    0x1.f400000000000p+9f,
+};
+
 int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s)
 {
+    size_t i;
     if (p == NULL || s == NULL) {
         return HOSMC_ERR_NULL;
     }
-    if (!(p->l1_pow_3_2 >= 0x0p+0f && p->l1_pow_3_2 <= 0x1.d64d520000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 0;
-    }
-    if (!(p->l2 >= 0x0p+0f && p->l2 <= 0x1.8000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 1;
-    }
-    if (!(p->l3 >= 0x0p+0f && p->l3 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 2;
-    }
-    if (!(p->c1_1 >= -0x1.8000000000000p+1f && p->c1_1 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 3;
-    }
-    if (!(p->c1_2 >= -0x1.8000000000000p+1f && p->c1_2 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 4;
-    }
-    if (!(p->c1_3 >= -0x1.8000000000000p+1f && p->c1_3 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 5;
-    }
-    if (!(p->k1 >= -0x1.0000000000000p+0f && p->k1 <= 0x0p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 6;
-    }
-    if (!(p->s1 >= 0x0p+0f && p->s1 <= 0x1.9884540000000p-1f)) {
-        return HOSMC_ERR_PARAM_BASE - 7;
-    }
-    if (!(p->c2_1 >= -0x1.0000000000000p+1f && p->c2_1 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 8;
-    }
-    if (!(p->c2_2 >= -0x1.0000000000000p+1f && p->c2_2 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 9;
-    }
-    if (!(p->c2_3 >= -0x1.0000000000000p+1f && p->c2_3 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 10;
-    }
-    if (!(p->k2 >= -0x1.0000000000000p+0f && p->k2 <= 0x0p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 11;
-    }
-    if (!(p->s2 >= 0x0p+0f && p->s2 <= 0x1.9884540000000p-1f)) {
-        return HOSMC_ERR_PARAM_BASE - 12;
-    }
-    if (!(p->c3_1 >= -0x1.0000000000000p+0f && p->c3_1 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 13;
-    }
-    if (!(p->c3_2 >= -0x1.0000000000000p+0f && p->c3_2 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 14;
-    }
-    if (!(p->c3_3 >= -0x1.0000000000000p+0f && p->c3_3 <= 0x1.0000000000000p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 15;
-    }
-    if (!(p->k3 >= -0x1.0000000000000p+0f && p->k3 <= 0x0p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 16;
-    }
-    if (!(p->s3 >= 0x0p+0f && p->s3 <= 0x1.9884540000000p-1f)) {
-        return HOSMC_ERR_PARAM_BASE - 17;
-    }
-    if (!(p->c4_1 >= -0x1.0000000000000p+0f && p->c4_1 <= 0x1.0000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 18;
-    }
-    if (!(p->c4_2 >= -0x1.0000000000000p+0f && p->c4_2 <= 0x1.0000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 19;
-    }
-    if (!(p->c4_3 >= -0x1.0000000000000p+0f && p->c4_3 <= 0x1.0000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 20;
-    }
-    if (!(p->k4 >= -0x1.0000000000000p+0f && p->k4 <= 0x0p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 21;
-    }
-    if (!(p->s4 >= 0x0p+0f && p->s4 <= 0x1.9884540000000p-1f)) {
-        return HOSMC_ERR_PARAM_BASE - 22;
-    }
-    if (!(p->c5_1 >= -0x1.0000000000000p+0f && p->c5_1 <= 0x1.8000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 23;
-    }
-    if (!(p->c5_2 >= -0x1.0000000000000p+0f && p->c5_2 <= 0x1.8000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 24;
-    }
-    if (!(p->c5_3 >= -0x1.0000000000000p+0f && p->c5_3 <= 0x1.8000000000000p+1f)) {
-        return HOSMC_ERR_PARAM_BASE - 25;
-    }
-    if (!(p->k5 >= -0x1.0000000000000p+0f && p->k5 <= 0x0p+0f)) {
-        return HOSMC_ERR_PARAM_BASE - 26;
-    }
-    if (!(p->s5 >= 0x0p+0f && p->s5 <= 0x1.9884540000000p-1f)) {
-        return HOSMC_ERR_PARAM_BASE - 27;
-    }
-    if (!(p->sigma_clip >= 0x0p+0f && p->sigma_clip <= 0x1.0000000000000p+3f)) {
-        return HOSMC_ERR_PARAM_BASE - 28;
-    }
-    if (!(p->l2_pow_4 >= 0x0p+0f && p->l2_pow_4 <= 0x1.4400000000000p+3f)) {
-        return HOSMC_ERR_PARAM_BASE - 29;
-    }
-    if (!(p->psi_limit >= 0x0p+0f && p->psi_limit <= 0x1.e848000000000p+20f)) {
-        return HOSMC_ERR_PARAM_BASE - 30;
-    }
-    if (!(p->eta_ts >= 0x0p+0f && p->eta_ts <= 0x1.a36e2e0000000p-13f)) {
-        return HOSMC_ERR_PARAM_BASE - 31;
-    }
-    if (!(p->weight_limit >= 0x0p+0f && p->weight_limit <= 0x1.f400000000000p+9f)) {
-        return HOSMC_ERR_PARAM_BASE - 32;
+    for (i = 0u; i < 32u; i++) {
+        /* every member is a float: read member i through its offset (a NaN fails both tests) */
+        const float v = *(const float *)(const void *)((const unsigned char *)p + hosmc_param_offset_f32[i]);
+        if (!(v >= hosmc_param_lo_f32[i] && v <= hosmc_param_hi_f32[i])) {
+            return HOSMC_ERR_PARAM_BASE - (int)i;
+        }
     }
     hosmc_reset_f32(p, s);
     return HOSMC_OK;
@@ -176,7 +188,7 @@ void hosmc_step_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s,
                       const hosmc_input_f32_t *in, hosmc_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (116) */
+    /* Intermediate terms (111) */
     const float t4 = in->sigma1 * p->l1_pow_3_2;
     const float t5 = (in->sigma2 < 0x0p+0f) ? -in->sigma2 : in->sigma2;
     const float t6 = hosmc_rt_sqrt_f32(t5);
@@ -254,89 +266,81 @@ void hosmc_step_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s,
     const float t110 = t108 + t109;
     const float t111 = t16 - t110;
     const float t113 = -p->sigma_clip;
-    float t114;
-    if (in->sigma1 < t113) { t114 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma1 > p->sigma_clip) { t114 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t114 = in->sigma1; }
-    float t115;
-    if (in->sigma2 < t113) { t115 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma2 > p->sigma_clip) { t115 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t115 = in->sigma2; }
-    float t116;
-    if (in->sigma3 < t113) { t116 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else if (in->sigma3 > p->sigma_clip) { t116 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
-    else { t116 = in->sigma3; }
-    const float t117 = t114 * p->l1_pow_3_2;
-    const float t118 = (t115 < 0x0p+0f) ? -t115 : t115;
-    const float t119 = hosmc_rt_sqrt_f32(t118);
-    const float t120 = t115 * t119;
-    const float t121 = t117 + t120;
-    const float t122 = (t121 < 0x0p+0f) ? -t121 : t121;
-    const float t123 = hosmc_rt_cbrt_f32(t122);
-    const float t124 = t121 * t123;
-    const float t126 = t124 * p->l2_pow_4;
-    const float t127 = t116 * t116;
-    const float t128 = t127 * t116;
-    const float t129 = (t116 < 0x0p+0f) ? -t116 : t116;
-    const float t130 = t128 * t129;
-    const float t131 = t126 + t130;
-    const float t132 = (t8 < 0x0p+0f) ? -t8 : t8;
-    const float t133 = hosmc_rt_cbrt_f32(t132);
-    const float t134 = t8 * t133;
-    const float t135 = t134 * p->l2_pow_4;
-    const float t136 = in->sigma3 * in->sigma3;
-    const float t137 = t136 * in->sigma3;
-    const float t138 = (in->sigma3 < 0x0p+0f) ? -in->sigma3 : in->sigma3;
-    const float t139 = t137 * t138;
-    const float t140 = t135 + t139;
-    const float t142 = -p->psi_limit;
-    float t143;
-    if (t131 < t142) { t143 = t142; flags |= HOSMC_FLAG_PSI_SAT; }
-    else if (t131 > p->psi_limit) { t143 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
-    else { t143 = t131; }
-    const float t145 = p->eta_ts * t143;
-    const float t147_y = t145 * t32 - s->w1_c;
-    float t147 = s->w1 + t147_y;
-    float t147_c = (t147 - s->w1) - t147_y;
-    if (t147 > p->weight_limit) { t147 = p->weight_limit; t147_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t147 < -p->weight_limit) { t147 = -p->weight_limit; t147_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t148_y = t145 * t48 - s->w2_c;
-    float t148 = s->w2 + t148_y;
-    float t148_c = (t148 - s->w2) - t148_y;
-    if (t148 > p->weight_limit) { t148 = p->weight_limit; t148_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t148 < -p->weight_limit) { t148 = -p->weight_limit; t148_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t149_y = t145 * t64 - s->w3_c;
-    float t149 = s->w3 + t149_y;
-    float t149_c = (t149 - s->w3) - t149_y;
-    if (t149 > p->weight_limit) { t149 = p->weight_limit; t149_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t149 < -p->weight_limit) { t149 = -p->weight_limit; t149_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t150_y = t145 * t80 - s->w4_c;
-    float t150 = s->w4 + t150_y;
-    float t150_c = (t150 - s->w4) - t150_y;
-    if (t150 > p->weight_limit) { t150 = p->weight_limit; t150_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t150 < -p->weight_limit) { t150 = -p->weight_limit; t150_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    const float t151_y = t145 * t96 - s->w5_c;
-    float t151 = s->w5 + t151_y;
-    float t151_c = (t151 - s->w5) - t151_y;
-    if (t151 > p->weight_limit) { t151 = p->weight_limit; t151_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
-    else if (t151 < -p->weight_limit) { t151 = -p->weight_limit; t151_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t114 = -t11;
+    const float t115 = in->sigma3 * in->sigma3;
+    const float t116 = t115 * in->sigma3;
+    const float t117 = (in->sigma3 < 0x0p+0f) ? -in->sigma3 : in->sigma3;
+    const float t118 = t116 * t117;
+    const float t119 = t114 * t114;
+    const float t120 = t119 * t114;
+    const float t121 = (t114 < 0x0p+0f) ? -t114 : t114;
+    const float t122 = t120 * t121;
+    const float t123 = t118 - t122;
+    float t124;
+    if (in->sigma3 < t113) { t124 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (in->sigma3 > p->sigma_clip) { t124 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t124 = in->sigma3; }
+    float t125;
+    if (t114 < t113) { t125 = t113; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t114 > p->sigma_clip) { t125 = p->sigma_clip; flags |= HOSMC_FLAG_ADAPT_CLIP; }
+    else { t125 = t114; }
+    const float t126 = t124 * t124;
+    const float t127 = t126 * t124;
+    const float t128 = (t124 < 0x0p+0f) ? -t124 : t124;
+    const float t129 = t127 * t128;
+    const float t130 = t125 * t125;
+    const float t131 = t130 * t125;
+    const float t132 = (t125 < 0x0p+0f) ? -t125 : t125;
+    const float t133 = t131 * t132;
+    const float t134 = t129 - t133;
+    const float t136 = -p->psi_limit;
+    float t137;
+    if (t134 < t136) { t137 = t136; flags |= HOSMC_FLAG_PSI_SAT; }
+    else if (t134 > p->psi_limit) { t137 = p->psi_limit; flags |= HOSMC_FLAG_PSI_SAT; }
+    else { t137 = t134; }
+    const float t139 = p->eta_ts * t137;
+    const float t141_y = t139 * t32 - s->w1_c;
+    float t141 = s->w1 + t141_y;
+    float t141_c = (t141 - s->w1) - t141_y;
+    if (t141 > p->weight_limit) { t141 = p->weight_limit; t141_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t141 < -p->weight_limit) { t141 = -p->weight_limit; t141_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t142_y = t139 * t48 - s->w2_c;
+    float t142 = s->w2 + t142_y;
+    float t142_c = (t142 - s->w2) - t142_y;
+    if (t142 > p->weight_limit) { t142 = p->weight_limit; t142_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t142 < -p->weight_limit) { t142 = -p->weight_limit; t142_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t143_y = t139 * t64 - s->w3_c;
+    float t143 = s->w3 + t143_y;
+    float t143_c = (t143 - s->w3) - t143_y;
+    if (t143 > p->weight_limit) { t143 = p->weight_limit; t143_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t143 < -p->weight_limit) { t143 = -p->weight_limit; t143_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t144_y = t139 * t80 - s->w4_c;
+    float t144 = s->w4 + t144_y;
+    float t144_c = (t144 - s->w4) - t144_y;
+    if (t144 > p->weight_limit) { t144 = p->weight_limit; t144_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t144 < -p->weight_limit) { t144 = -p->weight_limit; t144_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    const float t145_y = t139 * t96 - s->w5_c;
+    float t145 = s->w5 + t145_y;
+    float t145_c = (t145 - s->w5) - t145_y;
+    if (t145 > p->weight_limit) { t145 = p->weight_limit; t145_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
+    else if (t145 < -p->weight_limit) { t145 = -p->weight_limit; t145_c = 0x0p+0f; flags |= HOSMC_FLAG_W_SAT; }
     /* Outputs */
     out->u = t111;
     out->u0 = t16;
     out->unn = t110;
-    out->psi_r = t140;
+    out->psi_r = t123;
     out->sw = t12;
     /* State update */
-    s->w1 = t147;
-    s->w1_c = t147_c;
-    s->w2 = t148;
-    s->w2_c = t148_c;
-    s->w3 = t149;
-    s->w3_c = t149_c;
-    s->w4 = t150;
-    s->w4_c = t150_c;
-    s->w5 = t151;
-    s->w5_c = t151_c;
+    s->w1 = t141;
+    s->w1_c = t141_c;
+    s->w2 = t142;
+    s->w2_c = t142_c;
+    s->w3 = t143;
+    s->w3_c = t143_c;
+    s->w4 = t144;
+    s->w4_c = t144_c;
+    s->w5 = t145;
+    s->w5_c = t145_c;
     out->flags = flags;
     (void)p;
     (void)in;

@@ -43,7 +43,6 @@ const hosmc_params_q_t hosmc_default_params_q = {
     .k5 = -536870912,
     .s5 = 856722024,
     .sigma_clip = 1073741824,
-    .l2_pow_4 = 679477248,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -59,109 +58,122 @@ void hosmc_reset_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
     s->w5 = 0;
 }
 
+/* Validated ranges of the parameters, in header order (constants, not state). */
+static const size_t hosmc_param_offset_q[32] = {
+    offsetof(hosmc_params_q_t, l1_pow_3_2),
+    offsetof(hosmc_params_q_t, l2),
+    offsetof(hosmc_params_q_t, l3),
+    offsetof(hosmc_params_q_t, c1_1),
+    offsetof(hosmc_params_q_t, c1_2),
+    offsetof(hosmc_params_q_t, c1_3),
+    offsetof(hosmc_params_q_t, k1),
+    offsetof(hosmc_params_q_t, s1),
+    offsetof(hosmc_params_q_t, c2_1),
+    offsetof(hosmc_params_q_t, c2_2),
+    offsetof(hosmc_params_q_t, c2_3),
+    offsetof(hosmc_params_q_t, k2),
+    offsetof(hosmc_params_q_t, s2),
+    offsetof(hosmc_params_q_t, c3_1),
+    offsetof(hosmc_params_q_t, c3_2),
+    offsetof(hosmc_params_q_t, c3_3),
+    offsetof(hosmc_params_q_t, k3),
+    offsetof(hosmc_params_q_t, s3),
+    offsetof(hosmc_params_q_t, c4_1),
+    offsetof(hosmc_params_q_t, c4_2),
+    offsetof(hosmc_params_q_t, c4_3),
+    offsetof(hosmc_params_q_t, k4),
+    offsetof(hosmc_params_q_t, s4),
+    offsetof(hosmc_params_q_t, c5_1),
+    offsetof(hosmc_params_q_t, c5_2),
+    offsetof(hosmc_params_q_t, c5_3),
+    offsetof(hosmc_params_q_t, k5),
+    offsetof(hosmc_params_q_t, s5),
+    offsetof(hosmc_params_q_t, sigma_clip),
+    offsetof(hosmc_params_q_t, psi_limit),
+    offsetof(hosmc_params_q_t, eta_ts),
+    offsetof(hosmc_params_q_t, weight_limit),
+};
+static const int32_t hosmc_param_lo_q[32] = {
+    0,
+    0,
+    0,
+    -1610612736,
+    -1610612736,
+    -1610612736,
+    -1073741824,
+    0,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    0,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    0,
+    -536870912,
+    -536870912,
+    -536870912,
+    -1073741824,
+    0,
+    -536870912,
+    -536870912,
+    -536870912,
+    -1073741824,
+    0,
+    0,
+    0,
+    0,
+    0,
+};
+static const int32_t hosmc_param_hi_q[32] = {
+    1972589688,
+    1610612736,
+    1073741824,
+    536870912,
+    536870912,
+    536870912,
+    0,
+    1713444047,
+    536870912,
+    536870912,
+    536870912,
+    0,
+    1713444047,
+    1073741824,
+    1073741824,
+    1073741824,
+    0,
+    1713444047,
+    1073741824,
+    1073741824,
+    1073741824,
+    0,
+    1713444047,
+    1610612736,
+    1610612736,
+    1610612736,
+    0,
+    1713444047,
+    1073741824,
+    2048000000,
+    1759218604,
+    2097152000,
+};
+
 int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s)
 {
+    size_t i;
     if (p == NULL || s == NULL) {
         return HOSMC_ERR_NULL;
     }
-    if (!(p->l1_pow_3_2 >= 0 && p->l1_pow_3_2 <= 1972589688)) {
-        return HOSMC_ERR_PARAM_BASE - 0;
-    }
-    if (!(p->l2 >= 0 && p->l2 <= 1610612736)) {
-        return HOSMC_ERR_PARAM_BASE - 1;
-    }
-    if (!(p->l3 >= 0 && p->l3 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 2;
-    }
-    if (!(p->c1_1 >= -1610612736 && p->c1_1 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 3;
-    }
-    if (!(p->c1_2 >= -1610612736 && p->c1_2 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 4;
-    }
-    if (!(p->c1_3 >= -1610612736 && p->c1_3 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 5;
-    }
-    if (!(p->k1 >= -1073741824 && p->k1 <= 0)) {
-        return HOSMC_ERR_PARAM_BASE - 6;
-    }
-    if (!(p->s1 >= 0 && p->s1 <= 1713444047)) {
-        return HOSMC_ERR_PARAM_BASE - 7;
-    }
-    if (!(p->c2_1 >= -1073741824 && p->c2_1 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 8;
-    }
-    if (!(p->c2_2 >= -1073741824 && p->c2_2 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 9;
-    }
-    if (!(p->c2_3 >= -1073741824 && p->c2_3 <= 536870912)) {
-        return HOSMC_ERR_PARAM_BASE - 10;
-    }
-    if (!(p->k2 >= -1073741824 && p->k2 <= 0)) {
-        return HOSMC_ERR_PARAM_BASE - 11;
-    }
-    if (!(p->s2 >= 0 && p->s2 <= 1713444047)) {
-        return HOSMC_ERR_PARAM_BASE - 12;
-    }
-    if (!(p->c3_1 >= -1073741824 && p->c3_1 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 13;
-    }
-    if (!(p->c3_2 >= -1073741824 && p->c3_2 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 14;
-    }
-    if (!(p->c3_3 >= -1073741824 && p->c3_3 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 15;
-    }
-    if (!(p->k3 >= -1073741824 && p->k3 <= 0)) {
-        return HOSMC_ERR_PARAM_BASE - 16;
-    }
-    if (!(p->s3 >= 0 && p->s3 <= 1713444047)) {
-        return HOSMC_ERR_PARAM_BASE - 17;
-    }
-    if (!(p->c4_1 >= -536870912 && p->c4_1 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 18;
-    }
-    if (!(p->c4_2 >= -536870912 && p->c4_2 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 19;
-    }
-    if (!(p->c4_3 >= -536870912 && p->c4_3 <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 20;
-    }
-    if (!(p->k4 >= -1073741824 && p->k4 <= 0)) {
-        return HOSMC_ERR_PARAM_BASE - 21;
-    }
-    if (!(p->s4 >= 0 && p->s4 <= 1713444047)) {
-        return HOSMC_ERR_PARAM_BASE - 22;
-    }
-    if (!(p->c5_1 >= -536870912 && p->c5_1 <= 1610612736)) {
-        return HOSMC_ERR_PARAM_BASE - 23;
-    }
-    if (!(p->c5_2 >= -536870912 && p->c5_2 <= 1610612736)) {
-        return HOSMC_ERR_PARAM_BASE - 24;
-    }
-    if (!(p->c5_3 >= -536870912 && p->c5_3 <= 1610612736)) {
-        return HOSMC_ERR_PARAM_BASE - 25;
-    }
-    if (!(p->k5 >= -1073741824 && p->k5 <= 0)) {
-        return HOSMC_ERR_PARAM_BASE - 26;
-    }
-    if (!(p->s5 >= 0 && p->s5 <= 1713444047)) {
-        return HOSMC_ERR_PARAM_BASE - 27;
-    }
-    if (!(p->sigma_clip >= 0 && p->sigma_clip <= 1073741824)) {
-        return HOSMC_ERR_PARAM_BASE - 28;
-    }
-    if (!(p->l2_pow_4 >= 0 && p->l2_pow_4 <= 1358954496)) {
-        return HOSMC_ERR_PARAM_BASE - 29;
-    }
-    if (!(p->psi_limit >= 0 && p->psi_limit <= 2048000000)) {
-        return HOSMC_ERR_PARAM_BASE - 30;
-    }
-    if (!(p->eta_ts >= 0 && p->eta_ts <= 1759218604)) {
-        return HOSMC_ERR_PARAM_BASE - 31;
-    }
-    if (!(p->weight_limit >= 0 && p->weight_limit <= 2097152000)) {
-        return HOSMC_ERR_PARAM_BASE - 32;
+    for (i = 0u; i < 32u; i++) {
+        /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
+        const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + hosmc_param_offset_q[i]);
+        if (!(v >= hosmc_param_lo_q[i] && v <= hosmc_param_hi_q[i])) {
+            return HOSMC_ERR_PARAM_BASE - (int)i;
+        }
     }
     hosmc_reset_q(p, s);
     return HOSMC_OK;
@@ -171,7 +183,7 @@ void hosmc_step_q(const hosmc_params_q_t *p, hosmc_state_q_t *s,
                       const hosmc_input_q_t *in, hosmc_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (116) */
+    /* Intermediate terms (111) */
     const int32_t t4 = hosmc_q_mul(in->sigma1, p->l1_pow_3_2, 31, &flags);
     const int32_t t5 = hosmc_q_abs(in->sigma2, 0, &flags);
     const int32_t t6 = hosmc_q_sqrt(t5, 31);
@@ -254,52 +266,47 @@ void hosmc_step_q(const hosmc_params_q_t *p, hosmc_state_q_t *s,
     const int32_t t110 = hosmc_q_add(t108, -2, t109, 0, 2, &flags);
     const int32_t t111 = hosmc_q_sub(t16, 0, t110, -11, 11, &flags);
     const int32_t t113 = hosmc_q_neg(p->sigma_clip, 0, &flags);
-    const int32_t t114 = hosmc_q_clamp(in->sigma1, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t115 = hosmc_q_clamp(in->sigma2, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t116 = hosmc_q_clamp(in->sigma3, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t117 = hosmc_q_mul(t114, p->l1_pow_3_2, 30, &flags);
-    const int32_t t118 = hosmc_q_abs(t115, 0, &flags);
-    const int32_t t119 = hosmc_q_sqrt(t118, 31);
-    const int32_t t120 = hosmc_q_mul(t115, t119, 30, &flags);
-    const int32_t t121 = hosmc_q_add(t117, 0, t120, 0, 1, &flags);
-    const int32_t t122 = hosmc_q_abs(t121, 0, &flags);
-    const int32_t t123 = hosmc_q_cbrt(t122, 29);
-    const int32_t t124 = hosmc_q_mul(t121, t123, 20, &flags);
-    const int32_t t126 = hosmc_q_mul(t124, p->l2_pow_4, 30, &flags);
-    const int32_t t127 = hosmc_q_mul(t116, t116, 30, &flags);
-    const int32_t t128 = hosmc_q_mul(t127, t116, 30, &flags);
-    const int32_t t129 = hosmc_q_abs(t116, 0, &flags);
-    const int32_t t130 = hosmc_q_mul(t128, t129, 30, &flags);
-    const int32_t t131 = hosmc_q_add(t126, 0, t130, -2, 2, &flags);
-    const int32_t t132 = hosmc_q_abs(t8, 0, &flags);
-    const int32_t t133 = hosmc_q_cbrt(t132, 30);
-    const int32_t t134 = hosmc_q_mul(t8, t133, 20, &flags);
-    const int32_t t135 = hosmc_q_mul(t134, p->l2_pow_4, 30, &flags);
-    const int32_t t136 = hosmc_q_mul(in->sigma3, in->sigma3, 30, &flags);
-    const int32_t t137 = hosmc_q_mul(t136, in->sigma3, 30, &flags);
-    const int32_t t138 = hosmc_q_abs(in->sigma3, 0, &flags);
-    const int32_t t139 = hosmc_q_mul(t137, t138, 31, &flags);
-    const int32_t t140 = hosmc_q_add(t135, 0, t139, -2, 2, &flags);
-    const int32_t t142 = hosmc_q_neg(p->psi_limit, 0, &flags);
-    const int32_t t143 = hosmc_q_clamp(t131, hosmc_q_bound(t142, -8), hosmc_q_bound(p->psi_limit, -8), HOSMC_FLAG_PSI_SAT, &flags);
-    const int32_t t145 = hosmc_q_mul(p->eta_ts, t143, 31, &flags);
-    const int64_t t147 = hosmc_q_acc_add(s->w1, t145, t32, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t148 = hosmc_q_acc_add(s->w2, t145, t48, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t149 = hosmc_q_acc_add(s->w3, t145, t64, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t150 = hosmc_q_acc_add(s->w4, t145, t80, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t151 = hosmc_q_acc_add(s->w5, t145, t96, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int32_t t114 = hosmc_q_neg(t11, 0, &flags);
+    const int32_t t115 = hosmc_q_mul(in->sigma3, in->sigma3, 30, &flags);
+    const int32_t t116 = hosmc_q_mul(t115, in->sigma3, 30, &flags);
+    const int32_t t117 = hosmc_q_abs(in->sigma3, 0, &flags);
+    const int32_t t118 = hosmc_q_mul(t116, t117, 31, &flags);
+    const int32_t t119 = hosmc_q_mul(t114, t114, 31, &flags);
+    const int32_t t120 = hosmc_q_mul(t119, t114, 30, &flags);
+    const int32_t t121 = hosmc_q_abs(t114, 0, &flags);
+    const int32_t t122 = hosmc_q_mul(t120, t121, 31, &flags);
+    const int32_t t123 = hosmc_q_sub(t118, 0, t122, -1, 1, &flags);
+    const int32_t t124 = hosmc_q_clamp(in->sigma3, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t125 = hosmc_q_clamp(t114, hosmc_q_bound(t113, 0), hosmc_q_bound(p->sigma_clip, 0), HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t126 = hosmc_q_mul(t124, t124, 30, &flags);
+    const int32_t t127 = hosmc_q_mul(t126, t124, 30, &flags);
+    const int32_t t128 = hosmc_q_abs(t124, 0, &flags);
+    const int32_t t129 = hosmc_q_mul(t127, t128, 30, &flags);
+    const int32_t t130 = hosmc_q_mul(t125, t125, 30, &flags);
+    const int32_t t131 = hosmc_q_mul(t130, t125, 30, &flags);
+    const int32_t t132 = hosmc_q_abs(t125, 0, &flags);
+    const int32_t t133 = hosmc_q_mul(t131, t132, 30, &flags);
+    const int32_t t134 = hosmc_q_sub(t129, 0, t133, 0, 1, &flags);
+    const int32_t t136 = hosmc_q_neg(p->psi_limit, 0, &flags);
+    const int32_t t137 = hosmc_q_clamp(t134, hosmc_q_bound(t136, -7), hosmc_q_bound(p->psi_limit, -7), HOSMC_FLAG_PSI_SAT, &flags);
+    const int32_t t139 = hosmc_q_mul(p->eta_ts, t137, 30, &flags);
+    const int64_t t141 = hosmc_q_acc_add(s->w1, t139, t32, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t142 = hosmc_q_acc_add(s->w2, t139, t48, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t143 = hosmc_q_acc_add(s->w3, t139, t64, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t144 = hosmc_q_acc_add(s->w4, t139, t80, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t145 = hosmc_q_acc_add(s->w5, t139, t96, 9, hosmc_q_shift64(p->weight_limit, -31), HOSMC_FLAG_W_SAT, &flags);
     /* Outputs */
     out->u = t111;
     out->u0 = t16;
     out->unn = t110;
-    out->psi_r = t140;
+    out->psi_r = t123;
     out->sw = t12;
     /* State update */
-    s->w1 = t147;
-    s->w2 = t148;
-    s->w3 = t149;
-    s->w4 = t150;
-    s->w5 = t151;
+    s->w1 = t141;
+    s->w2 = t142;
+    s->w3 = t143;
+    s->w4 = t144;
+    s->w5 = t145;
     out->flags = flags;
     (void)p;
     (void)in;

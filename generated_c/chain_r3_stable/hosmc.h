@@ -22,7 +22,7 @@ extern "C" {
 #define HOSMC_SAMPLE_TIME_S 0.01 /**< controller sample time the parameters assume [s] */
 
 /* Flag bits of the outputs' `flags` field: which limits were hit in the step. */
-#define HOSMC_FLAG_ADAPT_CLIP (1u << 0) /**< sigma outside +-sigma_clip in the adaptation path (h there is negligible) */
+#define HOSMC_FLAG_ADAPT_CLIP (1u << 0) /**< sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible) */
 #define HOSMC_FLAG_PSI_SAT (1u << 1) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
 #define HOSMC_FLAG_W_SAT (1u << 2) /**< an RBFNN weight hit +-weight_limit */
 #define HOSMC_FLAG_Q_SAT (1u << 31) /**< fixed point only: a narrowing saturated */
@@ -64,8 +64,7 @@ typedef struct {
     double c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
     double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    double sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
-    double l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
+    double sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8] */
     double psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06] */
     double eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     double weight_limit; /**< projection bound of the weights [control units], range [0, 1000] */
@@ -112,7 +111,7 @@ int hosmc_init_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void hosmc_reset_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (116 operations); reports
+/** One controller step: never fails; bounded time (111 operations); reports
  *  clamps and saturations in out->flags. */
 void hosmc_step_f64(const hosmc_params_f64_t *p, hosmc_state_f64_t *s,
                       const hosmc_input_f64_t *in, hosmc_output_f64_t *out);
@@ -149,8 +148,7 @@ typedef struct {
     float c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
     float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    float sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
-    float l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
+    float sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8] */
     float psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06] */
     float eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     float weight_limit; /**< projection bound of the weights [control units], range [0, 1000] */
@@ -197,7 +195,7 @@ int hosmc_init_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void hosmc_reset_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (116 operations); reports
+/** One controller step: never fails; bounded time (111 operations); reports
  *  clamps and saturations in out->flags. */
 void hosmc_step_f32(const hosmc_params_f32_t *p, hosmc_state_f32_t *s,
                       const hosmc_input_f32_t *in, hosmc_output_f32_t *out);
@@ -234,8 +232,7 @@ typedef struct {
     int32_t c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
     int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
-    int32_t l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125], Q4.27 (raw = value * 2^27) */
+    int32_t sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
     int32_t psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06], Q21.10 (raw = value * 2^10) */
     int32_t eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002], Q-12.43 (raw = value * 2^43) */
     int32_t weight_limit; /**< projection bound of the weights [control units], range [0, 1000], Q10.21 (raw = value * 2^21) */
@@ -262,7 +259,7 @@ typedef struct {
     int32_t u; /**< u = u0 - uNN, the chain input [control units], Q12.19 (raw = value * 2^19), range -3999.42..3999.42 */
     int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], Q4.27 (raw = value * 2^27), range -10..10 */
     int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], Q12.19 (raw = value * 2^19), range -3989.42..3989.42 */
-    int32_t psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], Q14.17 (raw = value * 2^17), range -12830.4..12830.4 */
+    int32_t psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], Q15.16 (raw = value * 2^16), range -32642.9..32642.9 */
     int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], Q5.26 (raw = value * 2^26), range -22.2668..22.2668 */
     uint32_t flags; /**< limits hit in this step [bits]: HOSMC_FLAG_* */
 } hosmc_output_q_t;
@@ -277,7 +274,7 @@ int hosmc_init_q(const hosmc_params_q_t *p, hosmc_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void hosmc_reset_q(const hosmc_params_q_t *p, hosmc_state_q_t *s);
 
-/** One controller step: never fails; bounded time (116 operations); reports
+/** One controller step: never fails; bounded time (111 operations); reports
  *  clamps and saturations in out->flags. */
 void hosmc_step_q(const hosmc_params_q_t *p, hosmc_state_q_t *s,
                       const hosmc_input_q_t *in, hosmc_output_q_t *out);

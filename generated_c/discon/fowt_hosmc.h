@@ -23,7 +23,7 @@ extern "C" {
 
 /* Flag bits of the outputs' `flags` field: which limits were hit in the step. */
 #define FOWT_HOSMC_FLAG_EST_SAT (1u << 0) /**< a differentiator estimate hit +-estimate_max */
-#define FOWT_HOSMC_FLAG_ADAPT_CLIP (1u << 1) /**< sigma outside +-sigma_clip in the adaptation path (h there is negligible) */
+#define FOWT_HOSMC_FLAG_ADAPT_CLIP (1u << 1) /**< sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible) */
 #define FOWT_HOSMC_FLAG_PSI_SAT (1u << 2) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
 #define FOWT_HOSMC_FLAG_W_SAT (1u << 3) /**< an RBFNN weight hit +-weight_limit */
 #define FOWT_HOSMC_FLAG_PITCH_SAT (1u << 4) /**< the pitch reference (or the first measured pitch) hit a position limit */
@@ -80,8 +80,7 @@ typedef struct {
     double c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
     double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    double sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
-    double l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
+    double sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8] */
     double psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06] */
     double eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     double weight_limit; /**< projection bound of the weights [control units], range [0, 1000] */
@@ -146,7 +145,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (183 operations); reports
+/** One controller step: never fails; bounded time (178 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s,
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out);
@@ -195,8 +194,7 @@ typedef struct {
     float c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3] */
     float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    float sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8] */
-    float l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125] */
+    float sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8] */
     float psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06] */
     float eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     float weight_limit; /**< projection bound of the weights [control units], range [0, 1000] */
@@ -261,7 +259,7 @@ int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (183 operations); reports
+/** One controller step: never fails; bounded time (178 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s,
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out);
@@ -310,8 +308,7 @@ typedef struct {
     int32_t c5_3; /**< centre c_5, component 3 [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
     int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t sigma_clip; /**< sigma clamp of the adaptation path [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
-    int32_t l2_pow_4; /**< l2**4 (from the spec's gains) [-], range [0, 10.125], Q4.27 (raw = value * 2^27) */
+    int32_t sigma_clip; /**< clamp of the adaptation path [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
     int32_t psi_limit; /**< clamp of dV0/dsigma_r in the adaptation [psi units], range [0, 2e+06], Q21.10 (raw = value * 2^10) */
     int32_t eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002], Q-12.43 (raw = value * 2^43) */
     int32_t weight_limit; /**< projection bound of the weights [control units], range [0, 1000], Q10.21 (raw = value * 2^21) */
@@ -371,7 +368,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 
-/** One controller step: never fails; bounded time (183 operations); reports
+/** One controller step: never fails; bounded time (178 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out);

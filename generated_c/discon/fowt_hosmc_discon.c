@@ -79,7 +79,7 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
 #define DW_RADS2RPM (30.0 / DW_PI)
 #define DW_TS 0.01
 #define DW_TORQUE_RATED 43093.55 /* OC3 baseline region 3: 5296610 W / 122.9096 rad/s [N m] */
-#define DW_N_PARAMS 52
+#define DW_N_PARAMS 51
 
 enum { DW_F64 = 0, DW_F32 = 1, DW_Q = 2 };
 enum { DW_RATE_AUTO = 0, DW_RATE_EXT = 1, DW_RATE_ZERO = 2 };
@@ -163,7 +163,6 @@ static const char *const dw_param_names[DW_N_PARAMS] = {
     "k5",
     "s5",
     "sigma_clip",
-    "l2_pow_4",
     "psi_limit",
     "eta_ts",
     "weight_limit",
@@ -458,46 +457,42 @@ static int dw_set_param(dw_instance_t *in, int i, double v)
         in->p32.sigma_clip = (float)v;
         return dw_to_q(v, 27, &in->pq.sigma_clip);
     case 41:
-        in->p64.l2_pow_4 = v;
-        in->p32.l2_pow_4 = (float)v;
-        return dw_to_q(v, 27, &in->pq.l2_pow_4);
-    case 42:
         in->p64.psi_limit = v;
         in->p32.psi_limit = (float)v;
         return dw_to_q(v, 10, &in->pq.psi_limit);
-    case 43:
+    case 42:
         in->p64.eta_ts = v;
         in->p32.eta_ts = (float)v;
         return dw_to_q(v, 43, &in->pq.eta_ts);
-    case 44:
+    case 43:
         in->p64.weight_limit = v;
         in->p32.weight_limit = (float)v;
         return dw_to_q(v, 21, &in->pq.weight_limit);
-    case 45:
+    case 44:
         in->p64.a_per_u = v;
         in->p32.a_per_u = (float)v;
         return dw_to_q(v, 29, &in->pq.a_per_u);
-    case 46:
+    case 45:
         in->p64.pitch_min = v;
         in->p32.pitch_min = (float)v;
         return dw_to_q(v, 24, &in->pq.pitch_min);
-    case 47:
+    case 46:
         in->p64.pitch_max = v;
         in->p32.pitch_max = (float)v;
         return dw_to_q(v, 24, &in->pq.pitch_max);
-    case 48:
+    case 47:
         in->p64.rate_max = v;
         in->p32.rate_max = (float)v;
         return dw_to_q(v, 27, &in->pq.rate_max);
-    case 49:
+    case 48:
         in->p64.inv_ts = v;
         in->p32.inv_ts = (float)v;
         return dw_to_q(v, 23, &in->pq.inv_ts);
-    case 50:
+    case 49:
         in->p64.act_k_rate = v;
         in->p32.act_k_rate = (float)v;
         return dw_to_q(v, 32, &in->pq.act_k_rate);
-    case 51:
+    case 50:
         in->p64.act_k_acc = v;
         in->p32.act_k_acc = (float)v;
         return dw_to_q(v, 35, &in->pq.act_k_acc);

@@ -55,7 +55,6 @@ const fowt_hosmc_params_q_t fowt_hosmc_default_params_q = {
     .k5 = -536870912,
     .s5 = 856722024,
     .sigma_clip = 1073741824,
-    .l2_pow_4 = 679477248,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -84,166 +83,179 @@ void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     s->beta_ref = 0;
 }
 
+/* Validated ranges of the parameters, in header order (constants, not state). */
+static const size_t fowt_hosmc_param_offset_q[51] = {
+    offsetof(fowt_hosmc_params_q_t, w_rd),
+    offsetof(fowt_hosmc_params_q_t, w_rd_k_y),
+    offsetof(fowt_hosmc_params_q_t, diff_k0),
+    offsetof(fowt_hosmc_params_q_t, diff_k1),
+    offsetof(fowt_hosmc_params_q_t, diff_k2),
+    offsetof(fowt_hosmc_params_q_t, ts),
+    offsetof(fowt_hosmc_params_q_t, z0_max),
+    offsetof(fowt_hosmc_params_q_t, z1_max),
+    offsetof(fowt_hosmc_params_q_t, z2_max),
+    offsetof(fowt_hosmc_params_q_t, sigma_gain1),
+    offsetof(fowt_hosmc_params_q_t, sigma_gain2),
+    offsetof(fowt_hosmc_params_q_t, sigma_gain3),
+    offsetof(fowt_hosmc_params_q_t, l1_pow_3_2),
+    offsetof(fowt_hosmc_params_q_t, l2),
+    offsetof(fowt_hosmc_params_q_t, l3),
+    offsetof(fowt_hosmc_params_q_t, c1_1),
+    offsetof(fowt_hosmc_params_q_t, c1_2),
+    offsetof(fowt_hosmc_params_q_t, c1_3),
+    offsetof(fowt_hosmc_params_q_t, k1),
+    offsetof(fowt_hosmc_params_q_t, s1),
+    offsetof(fowt_hosmc_params_q_t, c2_1),
+    offsetof(fowt_hosmc_params_q_t, c2_2),
+    offsetof(fowt_hosmc_params_q_t, c2_3),
+    offsetof(fowt_hosmc_params_q_t, k2),
+    offsetof(fowt_hosmc_params_q_t, s2),
+    offsetof(fowt_hosmc_params_q_t, c3_1),
+    offsetof(fowt_hosmc_params_q_t, c3_2),
+    offsetof(fowt_hosmc_params_q_t, c3_3),
+    offsetof(fowt_hosmc_params_q_t, k3),
+    offsetof(fowt_hosmc_params_q_t, s3),
+    offsetof(fowt_hosmc_params_q_t, c4_1),
+    offsetof(fowt_hosmc_params_q_t, c4_2),
+    offsetof(fowt_hosmc_params_q_t, c4_3),
+    offsetof(fowt_hosmc_params_q_t, k4),
+    offsetof(fowt_hosmc_params_q_t, s4),
+    offsetof(fowt_hosmc_params_q_t, c5_1),
+    offsetof(fowt_hosmc_params_q_t, c5_2),
+    offsetof(fowt_hosmc_params_q_t, c5_3),
+    offsetof(fowt_hosmc_params_q_t, k5),
+    offsetof(fowt_hosmc_params_q_t, s5),
+    offsetof(fowt_hosmc_params_q_t, sigma_clip),
+    offsetof(fowt_hosmc_params_q_t, psi_limit),
+    offsetof(fowt_hosmc_params_q_t, eta_ts),
+    offsetof(fowt_hosmc_params_q_t, weight_limit),
+    offsetof(fowt_hosmc_params_q_t, a_per_u),
+    offsetof(fowt_hosmc_params_q_t, pitch_min),
+    offsetof(fowt_hosmc_params_q_t, pitch_max),
+    offsetof(fowt_hosmc_params_q_t, rate_max),
+    offsetof(fowt_hosmc_params_q_t, inv_ts),
+    offsetof(fowt_hosmc_params_q_t, act_k_rate),
+    offsetof(fowt_hosmc_params_q_t, act_k_acc),
+};
+static const int32_t fowt_hosmc_param_lo_q[51] = {
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+    -1610612736,
+    -1610612736,
+    -1610612736,
+    -1073741824,
+    0,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    0,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    -1073741824,
+    0,
+    -536870912,
+    -536870912,
+    -536870912,
+    -1073741824,
+    0,
+    -536870912,
+    -536870912,
+    -536870912,
+    -1073741824,
+    0,
+    0,
+    0,
+    0,
+    0,
+    -1077242863,
+    0,
+    0,
+    0,
+    0,
+    0,
+    0,
+};
+static const int32_t fowt_hosmc_param_hi_q[51] = {
+    1624034509,
+    2078764171,
+    1668182749,
+    1102711159,
+    1107296256,
+    1374389535,
+    1342177280,
+    1677721600,
+    2097152000,
+    1342177280,
+    1342177280,
+    1342177280,
+    1972589688,
+    1610612736,
+    1654904586,
+    536870912,
+    536870912,
+    536870912,
+    0,
+    1713444047,
+    536870912,
+    536870912,
+    536870912,
+    0,
+    1713444047,
+    1073741824,
+    1073741824,
+    1073741824,
+    0,
+    1713444047,
+    1073741824,
+    1073741824,
+    1073741824,
+    0,
+    1713444047,
+    1610612736,
+    1610612736,
+    1610612736,
+    0,
+    1713444047,
+    1073741824,
+    2048000000,
+    1759218604,
+    2097152000,
+    0,
+    1509949440,
+    1509949440,
+    1073741824,
+    1677721600,
+    1913982772,
+    1740684681,
+};
+
 int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
 {
+    size_t i;
     if (p == NULL || s == NULL) {
         return FOWT_HOSMC_ERR_NULL;
     }
-    if (!(p->w_rd >= 0 && p->w_rd <= 1624034509)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 0;
-    }
-    if (!(p->w_rd_k_y >= 0 && p->w_rd_k_y <= 2078764171)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 1;
-    }
-    if (!(p->diff_k0 >= 0 && p->diff_k0 <= 1668182749)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 2;
-    }
-    if (!(p->diff_k1 >= 0 && p->diff_k1 <= 1102711159)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 3;
-    }
-    if (!(p->diff_k2 >= 0 && p->diff_k2 <= 1107296256)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 4;
-    }
-    if (!(p->ts >= 0 && p->ts <= 1374389535)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 5;
-    }
-    if (!(p->z0_max >= 0 && p->z0_max <= 1342177280)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 6;
-    }
-    if (!(p->z1_max >= 0 && p->z1_max <= 1677721600)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 7;
-    }
-    if (!(p->z2_max >= 0 && p->z2_max <= 2097152000)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 8;
-    }
-    if (!(p->sigma_gain1 >= 0 && p->sigma_gain1 <= 1342177280)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 9;
-    }
-    if (!(p->sigma_gain2 >= 0 && p->sigma_gain2 <= 1342177280)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 10;
-    }
-    if (!(p->sigma_gain3 >= 0 && p->sigma_gain3 <= 1342177280)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 11;
-    }
-    if (!(p->l1_pow_3_2 >= 0 && p->l1_pow_3_2 <= 1972589688)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 12;
-    }
-    if (!(p->l2 >= 0 && p->l2 <= 1610612736)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 13;
-    }
-    if (!(p->l3 >= 0 && p->l3 <= 1654904586)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 14;
-    }
-    if (!(p->c1_1 >= -1610612736 && p->c1_1 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 15;
-    }
-    if (!(p->c1_2 >= -1610612736 && p->c1_2 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 16;
-    }
-    if (!(p->c1_3 >= -1610612736 && p->c1_3 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 17;
-    }
-    if (!(p->k1 >= -1073741824 && p->k1 <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 18;
-    }
-    if (!(p->s1 >= 0 && p->s1 <= 1713444047)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 19;
-    }
-    if (!(p->c2_1 >= -1073741824 && p->c2_1 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 20;
-    }
-    if (!(p->c2_2 >= -1073741824 && p->c2_2 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 21;
-    }
-    if (!(p->c2_3 >= -1073741824 && p->c2_3 <= 536870912)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 22;
-    }
-    if (!(p->k2 >= -1073741824 && p->k2 <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 23;
-    }
-    if (!(p->s2 >= 0 && p->s2 <= 1713444047)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 24;
-    }
-    if (!(p->c3_1 >= -1073741824 && p->c3_1 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 25;
-    }
-    if (!(p->c3_2 >= -1073741824 && p->c3_2 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 26;
-    }
-    if (!(p->c3_3 >= -1073741824 && p->c3_3 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 27;
-    }
-    if (!(p->k3 >= -1073741824 && p->k3 <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 28;
-    }
-    if (!(p->s3 >= 0 && p->s3 <= 1713444047)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 29;
-    }
-    if (!(p->c4_1 >= -536870912 && p->c4_1 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 30;
-    }
-    if (!(p->c4_2 >= -536870912 && p->c4_2 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 31;
-    }
-    if (!(p->c4_3 >= -536870912 && p->c4_3 <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 32;
-    }
-    if (!(p->k4 >= -1073741824 && p->k4 <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 33;
-    }
-    if (!(p->s4 >= 0 && p->s4 <= 1713444047)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 34;
-    }
-    if (!(p->c5_1 >= -536870912 && p->c5_1 <= 1610612736)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 35;
-    }
-    if (!(p->c5_2 >= -536870912 && p->c5_2 <= 1610612736)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 36;
-    }
-    if (!(p->c5_3 >= -536870912 && p->c5_3 <= 1610612736)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 37;
-    }
-    if (!(p->k5 >= -1073741824 && p->k5 <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 38;
-    }
-    if (!(p->s5 >= 0 && p->s5 <= 1713444047)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 39;
-    }
-    if (!(p->sigma_clip >= 0 && p->sigma_clip <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 40;
-    }
-    if (!(p->l2_pow_4 >= 0 && p->l2_pow_4 <= 1358954496)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 41;
-    }
-    if (!(p->psi_limit >= 0 && p->psi_limit <= 2048000000)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 42;
-    }
-    if (!(p->eta_ts >= 0 && p->eta_ts <= 1759218604)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 43;
-    }
-    if (!(p->weight_limit >= 0 && p->weight_limit <= 2097152000)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 44;
-    }
-    if (!(p->a_per_u >= -1077242863 && p->a_per_u <= 0)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 45;
-    }
-    if (!(p->pitch_min >= 0 && p->pitch_min <= 1509949440)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 46;
-    }
-    if (!(p->pitch_max >= 0 && p->pitch_max <= 1509949440)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 47;
-    }
-    if (!(p->rate_max >= 0 && p->rate_max <= 1073741824)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 48;
-    }
-    if (!(p->inv_ts >= 0 && p->inv_ts <= 1677721600)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 49;
-    }
-    if (!(p->act_k_rate >= 0 && p->act_k_rate <= 1913982772)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 50;
-    }
-    if (!(p->act_k_acc >= 0 && p->act_k_acc <= 1740684681)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 51;
+    for (i = 0u; i < 51u; i++) {
+        /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
+        const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + fowt_hosmc_param_offset_q[i]);
+        if (!(v >= fowt_hosmc_param_lo_q[i] && v <= fowt_hosmc_param_hi_q[i])) {
+            return FOWT_HOSMC_ERR_PARAM_BASE - (int)i;
+        }
     }
     fowt_hosmc_reset_q(p, s);
     return FOWT_HOSMC_OK;
@@ -253,7 +265,7 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (183) */
+    /* Intermediate terms (178) */
     const int32_t t5 = hosmc_q_sub(in->rotor_speed, -10, p->w_rd, 0, 0, &flags);
     const int32_t t6 = hosmc_q_mul(p->w_rd_k_y, in->platform_pitch_rate, 18, &flags);
     const int32_t t7 = hosmc_q_add(t5, -2, t6, 0, 3, &flags);
@@ -371,74 +383,69 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t163 = hosmc_q_add(t161, -2, t162, 0, 2, &flags);
     const int32_t t164 = hosmc_q_sub(t69, 0, t163, -6, 6, &flags);
     const int32_t t166 = hosmc_q_neg(p->sigma_clip, 0, &flags);
-    const int32_t t167 = hosmc_q_clamp(t51, hosmc_q_bound(t166, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t168 = hosmc_q_clamp(t53, hosmc_q_bound(t166, 5), hosmc_q_bound(p->sigma_clip, 5), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t169 = hosmc_q_clamp(t55, hosmc_q_bound(t166, 9), hosmc_q_bound(p->sigma_clip, 9), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t170 = hosmc_q_mul(t167, p->l1_pow_3_2, 25, &flags);
-    const int32_t t171 = hosmc_q_abs(t168, -5, &flags);
-    const int32_t t172 = hosmc_q_sqrt(t171, 31);
-    const int32_t t173 = hosmc_q_mul(t168, t172, 25, &flags);
-    const int32_t t174 = hosmc_q_add(t170, 0, t173, 0, 1, &flags);
-    const int32_t t175 = hosmc_q_abs(t174, 0, &flags);
-    const int32_t t176 = hosmc_q_cbrt(t175, 29);
-    const int32_t t177 = hosmc_q_mul(t174, t176, 20, &flags);
-    const int32_t t179 = hosmc_q_mul(t177, p->l2_pow_4, 30, &flags);
-    const int32_t t180 = hosmc_q_mul(t169, t169, 12, &flags);
-    const int32_t t181 = hosmc_q_mul(t180, t169, 21, &flags);
-    const int32_t t182 = hosmc_q_abs(t169, -9, &flags);
-    const int32_t t183 = hosmc_q_mul(t181, t182, 30, &flags);
-    const int32_t t184 = hosmc_q_add(t179, 0, t183, -2, 2, &flags);
-    const int32_t t185 = hosmc_q_abs(t61, 0, &flags);
-    const int32_t t186 = hosmc_q_cbrt(t185, 28);
-    const int32_t t187 = hosmc_q_mul(t61, t186, 20, &flags);
-    const int32_t t188 = hosmc_q_mul(t187, p->l2_pow_4, 30, &flags);
-    const int32_t t189 = hosmc_q_mul(t55, t55, 30, &flags);
-    const int32_t t190 = hosmc_q_mul(t189, t55, 30, &flags);
-    const int32_t t191 = hosmc_q_abs(t55, 0, &flags);
-    const int32_t t192 = hosmc_q_mul(t190, t191, 20, &flags);
-    const int32_t t193 = hosmc_q_add(t188, 0, t192, -17, 17, &flags);
-    const int32_t t195 = hosmc_q_neg(p->psi_limit, 0, &flags);
-    const int32_t t196 = hosmc_q_clamp(t184, hosmc_q_bound(t195, -8), hosmc_q_bound(p->psi_limit, -8), FOWT_HOSMC_FLAG_PSI_SAT, &flags);
-    const int32_t t198 = hosmc_q_mul(p->eta_ts, t196, 31, &flags);
-    const int32_t t201 = hosmc_q_mul(t164, p->a_per_u, 30, &flags);
-    const int32_t t204 = t10 ? hosmc_q_rescale(s->rho, 0, &flags) : hosmc_q_rescale(0, 19, &flags);
-    const int32_t t207 = hosmc_q_clamp(in->blade_pitch, hosmc_q_bound(p->pitch_min, 12), hosmc_q_bound(p->pitch_max, 12), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
-    const int32_t t208 = t10 ? hosmc_q_rescale(s->beta_ref, 0, &flags) : hosmc_q_rescale(t207, -12, &flags);
-    const int32_t t210 = hosmc_q_mul(p->ts, t201, 31, &flags);
-    const int32_t t211 = hosmc_q_add(t204, 0, t210, -4, 4, &flags);
-    const int32_t t212 = hosmc_q_neg(p->rate_max, 0, &flags);
-    const int32_t t213 = hosmc_q_clamp(t211, hosmc_q_bound(t212, 4), hosmc_q_bound(p->rate_max, 4), FOWT_HOSMC_FLAG_RATE_SAT, &flags);
-    const int32_t t214 = hosmc_q_mul(p->ts, t213, 26, &flags);
-    const int32_t t215 = hosmc_q_add(t208, -9, t214, 0, 9, &flags);
-    const int32_t t216 = hosmc_q_clamp(t215, hosmc_q_bound(p->pitch_min, 0), hosmc_q_bound(p->pitch_max, 0), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
-    const bool t217 = hosmc_q_shift64(t215, 0) > hosmc_q_shift64(p->pitch_max, 0);
-    const bool t218 = hosmc_q_shift64(p->pitch_min, 0) > hosmc_q_shift64(t215, 0);
-    const bool t219 = hosmc_q_shift64(t213, -23) > hosmc_q_shift64(0, 0);
-    const int32_t t220 = t219 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t213, -4, &flags);
-    const bool t221 = hosmc_q_shift64(0, 0) > hosmc_q_shift64(t213, -23);
-    const int32_t t222 = t221 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t213, -4, &flags);
-    const int32_t t223 = t218 ? hosmc_q_rescale(t222, 0, &flags) : hosmc_q_rescale(t213, -4, &flags);
-    const int32_t t224 = t217 ? hosmc_q_rescale(t220, 0, &flags) : hosmc_q_rescale(t223, 0, &flags);
-    const bool t225 = hosmc_q_shift64(t211, -4) > hosmc_q_shift64(p->rate_max, 0);
-    const bool t226 = hosmc_q_shift64(t212, 0) > hosmc_q_shift64(t211, -4);
-    const bool t227 = t225 || t226;
-    const bool t228 = t217 || t218;
-    const bool t229 = t227 || t228;
-    const int32_t t231 = hosmc_q_sub(t224, 0, t204, 0, 1, &flags);
-    const int32_t t232 = hosmc_q_mul(t231, p->inv_ts, 30, &flags);
-    const int32_t t235 = hosmc_q_mul(p->act_k_rate, t224, 30, &flags);
-    const int32_t t236 = hosmc_q_add(t216, -5, t235, 0, 5, &flags);
-    const int32_t t237 = hosmc_q_mul(t232, p->act_k_acc, 31, &flags);
-    const int32_t t238 = hosmc_q_add(t236, 0, t237, -1, 1, &flags);
-    const int32_t t239 = hosmc_q_clamp(t238, hosmc_q_bound(p->pitch_min, 1), hosmc_q_bound(p->pitch_max, 1), FOWT_HOSMC_FLAG_CMD_SAT, &flags);
-    const int32_t t240 = t229 ? hosmc_q_rescale(0, 16, &flags) : hosmc_q_rescale(t198, 0, &flags);
-    const int64_t t241 = hosmc_q_acc_add(s->w1, t240, t85, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t242 = hosmc_q_acc_add(s->w2, t240, t101, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t243 = hosmc_q_acc_add(s->w3, t240, t117, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t244 = hosmc_q_acc_add(s->w4, t240, t133, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
-    const int64_t t245 = hosmc_q_acc_add(s->w5, t240, t149, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int32_t t167 = hosmc_q_neg(t64, 0, &flags);
+    const int32_t t168 = hosmc_q_mul(t55, t55, 30, &flags);
+    const int32_t t169 = hosmc_q_mul(t168, t55, 30, &flags);
+    const int32_t t170 = hosmc_q_abs(t55, 0, &flags);
+    const int32_t t171 = hosmc_q_mul(t169, t170, 20, &flags);
+    const int32_t t172 = hosmc_q_mul(t167, t167, 30, &flags);
+    const int32_t t173 = hosmc_q_mul(t172, t167, 30, &flags);
+    const int32_t t174 = hosmc_q_abs(t167, 0, &flags);
+    const int32_t t175 = hosmc_q_mul(t173, t174, 30, &flags);
+    const int32_t t176 = hosmc_q_sub(t171, -14, t175, 0, 14, &flags);
+    const int32_t t177 = hosmc_q_clamp(t55, hosmc_q_bound(t166, 9), hosmc_q_bound(p->sigma_clip, 9), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t178 = hosmc_q_clamp(t167, hosmc_q_bound(t166, 3), hosmc_q_bound(p->sigma_clip, 3), FOWT_HOSMC_FLAG_ADAPT_CLIP, &flags);
+    const int32_t t179 = hosmc_q_mul(t177, t177, 12, &flags);
+    const int32_t t180 = hosmc_q_mul(t179, t177, 21, &flags);
+    const int32_t t181 = hosmc_q_abs(t177, -9, &flags);
+    const int32_t t182 = hosmc_q_mul(t180, t181, 30, &flags);
+    const int32_t t183 = hosmc_q_mul(t178, t178, 24, &flags);
+    const int32_t t184 = hosmc_q_mul(t183, t178, 27, &flags);
+    const int32_t t185 = hosmc_q_abs(t178, -3, &flags);
+    const int32_t t186 = hosmc_q_mul(t184, t185, 30, &flags);
+    const int32_t t187 = hosmc_q_sub(t182, 0, t186, 0, 1, &flags);
+    const int32_t t189 = hosmc_q_neg(p->psi_limit, 0, &flags);
+    const int32_t t190 = hosmc_q_clamp(t187, hosmc_q_bound(t189, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_HOSMC_FLAG_PSI_SAT, &flags);
+    const int32_t t192 = hosmc_q_mul(p->eta_ts, t190, 30, &flags);
+    const int32_t t195 = hosmc_q_mul(t164, p->a_per_u, 30, &flags);
+    const int32_t t198 = t10 ? hosmc_q_rescale(s->rho, 0, &flags) : hosmc_q_rescale(0, 19, &flags);
+    const int32_t t201 = hosmc_q_clamp(in->blade_pitch, hosmc_q_bound(p->pitch_min, 12), hosmc_q_bound(p->pitch_max, 12), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
+    const int32_t t202 = t10 ? hosmc_q_rescale(s->beta_ref, 0, &flags) : hosmc_q_rescale(t201, -12, &flags);
+    const int32_t t204 = hosmc_q_mul(p->ts, t195, 31, &flags);
+    const int32_t t205 = hosmc_q_add(t198, 0, t204, -4, 4, &flags);
+    const int32_t t206 = hosmc_q_neg(p->rate_max, 0, &flags);
+    const int32_t t207 = hosmc_q_clamp(t205, hosmc_q_bound(t206, 4), hosmc_q_bound(p->rate_max, 4), FOWT_HOSMC_FLAG_RATE_SAT, &flags);
+    const int32_t t208 = hosmc_q_mul(p->ts, t207, 26, &flags);
+    const int32_t t209 = hosmc_q_add(t202, -9, t208, 0, 9, &flags);
+    const int32_t t210 = hosmc_q_clamp(t209, hosmc_q_bound(p->pitch_min, 0), hosmc_q_bound(p->pitch_max, 0), FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
+    const bool t211 = hosmc_q_shift64(t209, 0) > hosmc_q_shift64(p->pitch_max, 0);
+    const bool t212 = hosmc_q_shift64(p->pitch_min, 0) > hosmc_q_shift64(t209, 0);
+    const bool t213 = hosmc_q_shift64(t207, -23) > hosmc_q_shift64(0, 0);
+    const int32_t t214 = t213 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t207, -4, &flags);
+    const bool t215 = hosmc_q_shift64(0, 0) > hosmc_q_shift64(t207, -23);
+    const int32_t t216 = t215 ? hosmc_q_rescale(0, 19, &flags) : hosmc_q_rescale(t207, -4, &flags);
+    const int32_t t217 = t212 ? hosmc_q_rescale(t216, 0, &flags) : hosmc_q_rescale(t207, -4, &flags);
+    const int32_t t218 = t211 ? hosmc_q_rescale(t214, 0, &flags) : hosmc_q_rescale(t217, 0, &flags);
+    const bool t219 = hosmc_q_shift64(t205, -4) > hosmc_q_shift64(p->rate_max, 0);
+    const bool t220 = hosmc_q_shift64(t206, 0) > hosmc_q_shift64(t205, -4);
+    const bool t221 = t219 || t220;
+    const bool t222 = t211 || t212;
+    const bool t223 = t221 || t222;
+    const int32_t t225 = hosmc_q_sub(t218, 0, t198, 0, 1, &flags);
+    const int32_t t226 = hosmc_q_mul(t225, p->inv_ts, 30, &flags);
+    const int32_t t229 = hosmc_q_mul(p->act_k_rate, t218, 30, &flags);
+    const int32_t t230 = hosmc_q_add(t210, -5, t229, 0, 5, &flags);
+    const int32_t t231 = hosmc_q_mul(t226, p->act_k_acc, 31, &flags);
+    const int32_t t232 = hosmc_q_add(t230, 0, t231, -1, 1, &flags);
+    const int32_t t233 = hosmc_q_clamp(t232, hosmc_q_bound(p->pitch_min, 1), hosmc_q_bound(p->pitch_max, 1), FOWT_HOSMC_FLAG_CMD_SAT, &flags);
+    const int32_t t234 = t223 ? hosmc_q_rescale(0, 16, &flags) : hosmc_q_rescale(t192, 0, &flags);
+    const int64_t t235 = hosmc_q_acc_add(s->w1, t234, t85, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t236 = hosmc_q_acc_add(s->w2, t234, t101, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t237 = hosmc_q_acc_add(s->w3, t234, t117, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t238 = hosmc_q_acc_add(s->w4, t234, t133, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
+    const int64_t t239 = hosmc_q_acc_add(s->w5, t234, t149, 9, hosmc_q_shift64(p->weight_limit, -31), FOWT_HOSMC_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->pitch_cmd = t239;
+    out->pitch_cmd = t233;
     out->u = t164;
     out->u0 = t69;
     out->unn = t163;
@@ -446,20 +453,20 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     out->sigma1 = t51;
     out->sigma2 = t53;
     out->sigma3 = t55;
-    out->psi_r = t193;
-    out->beta_ref = t216;
+    out->psi_r = t176;
+    out->beta_ref = t210;
     /* State update */
     s->started = 1073741824;
     s->z0 = t36;
     s->z1 = t43;
     s->z2 = t49;
-    s->rho = t224;
-    s->beta_ref = t216;
-    s->w1 = t241;
-    s->w2 = t242;
-    s->w3 = t243;
-    s->w4 = t244;
-    s->w5 = t245;
+    s->rho = t218;
+    s->beta_ref = t210;
+    s->w1 = t235;
+    s->w2 = t236;
+    s->w3 = t237;
+    s->w4 = t238;
+    s->w5 = t239;
     out->flags = flags;
     (void)p;
     (void)in;

@@ -55,7 +55,6 @@ const fowt_hosmc_params_f32_t fowt_hosmc_default_params_f32 = {
     .k5 = -0x1.0000000000000p-1f,
     .s5 = 0x1.9884540000000p-2f,
     .sigma_clip = 0x1.0000000000000p+3f,
-    .l2_pow_4 = 0x1.4400000000000p+2f,
     .psi_limit = 0x1.e848000000000p+19f,
     .eta_ts = 0x1.a36e2e0000000p-14f,
     .weight_limit = 0x1.f400000000000p+9f,
@@ -89,166 +88,179 @@ void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32
     s->beta_ref = 0x0p+0f;
 }
 
+/* Validated ranges of the parameters, in header order (constants, not state). */
+static const size_t fowt_hosmc_param_offset_f32[51] = {
+    offsetof(fowt_hosmc_params_f32_t, w_rd),
+    offsetof(fowt_hosmc_params_f32_t, w_rd_k_y),
+    offsetof(fowt_hosmc_params_f32_t, diff_k0),
+    offsetof(fowt_hosmc_params_f32_t, diff_k1),
+    offsetof(fowt_hosmc_params_f32_t, diff_k2),
+    offsetof(fowt_hosmc_params_f32_t, ts),
+    offsetof(fowt_hosmc_params_f32_t, z0_max),
+    offsetof(fowt_hosmc_params_f32_t, z1_max),
+    offsetof(fowt_hosmc_params_f32_t, z2_max),
+    offsetof(fowt_hosmc_params_f32_t, sigma_gain1),
+    offsetof(fowt_hosmc_params_f32_t, sigma_gain2),
+    offsetof(fowt_hosmc_params_f32_t, sigma_gain3),
+    offsetof(fowt_hosmc_params_f32_t, l1_pow_3_2),
+    offsetof(fowt_hosmc_params_f32_t, l2),
+    offsetof(fowt_hosmc_params_f32_t, l3),
+    offsetof(fowt_hosmc_params_f32_t, c1_1),
+    offsetof(fowt_hosmc_params_f32_t, c1_2),
+    offsetof(fowt_hosmc_params_f32_t, c1_3),
+    offsetof(fowt_hosmc_params_f32_t, k1),
+    offsetof(fowt_hosmc_params_f32_t, s1),
+    offsetof(fowt_hosmc_params_f32_t, c2_1),
+    offsetof(fowt_hosmc_params_f32_t, c2_2),
+    offsetof(fowt_hosmc_params_f32_t, c2_3),
+    offsetof(fowt_hosmc_params_f32_t, k2),
+    offsetof(fowt_hosmc_params_f32_t, s2),
+    offsetof(fowt_hosmc_params_f32_t, c3_1),
+    offsetof(fowt_hosmc_params_f32_t, c3_2),
+    offsetof(fowt_hosmc_params_f32_t, c3_3),
+    offsetof(fowt_hosmc_params_f32_t, k3),
+    offsetof(fowt_hosmc_params_f32_t, s3),
+    offsetof(fowt_hosmc_params_f32_t, c4_1),
+    offsetof(fowt_hosmc_params_f32_t, c4_2),
+    offsetof(fowt_hosmc_params_f32_t, c4_3),
+    offsetof(fowt_hosmc_params_f32_t, k4),
+    offsetof(fowt_hosmc_params_f32_t, s4),
+    offsetof(fowt_hosmc_params_f32_t, c5_1),
+    offsetof(fowt_hosmc_params_f32_t, c5_2),
+    offsetof(fowt_hosmc_params_f32_t, c5_3),
+    offsetof(fowt_hosmc_params_f32_t, k5),
+    offsetof(fowt_hosmc_params_f32_t, s5),
+    offsetof(fowt_hosmc_params_f32_t, sigma_clip),
+    offsetof(fowt_hosmc_params_f32_t, psi_limit),
+    offsetof(fowt_hosmc_params_f32_t, eta_ts),
+    offsetof(fowt_hosmc_params_f32_t, weight_limit),
+    offsetof(fowt_hosmc_params_f32_t, a_per_u),
+    offsetof(fowt_hosmc_params_f32_t, pitch_min),
+    offsetof(fowt_hosmc_params_f32_t, pitch_max),
+    offsetof(fowt_hosmc_params_f32_t, rate_max),
+    offsetof(fowt_hosmc_params_f32_t, inv_ts),
+    offsetof(fowt_hosmc_params_f32_t, act_k_rate),
+    offsetof(fowt_hosmc_params_f32_t, act_k_acc),
+};
+static const float fowt_hosmc_param_lo_f32[51] = {
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    -0x1.8000000000000p+1f,
+    -0x1.8000000000000p+1f,
+    -0x1.8000000000000p+1f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+1f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    -0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    -0x1.00d5b00000000p+1f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+    0x0p+0f,
+};
+static const float fowt_hosmc_param_hi_f32[51] = {
+    0x1.8333340000000p+4f,
+    0x1.ef9db20000000p-2f,
+    0x1.8db9cc0000000p+3f,
+    0x1.06e8260000000p+4f,
+    0x1.0800000000000p+6f,
+    0x1.47ae140000000p-6f,
+    0x1.4000000000000p+5f,
+    0x1.9000000000000p+5f,
+    0x1.f400000000000p+8f,
+    0x1.4000000000000p+3f,
+    0x1.4000000000000p+3f,
+    0x1.4000000000000p+3f,
+    0x1.d64d520000000p+1f,
+    0x1.8000000000000p+1f,
+    0x1.8a8f5c0000000p+5f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+3f,
+    0x1.e848000000000p+20f,
+    0x1.a36e2e0000000p-13f,
+    0x1.f400000000000p+9f,
+    0x0p+0f,
+    0x1.6800000000000p+6f,
+    0x1.6800000000000p+6f,
+    0x1.0000000000000p+3f,
+    0x1.9000000000000p+7f,
+    0x1.c8543c0000000p-2f,
+    0x1.9f02f60000000p-5f,
+};
+
 int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s)
 {
+    size_t i;
     if (p == NULL || s == NULL) {
         return FOWT_HOSMC_ERR_NULL;
     }
-    if (!(p->w_rd >= 0x0p+0f && p->w_rd <= 0x1.8333340000000p+4f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 0;
-    }
-    if (!(p->w_rd_k_y >= 0x0p+0f && p->w_rd_k_y <= 0x1.ef9db20000000p-2f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 1;
-    }
-    if (!(p->diff_k0 >= 0x0p+0f && p->diff_k0 <= 0x1.8db9cc0000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 2;
-    }
-    if (!(p->diff_k1 >= 0x0p+0f && p->diff_k1 <= 0x1.06e8260000000p+4f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 3;
-    }
-    if (!(p->diff_k2 >= 0x0p+0f && p->diff_k2 <= 0x1.0800000000000p+6f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 4;
-    }
-    if (!(p->ts >= 0x0p+0f && p->ts <= 0x1.47ae140000000p-6f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 5;
-    }
-    if (!(p->z0_max >= 0x0p+0f && p->z0_max <= 0x1.4000000000000p+5f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 6;
-    }
-    if (!(p->z1_max >= 0x0p+0f && p->z1_max <= 0x1.9000000000000p+5f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 7;
-    }
-    if (!(p->z2_max >= 0x0p+0f && p->z2_max <= 0x1.f400000000000p+8f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 8;
-    }
-    if (!(p->sigma_gain1 >= 0x0p+0f && p->sigma_gain1 <= 0x1.4000000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 9;
-    }
-    if (!(p->sigma_gain2 >= 0x0p+0f && p->sigma_gain2 <= 0x1.4000000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 10;
-    }
-    if (!(p->sigma_gain3 >= 0x0p+0f && p->sigma_gain3 <= 0x1.4000000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 11;
-    }
-    if (!(p->l1_pow_3_2 >= 0x0p+0f && p->l1_pow_3_2 <= 0x1.d64d520000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 12;
-    }
-    if (!(p->l2 >= 0x0p+0f && p->l2 <= 0x1.8000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 13;
-    }
-    if (!(p->l3 >= 0x0p+0f && p->l3 <= 0x1.8a8f5c0000000p+5f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 14;
-    }
-    if (!(p->c1_1 >= -0x1.8000000000000p+1f && p->c1_1 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 15;
-    }
-    if (!(p->c1_2 >= -0x1.8000000000000p+1f && p->c1_2 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 16;
-    }
-    if (!(p->c1_3 >= -0x1.8000000000000p+1f && p->c1_3 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 17;
-    }
-    if (!(p->k1 >= -0x1.0000000000000p+0f && p->k1 <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 18;
-    }
-    if (!(p->s1 >= 0x0p+0f && p->s1 <= 0x1.9884540000000p-1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 19;
-    }
-    if (!(p->c2_1 >= -0x1.0000000000000p+1f && p->c2_1 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 20;
-    }
-    if (!(p->c2_2 >= -0x1.0000000000000p+1f && p->c2_2 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 21;
-    }
-    if (!(p->c2_3 >= -0x1.0000000000000p+1f && p->c2_3 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 22;
-    }
-    if (!(p->k2 >= -0x1.0000000000000p+0f && p->k2 <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 23;
-    }
-    if (!(p->s2 >= 0x0p+0f && p->s2 <= 0x1.9884540000000p-1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 24;
-    }
-    if (!(p->c3_1 >= -0x1.0000000000000p+0f && p->c3_1 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 25;
-    }
-    if (!(p->c3_2 >= -0x1.0000000000000p+0f && p->c3_2 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 26;
-    }
-    if (!(p->c3_3 >= -0x1.0000000000000p+0f && p->c3_3 <= 0x1.0000000000000p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 27;
-    }
-    if (!(p->k3 >= -0x1.0000000000000p+0f && p->k3 <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 28;
-    }
-    if (!(p->s3 >= 0x0p+0f && p->s3 <= 0x1.9884540000000p-1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 29;
-    }
-    if (!(p->c4_1 >= -0x1.0000000000000p+0f && p->c4_1 <= 0x1.0000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 30;
-    }
-    if (!(p->c4_2 >= -0x1.0000000000000p+0f && p->c4_2 <= 0x1.0000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 31;
-    }
-    if (!(p->c4_3 >= -0x1.0000000000000p+0f && p->c4_3 <= 0x1.0000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 32;
-    }
-    if (!(p->k4 >= -0x1.0000000000000p+0f && p->k4 <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 33;
-    }
-    if (!(p->s4 >= 0x0p+0f && p->s4 <= 0x1.9884540000000p-1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 34;
-    }
-    if (!(p->c5_1 >= -0x1.0000000000000p+0f && p->c5_1 <= 0x1.8000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 35;
-    }
-    if (!(p->c5_2 >= -0x1.0000000000000p+0f && p->c5_2 <= 0x1.8000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 36;
-    }
-    if (!(p->c5_3 >= -0x1.0000000000000p+0f && p->c5_3 <= 0x1.8000000000000p+1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 37;
-    }
-    if (!(p->k5 >= -0x1.0000000000000p+0f && p->k5 <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 38;
-    }
-    if (!(p->s5 >= 0x0p+0f && p->s5 <= 0x1.9884540000000p-1f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 39;
-    }
-    if (!(p->sigma_clip >= 0x0p+0f && p->sigma_clip <= 0x1.0000000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 40;
-    }
-    if (!(p->l2_pow_4 >= 0x0p+0f && p->l2_pow_4 <= 0x1.4400000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 41;
-    }
-    if (!(p->psi_limit >= 0x0p+0f && p->psi_limit <= 0x1.e848000000000p+20f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 42;
-    }
-    if (!(p->eta_ts >= 0x0p+0f && p->eta_ts <= 0x1.a36e2e0000000p-13f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 43;
-    }
-    if (!(p->weight_limit >= 0x0p+0f && p->weight_limit <= 0x1.f400000000000p+9f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 44;
-    }
-    if (!(p->a_per_u >= -0x1.00d5b00000000p+1f && p->a_per_u <= 0x0p+0f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 45;
-    }
-    if (!(p->pitch_min >= 0x0p+0f && p->pitch_min <= 0x1.6800000000000p+6f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 46;
-    }
-    if (!(p->pitch_max >= 0x0p+0f && p->pitch_max <= 0x1.6800000000000p+6f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 47;
-    }
-    if (!(p->rate_max >= 0x0p+0f && p->rate_max <= 0x1.0000000000000p+3f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 48;
-    }
-    if (!(p->inv_ts >= 0x0p+0f && p->inv_ts <= 0x1.9000000000000p+7f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 49;
-    }
-    if (!(p->act_k_rate >= 0x0p+0f && p->act_k_rate <= 0x1.c8543c0000000p-2f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 50;
-    }
-    if (!(p->act_k_acc >= 0x0p+0f && p->act_k_acc <= 0x1.9f02f60000000p-5f)) {
-        return FOWT_HOSMC_ERR_PARAM_BASE - 51;
+    for (i = 0u; i < 51u; i++) {
+        /* every member is a float: read member i through its offset (a NaN fails both tests) */
+        const float v = *(const float *)(const void *)((const unsigned char *)p + fowt_hosmc_param_offset_f32[i]);
+        if (!(v >= fowt_hosmc_param_lo_f32[i] && v <= fowt_hosmc_param_hi_f32[i])) {
+            return FOWT_HOSMC_ERR_PARAM_BASE - (int)i;
+        }
     }
     fowt_hosmc_reset_f32(p, s);
     return FOWT_HOSMC_OK;
@@ -258,7 +270,7 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (183) */
+    /* Intermediate terms (178) */
     const float t5 = in->rotor_speed - p->w_rd;
     const float t6 = p->w_rd_k_y * in->platform_pitch_rate;
     const float t7 = t5 + t6;
@@ -380,118 +392,110 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
     const float t163 = t161 + t162;
     const float t164 = t69 - t163;
     const float t166 = -p->sigma_clip;
-    float t167;
-    if (t51 < t166) { t167 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t51 > p->sigma_clip) { t167 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t167 = t51; }
-    float t168;
-    if (t53 < t166) { t168 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t53 > p->sigma_clip) { t168 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t168 = t53; }
-    float t169;
-    if (t55 < t166) { t169 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else if (t55 > p->sigma_clip) { t169 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
-    else { t169 = t55; }
-    const float t170 = t167 * p->l1_pow_3_2;
-    const float t171 = (t168 < 0x0p+0f) ? -t168 : t168;
-    const float t172 = hosmc_rt_sqrt_f32(t171);
-    const float t173 = t168 * t172;
-    const float t174 = t170 + t173;
-    const float t175 = (t174 < 0x0p+0f) ? -t174 : t174;
-    const float t176 = hosmc_rt_cbrt_f32(t175);
-    const float t177 = t174 * t176;
-    const float t179 = t177 * p->l2_pow_4;
-    const float t180 = t169 * t169;
-    const float t181 = t180 * t169;
-    const float t182 = (t169 < 0x0p+0f) ? -t169 : t169;
-    const float t183 = t181 * t182;
-    const float t184 = t179 + t183;
-    const float t185 = (t61 < 0x0p+0f) ? -t61 : t61;
-    const float t186 = hosmc_rt_cbrt_f32(t185);
-    const float t187 = t61 * t186;
-    const float t188 = t187 * p->l2_pow_4;
-    const float t189 = t55 * t55;
-    const float t190 = t189 * t55;
-    const float t191 = (t55 < 0x0p+0f) ? -t55 : t55;
-    const float t192 = t190 * t191;
-    const float t193 = t188 + t192;
-    const float t195 = -p->psi_limit;
-    float t196;
-    if (t184 < t195) { t196 = t195; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
-    else if (t184 > p->psi_limit) { t196 = p->psi_limit; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
-    else { t196 = t184; }
-    const float t198 = p->eta_ts * t196;
-    const float t201 = t164 * p->a_per_u;
-    const float t204 = t10 ? s->rho : 0x0p+0f;
+    const float t167 = -t64;
+    const float t168 = t55 * t55;
+    const float t169 = t168 * t55;
+    const float t170 = (t55 < 0x0p+0f) ? -t55 : t55;
+    const float t171 = t169 * t170;
+    const float t172 = t167 * t167;
+    const float t173 = t172 * t167;
+    const float t174 = (t167 < 0x0p+0f) ? -t167 : t167;
+    const float t175 = t173 * t174;
+    const float t176 = t171 - t175;
+    float t177;
+    if (t55 < t166) { t177 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t55 > p->sigma_clip) { t177 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else { t177 = t55; }
+    float t178;
+    if (t167 < t166) { t178 = t166; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else if (t167 > p->sigma_clip) { t178 = p->sigma_clip; flags |= FOWT_HOSMC_FLAG_ADAPT_CLIP; }
+    else { t178 = t167; }
+    const float t179 = t177 * t177;
+    const float t180 = t179 * t177;
+    const float t181 = (t177 < 0x0p+0f) ? -t177 : t177;
+    const float t182 = t180 * t181;
+    const float t183 = t178 * t178;
+    const float t184 = t183 * t178;
+    const float t185 = (t178 < 0x0p+0f) ? -t178 : t178;
+    const float t186 = t184 * t185;
+    const float t187 = t182 - t186;
+    const float t189 = -p->psi_limit;
+    float t190;
+    if (t187 < t189) { t190 = t189; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
+    else if (t187 > p->psi_limit) { t190 = p->psi_limit; flags |= FOWT_HOSMC_FLAG_PSI_SAT; }
+    else { t190 = t187; }
+    const float t192 = p->eta_ts * t190;
+    const float t195 = t164 * p->a_per_u;
+    const float t198 = t10 ? s->rho : 0x0p+0f;
+    float t201;
+    if (in->blade_pitch < p->pitch_min) { t201 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (in->blade_pitch > p->pitch_max) { t201 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t201 = in->blade_pitch; }
+    const float t202 = t10 ? s->beta_ref : t201;
+    const float t204 = p->ts * t195;
+    const float t205 = t198 + t204;
+    const float t206 = -p->rate_max;
     float t207;
-    if (in->blade_pitch < p->pitch_min) { t207 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (in->blade_pitch > p->pitch_max) { t207 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t207 = in->blade_pitch; }
-    const float t208 = t10 ? s->beta_ref : t207;
-    const float t210 = p->ts * t201;
-    const float t211 = t204 + t210;
-    const float t212 = -p->rate_max;
-    float t213;
-    if (t211 < t212) { t213 = t212; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
-    else if (t211 > p->rate_max) { t213 = p->rate_max; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
-    else { t213 = t211; }
-    const float t214 = p->ts * t213;
-    const float t215 = t208 + t214;
-    float t216;
-    if (t215 < p->pitch_min) { t216 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t215 > p->pitch_max) { t216 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t216 = t215; }
-    const bool t217 = t215 > p->pitch_max;
-    const bool t218 = p->pitch_min > t215;
-    const bool t219 = t213 > 0x0p+0f;
-    const float t220 = t219 ? 0x0p+0f : t213;
-    const bool t221 = 0x0p+0f > t213;
-    const float t222 = t221 ? 0x0p+0f : t213;
-    const float t223 = t218 ? t222 : t213;
-    const float t224 = t217 ? t220 : t223;
-    const bool t225 = t211 > p->rate_max;
-    const bool t226 = t212 > t211;
-    const bool t227 = t225 || t226;
-    const bool t228 = t217 || t218;
-    const bool t229 = t227 || t228;
-    const float t231 = t224 - t204;
-    const float t232 = t231 * p->inv_ts;
-    const float t235 = p->act_k_rate * t224;
-    const float t236 = t216 + t235;
-    const float t237 = t232 * p->act_k_acc;
-    const float t238 = t236 + t237;
-    float t239;
-    if (t238 < p->pitch_min) { t239 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
-    else if (t238 > p->pitch_max) { t239 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
-    else { t239 = t238; }
-    const float t240 = t229 ? 0x0p+0f : t198;
-    const float t241_y = t240 * t85 - s->w1_c;
-    float t241 = s->w1 + t241_y;
-    float t241_c = (t241 - s->w1) - t241_y;
-    if (t241 > p->weight_limit) { t241 = p->weight_limit; t241_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t241 < -p->weight_limit) { t241 = -p->weight_limit; t241_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const float t242_y = t240 * t101 - s->w2_c;
-    float t242 = s->w2 + t242_y;
-    float t242_c = (t242 - s->w2) - t242_y;
-    if (t242 > p->weight_limit) { t242 = p->weight_limit; t242_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t242 < -p->weight_limit) { t242 = -p->weight_limit; t242_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const float t243_y = t240 * t117 - s->w3_c;
-    float t243 = s->w3 + t243_y;
-    float t243_c = (t243 - s->w3) - t243_y;
-    if (t243 > p->weight_limit) { t243 = p->weight_limit; t243_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t243 < -p->weight_limit) { t243 = -p->weight_limit; t243_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const float t244_y = t240 * t133 - s->w4_c;
-    float t244 = s->w4 + t244_y;
-    float t244_c = (t244 - s->w4) - t244_y;
-    if (t244 > p->weight_limit) { t244 = p->weight_limit; t244_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t244 < -p->weight_limit) { t244 = -p->weight_limit; t244_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    const float t245_y = t240 * t149 - s->w5_c;
-    float t245 = s->w5 + t245_y;
-    float t245_c = (t245 - s->w5) - t245_y;
-    if (t245 > p->weight_limit) { t245 = p->weight_limit; t245_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
-    else if (t245 < -p->weight_limit) { t245 = -p->weight_limit; t245_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    if (t205 < t206) { t207 = t206; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
+    else if (t205 > p->rate_max) { t207 = p->rate_max; flags |= FOWT_HOSMC_FLAG_RATE_SAT; }
+    else { t207 = t205; }
+    const float t208 = p->ts * t207;
+    const float t209 = t202 + t208;
+    float t210;
+    if (t209 < p->pitch_min) { t210 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t209 > p->pitch_max) { t210 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t210 = t209; }
+    const bool t211 = t209 > p->pitch_max;
+    const bool t212 = p->pitch_min > t209;
+    const bool t213 = t207 > 0x0p+0f;
+    const float t214 = t213 ? 0x0p+0f : t207;
+    const bool t215 = 0x0p+0f > t207;
+    const float t216 = t215 ? 0x0p+0f : t207;
+    const float t217 = t212 ? t216 : t207;
+    const float t218 = t211 ? t214 : t217;
+    const bool t219 = t205 > p->rate_max;
+    const bool t220 = t206 > t205;
+    const bool t221 = t219 || t220;
+    const bool t222 = t211 || t212;
+    const bool t223 = t221 || t222;
+    const float t225 = t218 - t198;
+    const float t226 = t225 * p->inv_ts;
+    const float t229 = p->act_k_rate * t218;
+    const float t230 = t210 + t229;
+    const float t231 = t226 * p->act_k_acc;
+    const float t232 = t230 + t231;
+    float t233;
+    if (t232 < p->pitch_min) { t233 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
+    else if (t232 > p->pitch_max) { t233 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_CMD_SAT; }
+    else { t233 = t232; }
+    const float t234 = t223 ? 0x0p+0f : t192;
+    const float t235_y = t234 * t85 - s->w1_c;
+    float t235 = s->w1 + t235_y;
+    float t235_c = (t235 - s->w1) - t235_y;
+    if (t235 > p->weight_limit) { t235 = p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t235 < -p->weight_limit) { t235 = -p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const float t236_y = t234 * t101 - s->w2_c;
+    float t236 = s->w2 + t236_y;
+    float t236_c = (t236 - s->w2) - t236_y;
+    if (t236 > p->weight_limit) { t236 = p->weight_limit; t236_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t236 < -p->weight_limit) { t236 = -p->weight_limit; t236_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const float t237_y = t234 * t117 - s->w3_c;
+    float t237 = s->w3 + t237_y;
+    float t237_c = (t237 - s->w3) - t237_y;
+    if (t237 > p->weight_limit) { t237 = p->weight_limit; t237_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t237 < -p->weight_limit) { t237 = -p->weight_limit; t237_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const float t238_y = t234 * t133 - s->w4_c;
+    float t238 = s->w4 + t238_y;
+    float t238_c = (t238 - s->w4) - t238_y;
+    if (t238 > p->weight_limit) { t238 = p->weight_limit; t238_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t238 < -p->weight_limit) { t238 = -p->weight_limit; t238_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    const float t239_y = t234 * t149 - s->w5_c;
+    float t239 = s->w5 + t239_y;
+    float t239_c = (t239 - s->w5) - t239_y;
+    if (t239 > p->weight_limit) { t239 = p->weight_limit; t239_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
+    else if (t239 < -p->weight_limit) { t239 = -p->weight_limit; t239_c = 0x0p+0f; flags |= FOWT_HOSMC_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t239;
+    out->pitch_cmd = t233;
     out->u = t164;
     out->u0 = t69;
     out->unn = t163;
@@ -499,25 +503,25 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
     out->sigma1 = t51;
     out->sigma2 = t53;
     out->sigma3 = t55;
-    out->psi_r = t193;
-    out->beta_ref = t216;
+    out->psi_r = t176;
+    out->beta_ref = t210;
     /* State update */
     s->started = 0x1.0000000000000p+0f;
     s->z0 = t36;
     s->z1 = t43;
     s->z2 = t49;
-    s->rho = t224;
-    s->beta_ref = t216;
-    s->w1 = t241;
-    s->w1_c = t241_c;
-    s->w2 = t242;
-    s->w2_c = t242_c;
-    s->w3 = t243;
-    s->w3_c = t243_c;
-    s->w4 = t244;
-    s->w4_c = t244_c;
-    s->w5 = t245;
-    s->w5_c = t245_c;
+    s->rho = t218;
+    s->beta_ref = t210;
+    s->w1 = t235;
+    s->w1_c = t235_c;
+    s->w2 = t236;
+    s->w2_c = t236_c;
+    s->w3 = t237;
+    s->w3_c = t237_c;
+    s->w4 = t238;
+    s->w4_c = t238_c;
+    s->w5 = t239;
+    s->w5_c = t239_c;
     out->flags = flags;
     (void)p;
     (void)in;
