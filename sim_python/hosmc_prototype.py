@@ -49,6 +49,7 @@ The plant-side generator torque is the baseline's OC3 constant torque law (runne
 from __future__ import annotations
 
 import math
+from typing import Any
 from dataclasses import dataclass, fields, replace
 
 from sim_python.controllers import Command, Measurement
@@ -136,7 +137,7 @@ def params_by_name(spec: str) -> HosmcFowtParams:
         raise ValueError(f"unknown rbfnn-hosmc parameter set {base!r} "
                          f"(known: {', '.join(PARAM_SETS)})")
     p = PARAM_SETS[base]
-    kw: dict[str, object] = {}
+    kw: dict[str, Any] = {}
     names = {f.name for f in fields(p)}
     for item in overrides:
         key, _, val = item.partition("=")
