@@ -11,7 +11,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon test test-host test-vcan lint sil bench arm run clean
+.PHONY: setup gen check-gen build discon test test-host test-vcan lint sil sil-vcan fault-table bench arm run clean
 
 setup: $(STAMP)
 
@@ -21,6 +21,9 @@ $(STAMP): pyproject.toml tools/apt_install.sh
 	@$(PY) -m pip install -q --upgrade pip >$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
 	@echo "setup: installing the project and its test tools into $(VENV)"
 	@$(PY) -m pip install -q -e '.[test,lint]' >>$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
+	@# ROSCO's libdiscon.so, the reference DISCON the tests and make run compare against
+	@# (--no-deps: only the compiled controller and its example inputs are used)
+	@$(PY) -m pip install -q --no-deps rosco==2.10.6 >>$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
 	@touch $(STAMP)
 
 gen: setup
@@ -49,7 +52,14 @@ lint: setup
 	$(VENV)/bin/mypy codegen sim_python can_bridge
 
 sil: setup
-	$(HOSMC) sil --bus virtual --ecu c --scenario paper --duration 600 --out out/sil
+	$(HOSMC) sil --bus virtual --ecu python --format q --scenario paper --duration 600 --out out/sil
+
+sil-vcan: setup
+	$(PY) -m can_bridge.prebuild
+	.ci/uml-vcan-run -t 1800 -- $(HOSMC) sil --bus socketcan:vcan0 --ecu c --format q --scenario paper --duration 600 --out out/sil-vcan
+
+fault-table: setup
+	$(PY) -m can_bridge.fault_table --out out/fault_table
 
 bench: setup
 	$(PY) -m bench.run

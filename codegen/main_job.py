@@ -130,16 +130,35 @@ def main(argv: list[str] | None = None) -> int:
                "`-std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wdouble-promotion -Wshadow`",
                f"- replay, 2000 random steps per format, records differing C vs Python: {mism}", ""]
 
-    say(f"[3/5] simulate the paper scenario, {args.duration:g} s: baseline and the generated C ({args.format}) in process")
+    say(f"[3/5] simulate the paper scenario, {args.duration:g} s: baseline, the generated C ({args.format}) in process, "
+        "the generated DISCON library, ROSCO")
+    from codegen.discon import build as build_discon
+    from codegen.discon import generate as gen_discon
+    from sim_python.discon import prepare_rosco_infile, rosco_library
+
+    gen_discon(gen)
+    lib = build_discon(gen / "discon", build / "discon")
+    controllers = ["baseline", f"rbfnn-hosmc-c:{args.format}",
+                   f"discon:{lib},infile={gen / 'discon' / 'fowt_hosmc_discon.in'}"]
+    names = {"baseline": "baseline", f"rbfnn-hosmc-c:{args.format}": f"generated C ({args.format})",
+             controllers[2]: "generated DISCON (f32)"}
+    rosco = rosco_library()
+    if rosco is not None:
+        controllers.append(f"discon:{rosco[0]},infile={prepare_rosco_infile(rosco[1], build / 'rosco')}")
+        names[controllers[-1]] = "ROSCO 2.10.6"
+    else:
+        say("      ROSCO not installed (make setup installs it with pip --no-deps): its column is left out")
     sim_dir = out / "simulate"
-    cmd = [*hosmc, "simulate", "--scenario", "paper", "--controller", "baseline", "--controller",
-           f"rbfnn-hosmc-c:{args.format}", "--duration", str(args.duration), "--seed", str(args.seed),
+    cmd = [*hosmc, "simulate", "--scenario", "paper", "--duration", str(args.duration), "--seed", str(args.seed),
            "--out", str(sim_dir), "--no-progress"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    for c in controllers:
+        cmd += ["--controller", c]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=build)  # ROSCO writes its files into cwd
     if r.returncode != 0:
-        say(r.stdout + r.stderr)
+        say(r.stdout[-3000:] + r.stderr[-3000:])
         return 1
     sim_metrics = json.loads((sim_dir / "metrics.json").read_text())
+    sim_metrics["names"] = names
 
     say("[4/5] SIL: the generated C controller over CAN, lockstep")
     mode, prefix = ("none", ["--bus virtual"]) if args.bus == "virtual" else vcan_mode()
@@ -185,23 +204,22 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def table_one(sim: dict, sil: dict, fmt: str) -> str:  # type: ignore[type-arg]
-    """Table I: baseline (in process) and the generated C over SIL beside the paper."""
+    """Table I: every in-process controller and the generated C over SIL, beside the paper."""
     paper = {"baseline": {"rotor_speed_rpm": (12.2808, 1.3930), "platform_pitch_deg": (1.9693, 1.1694),
                           "platform_pitch_rate_deg_s": (-6.32e-4, 0.4088)},
              "hosmc": {"rotor_speed_rpm": (11.9771, 0.4340), "platform_pitch_deg": (1.9952, 0.8875),
                        "platform_pitch_rate_deg_s": (3.1236e-5, 0.3473)}}
-    base = sim["controllers"]["baseline"]
-    gen_in = sim["controllers"][f"rbfnn-hosmc-c:{fmt}"]
-    sil_c = next(iter(sil["controllers"].values()))
-    rows = ["| quantity | baseline | generated C in process | generated C over SIL | paper baseline | paper RBFNN-HOSMC |",
-            "|---|---|---|---|---|---|"]
+    cols = [(sim["names"].get(k, k), v) for k, v in sim["controllers"].items()]
+    cols.append((f"generated C ({fmt}) over SIL", next(iter(sil["controllers"].values()))))
+    rows = ["| quantity | " + " | ".join(c for c, _ in cols) + " | paper baseline | paper RBFNN-HOSMC |",
+            "|---|" + "---|" * (len(cols) + 2)]
     for key, label in (("rotor_speed_rpm", "rotor speed [rpm]"), ("platform_pitch_deg", "platform pitch [deg]"),
                        ("platform_pitch_rate_deg_s", "platform pitch rate [deg/s]")):
         for i, stat in enumerate(("mean", "std")):
-            rows.append(f"| {stat} {label} | {base[key][stat]:.4g} | {gen_in[key][stat]:.4g} | {sil_c[key][stat]:.4g} | "
-                        f"{paper['baseline'][key][i]:.4g} | {paper['hosmc'][key][i]:.4g} |")
-    rows.append(f"| blade-pitch travel [deg] | {base['blade_pitch_travel_deg']:.4g} | "
-                f"{gen_in['blade_pitch_travel_deg']:.4g} | {sil_c['blade_pitch_travel_deg']:.4g} | - | - |")
+            rows.append(f"| {stat} {label} | " + " | ".join(f"{m[key][stat]:.4g}" for _, m in cols)
+                        + f" | {paper['baseline'][key][i]:.4g} | {paper['hosmc'][key][i]:.4g} |")
+    rows.append("| blade-pitch travel [deg] | " + " | ".join(f"{m['blade_pitch_travel_deg']:.4g}" for _, m in cols)
+                + " | - | - |")
     return "\n".join(rows)
 
 

@@ -72,12 +72,13 @@ def _check(args: argparse.Namespace) -> None:
             raise ArgError(f"--controller: unknown controller {name!r} "
                            f"(known: {', '.join(controller_names())})")
         if name == "discon":
-            path = c.partition(":")[2]
+            path, _, own_infile = c.partition(":")[2].partition(",infile=")
             if not path or not Path(path).is_file():
                 raise ArgError(f"--controller: DISCON library not found: {path!r}")
-            if not args.discon_infile or not Path(args.discon_infile).is_file():
+            infile = own_infile or args.discon_infile
+            if not infile or not Path(infile).is_file():
                 raise ArgError(f"--discon-infile: parameter file needed for {c!r} "
-                               f"(got {args.discon_infile!r})")
+                               f"(got {infile!r}; or use discon:PATH,infile=FILE)")
 
 
 def _unique_names(specs: list[str]) -> list[str]:

@@ -125,8 +125,13 @@ def _ensure_builtin() -> None:
     def discon(spec: str, ctx: ControllerContext) -> Controller:
         from sim_python.discon import DisconController
         if not spec:
-            raise ValueError("controller discon needs a library path: discon:PATH")
-        return DisconController(spec, infile=ctx.discon_infile, ts=ctx.ts, out_dir=ctx.out_dir)
+            raise ValueError("controller discon needs a library path: discon:PATH[,infile=FILE]")
+        # discon:PATH,infile=FILE gives each DISCON its own accINFILE (ROSCO's DISCON.IN and
+        # ours differ), otherwise --discon-infile applies
+        path, _, opt = spec.partition(",infile=")
+        if "," in path and not opt:
+            raise ValueError(f"controller discon: unknown option in {spec!r} (allowed: infile=FILE)")
+        return DisconController(path, infile=opt or ctx.discon_infile, ts=ctx.ts, out_dir=ctx.out_dir)
 
     _REGISTRY.setdefault("baseline", baseline)
     _REGISTRY.setdefault("rbfnn-hosmc", hosmc)
