@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         say(r.stdout[-3000:] + r.stderr[-3000:])
         return 1
     sim_metrics = json.loads((sim_dir / "metrics.json").read_text())
-    sim_metrics["names"] = names
+    labels = [names[c] for c in controllers]  # metrics.json keeps the --controller order
 
     say("[4/5] SIL: the generated C controller over CAN, lockstep")
     mode, prefix = ("none", ["--bus virtual"]) if args.bus == "virtual" else vcan_mode()
@@ -169,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         bus_desc = f"python-can virtual bus, Python node running the generated C (no vcan: {prefix[0]})"
         cmd = [*hosmc, "sil", "--bus", "virtual", "--ecu", "python", "--format", args.format]
-    cmd += ["--scenario", "paper", "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir)]
+    cmd += ["--scenario", "paper", "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir),
+            "--reference"]
     say(f"      bus: {bus_desc}")
     env = dict(os.environ)
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
@@ -179,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
             "falling back to the virtual bus")
         bus_desc = "python-can virtual bus (the vcan run failed), Python node running the generated C"
         cmd = [*hosmc, "sil", "--bus", "virtual", "--ecu", "python", "--format", args.format, "--scenario", "paper",
-               "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir)]
+               "--duration", str(args.duration), "--seed", str(args.seed), "--out", str(sil_dir), "--reference"]
         r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         sil_ok = r.returncode == 0 and (sil_dir / "metrics.json").exists()
     if not sil_ok:
@@ -188,28 +189,44 @@ def main(argv: list[str] | None = None) -> int:
     sil_metrics = json.loads((sil_dir / "metrics.json").read_text())
 
     say("[5/5] Table I and the report")
-    table = table_one(sim_metrics, sil_metrics, args.format)
+    table = table_one(sim_metrics, labels, sil_metrics, args.format)
     say(table)
-    report += ["## Paper scenario (600 s, wind 18 m/s TI 15 %, waves Hs 5.18 m Tp 12 s, seed "
-               f"{args.seed})", "", f"SIL bus: {bus_desc}.", "", table, "",
-               "Figures: `simulate/*.png` (baseline and generated C in process); SIL: `sil/`.", ""]
-    if "latency" in sil_metrics:
-        report += ["SIL latency (sensor frame to command frame): "
-                   + json.dumps(sil_metrics["latency"]), ""]
-    for png in sorted(sim_dir.glob("*.png")):
-        report.append(f"![{png.stem}](simulate/{png.name})")
+    sil = sil_metrics.get("sil", {})
+    lat = sil.get("latency", {}).get("sensor_to_command", {})
+    sil_lines = [f"- bus: {bus_desc}",
+                 f"- lockstep speed: {sil.get('speed_x_realtime', float('nan')):.1f}x real time; sensor-to-command "
+                 f"latency p50 {lat.get('p50_ms', float('nan')):.3g} ms, p99 {lat.get('p99_ms', float('nan')):.3g} ms",
+                 f"- commands: {json.dumps(sil.get('commands', {}))}",
+                 f"- CAN log: `sil/{Path(str(sil.get('log', 'can.blf'))).name}` (python-can LogReader, decoded with "
+                 "`can_bridge/fowt.dbc`)"]
+    if "reference" in sil:
+        sil_lines.append("- trajectory equal, bit for bit, to the in-process loop with the same CAN quantisation: "
+                         f"{sil['reference'].get('equal')}")
+    for line in sil_lines:
+        say("      " + line[2:])
+    report += [f"## Paper scenario ({args.duration:g} s, wind 18 m/s TI 15 %, waves Hs 5.18 m Tp 12 s, seed "
+               f"{args.seed}; statistics after the first 60 s)", "", table, "",
+               "The SIL column runs the same controller with every signal quantised by the DBC, so its trajectory "
+               "differs from the in-process column (a switching law amplifies the last bit); the SIL run is compared "
+               "bit for bit with an in-process loop that quantises the same way.", "", "## SIL", "", *sil_lines, ""]
+    report += ["## Figures", "", "In process (`simulate/`):", ""]
+    report += [f"![{png.stem}](simulate/{png.name})" for png in sorted(sim_dir.glob("*.png"))]
+    report += ["", "Over SIL (`sil/`):", ""]
+    report += [f"![{png.stem}](sil/{png.name})" for png in sorted(sil_dir.glob("*.png"))]
     (out / "report.md").write_text("\n".join(report) + "\n")
-    say(f"done in {time.perf_counter() - t0:.0f} s; output folder: {out}")
+    (out / "table1.md").write_text(table + "\n")
+    say(f"done in {time.perf_counter() - t0:.0f} s; report: {out / 'report.md'}")
+    say(f"output folder: {out}")
     return 0
 
 
-def table_one(sim: dict, sil: dict, fmt: str) -> str:  # type: ignore[type-arg]
+def table_one(sim: dict, labels: list[str], sil: dict, fmt: str) -> str:  # type: ignore[type-arg]
     """Table I: every in-process controller and the generated C over SIL, beside the paper."""
     paper = {"baseline": {"rotor_speed_rpm": (12.2808, 1.3930), "platform_pitch_deg": (1.9693, 1.1694),
                           "platform_pitch_rate_deg_s": (-6.32e-4, 0.4088)},
              "hosmc": {"rotor_speed_rpm": (11.9771, 0.4340), "platform_pitch_deg": (1.9952, 0.8875),
                        "platform_pitch_rate_deg_s": (3.1236e-5, 0.3473)}}
-    cols = [(sim["names"].get(k, k), v) for k, v in sim["controllers"].items()]
+    cols = list(zip(labels, sim["controllers"].values()))
     cols.append((f"generated C ({fmt}) over SIL", next(iter(sil["controllers"].values()))))
     rows = ["| quantity | " + " | ".join(c for c, _ in cols) + " | paper baseline | paper RBFNN-HOSMC |",
             "|---|" + "---|" * (len(cols) + 2)]
