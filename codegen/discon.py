@@ -21,12 +21,10 @@ import argparse
 import shutil
 import subprocess
 import sys
-from importlib.resources import files
 from pathlib import Path
 
-import jinja2
 
-from .emit_c import banner, render
+from .emit_c import banner, render, template_env
 from .formats import q_layout
 from .lower import program
 from .spec import Spec, load, shipped_spec
@@ -39,13 +37,6 @@ LIB_NAME = "libfowt_hosmc_discon.so"
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
           "-Wdouble-promotion", "-Wshadow", "-Wstrict-prototypes", "-ffp-contract=off", "-fPIC",
           "-fvisibility=hidden"]
-
-
-def _env() -> jinja2.Environment:
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(files("codegen") / "templates")),
-        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
-        keep_trailing_newline=True, autoescape=False)
 
 
 def _c_double(x: float) -> str:
@@ -70,7 +61,7 @@ def render_wrapper(spec: Spec) -> dict[str, str]:
            "Ts_literal": _c_double(spec.controller.sample_time), "n_instances": N_INSTANCES,
            "default_format": DEFAULT_FORMAT, "inputs": inputs, "pitch_cmd_frac": out_frac["pitch_cmd"],
            "params": [(v.name, ql.plan.var_frac[v.name]) for v in prog.params]}
-    c = _env().get_template("discon.c.jinja").render(**ctx)
+    c = template_env().get_template("discon.c.jinja").render(**ctx)
     infile = (f"# {P} DISCON input file (accINFILE). key = value; '#' or '!' start a comment.\n"
               f"format = {DEFAULT_FORMAT}            # f32 | f64 | q\n"
               f"sample_time = {spec.controller.sample_time}      # checked against the controller's Ts\n"

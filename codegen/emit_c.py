@@ -23,7 +23,8 @@ from .spec import Spec
 SUFFIX = {"f64": "f64", "f32": "f32", "q": "q"}
 
 
-def _env() -> jinja2.Environment:
+def template_env() -> jinja2.Environment:
+    """The one Jinja2 environment of the generator (StrictUndefined: a missing field is an error)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(files("codegen") / "templates")),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
@@ -261,7 +262,7 @@ def banner(spec: Spec) -> str:
 
 def render(spec: Spec, prog: Program, formats: list[str]) -> dict[str, str]:
     """File name -> text of every generated file for these formats."""
-    env = _env()
+    env = template_env()
     ems = {f: FormatEmitter(prog, f) for f in formats}
     P = prog.name
     flags = [(f"{P.upper()}_FLAG_{n}", i, d) for i, (n, d) in enumerate(prog.flags)]
