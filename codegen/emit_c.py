@@ -164,10 +164,9 @@ class FormatEmitter:
         a = [self.ref(i) for i in o.args]
         z = self.zero
         k = o.kind
-        simple = {"add": f"{a[0] + ' + ' + a[1] if len(a) > 1 else ''}", "sub": f"{a[0]} - {a[1]}" if len(a) > 1 else "",
-                  "mul": f"{a[0]} * {a[1]}" if len(a) > 1 else ""}
-        if k in simple:
-            return [f"const {T} {t} = {simple[k]};"]
+        infix = {"add": "+", "sub": "-", "mul": "*"}
+        if k in infix:
+            return [f"const {T} {t} = {a[0]} {infix[k]} {a[1]};"]
         if k == "neg":
             return [f"const {T} {t} = -{a[0]};"]
         if k == "abs":
