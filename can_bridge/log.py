@@ -44,16 +44,21 @@ class CanLog(can.Listener):
         cls = _writer_class(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = cls(self.path, channel=channel)
+        self._channel = channel
         self.count = 0
         self._stopped = False
 
     def write(self, msg: can.Message, is_rx: bool | None = None) -> None:
         """Log ``msg``; ``is_rx`` overrides its direction flag (True = received)."""
-        if is_rx is not None and msg.is_rx != is_rx:
+        # BLF stores the channel as a 16-bit number, which python-can takes from the trailing
+        # digits of a channel name ("vcan0" -> 0; a unique virtual channel name may give a
+        # number > 65535): log every frame on this log's own channel number
+        rx = msg.is_rx if is_rx is None else is_rx
+        if msg.is_rx != rx or msg.channel != self._channel:
             msg = can.Message(
                 timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
-                is_extended_id=msg.is_extended_id, data=bytes(msg.data), is_rx=is_rx,
-                channel=msg.channel, dlc=msg.dlc,
+                is_extended_id=msg.is_extended_id, data=bytes(msg.data), is_rx=rx,
+                channel=self._channel, dlc=msg.dlc,
             )
         self._writer.on_message_received(msg)
         self.count += 1

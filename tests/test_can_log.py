@@ -98,3 +98,15 @@ def test_log_listener_on_a_notifier(tmp_path: Path) -> None:
 def test_unknown_log_format_is_rejected(tmp_path: Path) -> None:
     with pytest.raises(LogFormatError, match="suffix must be one of .blf, .asc"):
         CanLog(tmp_path / "can.txt")
+
+
+@pytest.mark.parametrize("suffix", ["blf", "asc"])
+def test_any_channel_name_is_logged(tmp_path: Path, suffix: str) -> None:
+    """A unique virtual channel name whose trailing digits exceed BLF's 16-bit channel field."""
+    path = tmp_path / f"c.{suffix}"
+    with CanLog(path) as log:
+        for ch in ("virtual:sil-3f2a99887766", "vcan0"):
+            log.write(can.Message(arbitration_id=0x120, data=b"\x01" * 8, is_extended_id=False, channel=ch,
+                                  timestamp=time.time()))
+    frames = list(read_log(path))
+    assert len(frames) == 2 and all(bytes(f.data) == b"\x01" * 8 for f in frames)
