@@ -84,7 +84,8 @@ def _check(args: argparse.Namespace) -> None:
 def _unique_names(specs: list[str]) -> list[str]:
     names: list[str] = []
     for s in specs:
-        n = s if not s.startswith("discon:") else "discon:" + Path(s[7:]).stem
+        # a DISCON is named after its library (the ",infile=" part would make names unreadable)
+        n = s if not s.startswith("discon:") else "discon:" + Path(s[7:].partition(",infile=")[0]).stem
         base, i = n, 2
         while n in names:
             n = f"{base}#{i}"
