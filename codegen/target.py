@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,9 @@ class GeneratedLaw:
         self.q = q_layout(self.p) if fmt == "q" else None
         self.in_names = [v.name for v in self.p.inputs]
         self.out_names = [v.name for v, _ in self.p.outputs] + ["flags"]
+        if self.q is not None:
+            self._in_scale = {n: 2.0 ** self.q.plan.var_frac[n] for n in self.in_names}
+            self._out_scale = {v.name: 2.0 ** -self.q.plan.op_frac[i] for v, i in self.p.outputs}
         if impl == "python":
             self.ref = Reference(self.p, fmt)
             self.params = self.ref.default_params()
@@ -95,15 +99,15 @@ class GeneratedLaw:
         if self.fmt == "f32":
             return np.float32(x)
         assert self.q is not None
-        f = self.q.plan.var_frac[name]
-        return int(max(-(2**31), min(2**31 - 1, int(np.floor(x * 2.0**f + 0.5)))))
+        # round half up, saturated (math.floor: this runs once per input per sample)
+        return max(-(2**31), min(2**31 - 1, math.floor(x * self._in_scale[name] + 0.5)))
 
     def dequantise(self, name: str, raw: Any) -> float:
-        if self.fmt != "q" or name == "flags":
-            return float(raw) if name != "flags" else int(raw)
-        assert self.q is not None
-        i = dict((v.name, i) for v, i in self.p.outputs)[name]
-        return float(raw) * 2.0 ** -self.q.plan.op_frac[i]
+        if name == "flags":
+            return int(raw)
+        if self.fmt != "q":
+            return float(raw)
+        return float(raw) * self._out_scale[name]
 
     # ---------------------------------------------------------------- stepping
     def raw_step(self, raw_inputs: dict[str, Any]) -> dict[str, Any]:
