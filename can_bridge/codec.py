@@ -166,6 +166,7 @@ def message(name: str) -> Message:
         raise CodecError(f"unknown message {name!r}") from None
 
 
+@cache
 def data_id(name: str) -> int:
     """The per-message E2E Data ID byte that seeds the CRC."""
     msg = message(name)
@@ -178,6 +179,7 @@ def frame_crc(name: str, data: bytes) -> int:
     return crc8(bytes([data_id(name)]) + bytes(data[1:]))
 
 
+@cache
 def scale_bits(name: str, signal: str) -> int:
     """k such that the signal's scale is 2**-k (0 for integer signals)."""
     sig = message(name).get_signal_by_name(signal)
@@ -199,9 +201,9 @@ def quantize(name: str, signal: str, value: float) -> int:
     assert lo is not None and hi is not None
     if not lo <= value <= hi:
         raise CodecError(f"{name}.{signal} = {value}{unit} outside [{lo}, {hi}]{unit}")
-    # x * 2**k is exact in binary floating point, and every raw here is < 2**53.
-    raw = math.floor(Fraction(value) * (1 << scale_bits(name, signal)) + Fraction(1, 2))
-    return raw
+    # x * 2**k is exact in binary floating point and every raw here is < 2**52, so adding 1/2
+    # is exact too: floor(x 2^k + 1/2) in floats is the exact round-half-up
+    return math.floor(value * float(1 << scale_bits(name, signal)) + 0.5)
 
 
 def _phys(name: str, signal: str, raw: int) -> float | int:
