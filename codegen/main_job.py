@@ -25,9 +25,11 @@ import numpy as np
 
 from .check import check
 from .cli import derive_document
+from .formats import HEX_DIGITS, q_layout
 from .generate import generate_files
 from .lower import program
-from .replay import build_c, encode_inputs, fields
+from .reference import Reference
+from .replay import _to_raw, build_c, encode_inputs, fields
 from .spec import load, shipped_spec
 
 DEFAULT_SPEC = "fowt_r3.toml"
@@ -42,9 +44,6 @@ def say(msg: str) -> None:
 
 def replay_proof(spec_path: Path, gen: Path, build: Path, steps: int = 2000) -> dict[str, int]:
     """Random trajectory through the compiled C and the reference; mismatching records."""
-    from codegen.formats import q_layout
-    from codegen.reference import Reference
-
     spec = load(spec_path)
     prog = program(spec)
     out = {}
@@ -64,9 +63,6 @@ def replay_proof(spec_path: Path, gen: Path, build: Path, steps: int = 2000) -> 
         ref = Reference(prog, fmt)
         params, state = ref.default_params(), ref.init_state(1)
         fl = [f for f in fields(prog, fmt) if f["role"] != "input"]
-        from codegen.replay import _to_raw
-        from codegen.formats import HEX_DIGITS
-
         bad = 0
         for k in range(steps):
             o, state = ref.step(params, state, {v.name: x[k:k + 1, i] for i, v in enumerate(prog.inputs)})

@@ -75,9 +75,9 @@ class HosmcFowtParams:
     """c: chain units per rpm [1/rpm]"""
     time_scale: float = 1.0
     """T: chain time scale [s] (s2 = c T e', s3 = c T^2 e'', u = c T^3 e''')"""
-    l1: float = 1.5
+    l1: float = 0.75
     """HOSMC gain l1 [-]"""
-    l2: float = 1.5
+    l2: float = 3.0
     """HOSMC gain l2 [-]"""
     l3: float = 24.66
     """HOSMC gain l3 (chain input amplitude) [chain units]"""

@@ -104,6 +104,7 @@ def test_negative_input_gain_regulates_and_literal_sign_diverges() -> None:
     bad = _step_run(replace(DEFAULT_PARAMS, g_sn=abs(DEFAULT_PARAMS.g_sn)), 60.0)
     dev = np.abs(bad["rotor_speed_rpm"] - 12.1).max()
     assert dev > 3.0 or bad["blade_pitch_deg"].min() == 0.0 or bad["blade_pitch_deg"].max() >= 30
-    # beta* = u directly (literal reading): the pitch collapses to ~0 deg, the rotor runs away.
+    # beta* = u directly (literal reading): the pitch jumps between its limits and +-l3, the
+    # rotor speed leaves rated (runs away or stalls, depending on the gains): no regulation.
     lit = _step_run(replace(DEFAULT_PARAMS, input_map="literal"), 60.0)
-    assert lit["rotor_speed_rpm"].max() > 15.0
+    assert np.abs(lit["rotor_speed_rpm"] - 12.1).max() > 3.0
