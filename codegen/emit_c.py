@@ -18,6 +18,7 @@ import sympy
 from . import __version__
 from .formats import C_TYPE, QLayout, c_float, float_literal, q_layout, q_literal
 from .ir import Program, Var
+from .ranges import analyse
 from .spec import Spec
 
 SUFFIX = {"f64": "f64", "f32": "f32", "q": "q"}
@@ -93,11 +94,12 @@ class FormatEmitter:
 
     def output_members(self) -> list[Member]:
         out = []
+        iv = analyse(self.p)  # the range analysis holds for every format
         for v, i in self.p.outputs:
-            d = f"{v.description} [{v.unit}]"
+            d = f"{v.description} [{v.unit}], range [{iv[i].lo:.6g}, {iv[i].hi:.6g}]"
             if self.q is not None:
                 f = self.q.plan.op_frac[i]
-                d += f", {_qfmt(f)} (raw = value * 2^{f}), range {self.q.plan.intervals[i].lo:.6g}..{self.q.plan.intervals[i].hi:.6g}"
+                d += f", {_qfmt(f)} (raw = value * 2^{f})"
             out.append(Member(self.T, v.name, d))
         out.append(Member("uint32_t", "flags", f"limits hit in this step [bits]: {self.P.upper()}_FLAG_*"))
         return out

@@ -93,11 +93,11 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double u; /**< u = u0 - uNN, the chain input [control units] */
-    double u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units] */
-    double unn; /**< uNN = w^T h(sigma), the RBFNN term [control units] */
-    double psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units] */
-    double sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units] */
+    double u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42] */
+    double u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1] */
+    double unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42] */
+    double psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], range [-32642.9, 32642.9] */
+    double sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668] */
     uint32_t flags; /**< limits hit in this step [bits]: HOSMC_FLAG_* */
 } hosmc_output_f64_t;
 
@@ -177,11 +177,11 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float u; /**< u = u0 - uNN, the chain input [control units] */
-    float u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units] */
-    float unn; /**< uNN = w^T h(sigma), the RBFNN term [control units] */
-    float psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units] */
-    float sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units] */
+    float u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42] */
+    float u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1] */
+    float unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42] */
+    float psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], range [-32642.9, 32642.9] */
+    float sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668] */
     uint32_t flags; /**< limits hit in this step [bits]: HOSMC_FLAG_* */
 } hosmc_output_f32_t;
 
@@ -256,11 +256,11 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t u; /**< u = u0 - uNN, the chain input [control units], Q12.19 (raw = value * 2^19), range -3990.42..3990.42 */
-    int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], Q1.30 (raw = value * 2^30), range -1..1 */
-    int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], Q12.19 (raw = value * 2^19), range -3989.42..3989.42 */
-    int32_t psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], Q15.16 (raw = value * 2^16), range -32642.9..32642.9 */
-    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], Q5.26 (raw = value * 2^26), range -22.2668..22.2668 */
+    int32_t u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42], Q12.19 (raw = value * 2^19) */
+    int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1], Q1.30 (raw = value * 2^30) */
+    int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19) */
+    int32_t psi_r; /**< dV0/dsigma_r = psi_r (before the adaptation clamp) [psi units], range [-32642.9, 32642.9], Q15.16 (raw = value * 2^16) */
+    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668], Q5.26 (raw = value * 2^26) */
     uint32_t flags; /**< limits hit in this step [bits]: HOSMC_FLAG_* */
 } hosmc_output_q_t;
 

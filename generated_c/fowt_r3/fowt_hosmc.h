@@ -122,16 +122,16 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double pitch_cmd; /**< collective blade-pitch command beta* [deg] */
-    double u; /**< u = u0 - uNN [chain units] */
-    double u0; /**< u0 = -l3 sgn(sw) [chain units] */
-    double unn; /**< uNN = w^T h [chain units] */
-    double e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm] */
-    double sigma1; /**< sigma_1 [chain units] */
-    double sigma2; /**< sigma_2 [chain units] */
-    double sigma3; /**< sigma_3 [chain units] */
-    double psi_r; /**< psi_3 = dV0/dsigma_3 [psi units] */
-    double beta_ref; /**< pitch reference after the limits [deg] */
+    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
+    double u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74] */
+    double u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32] */
+    double unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42] */
+    double e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84] */
+    double sigma1; /**< sigma_1 [chain units], range [-400, 400] */
+    double sigma2; /**< sigma_2 [chain units], range [-500, 500] */
+    double sigma3; /**< sigma_3 [chain units], range [-5000, 5000] */
+    double psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14] */
+    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f64_t;
 
@@ -236,16 +236,16 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float pitch_cmd; /**< collective blade-pitch command beta* [deg] */
-    float u; /**< u = u0 - uNN [chain units] */
-    float u0; /**< u0 = -l3 sgn(sw) [chain units] */
-    float unn; /**< uNN = w^T h [chain units] */
-    float e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm] */
-    float sigma1; /**< sigma_1 [chain units] */
-    float sigma2; /**< sigma_2 [chain units] */
-    float sigma3; /**< sigma_3 [chain units] */
-    float psi_r; /**< psi_3 = dV0/dsigma_3 [psi units] */
-    float beta_ref; /**< pitch reference after the limits [deg] */
+    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
+    float u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74] */
+    float u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32] */
+    float unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42] */
+    float e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84] */
+    float sigma1; /**< sigma_1 [chain units], range [-400, 400] */
+    float sigma2; /**< sigma_2 [chain units], range [-500, 500] */
+    float sigma3; /**< sigma_3 [chain units], range [-5000, 5000] */
+    float psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14] */
+    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f32_t;
 
@@ -345,16 +345,16 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], Q8.23 (raw = value * 2^23), range 0..90 */
-    int32_t u; /**< u = u0 - uNN [chain units], Q12.19 (raw = value * 2^19), range -4038.74..4038.74 */
-    int32_t u0; /**< u0 = -l3 sgn(sw) [chain units], Q6.25 (raw = value * 2^25), range -49.32..49.32 */
-    int32_t unn; /**< uNN = w^T h [chain units], Q12.19 (raw = value * 2^19), range -3989.42..3989.42 */
-    int32_t e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], Q6.25 (raw = value * 2^25), range -29.04..34.84 */
-    int32_t sigma1; /**< sigma_1 [chain units], Q9.22 (raw = value * 2^22), range -400..400 */
-    int32_t sigma2; /**< sigma_2 [chain units], Q9.22 (raw = value * 2^22), range -500..500 */
-    int32_t sigma3; /**< sigma_3 [chain units], Q13.18 (raw = value * 2^18), range -5000..5000 */
-    int32_t psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], Q39.-8 (raw = value * 2^-8), range -6.25e+14..6.25e+14 */
-    int32_t beta_ref; /**< pitch reference after the limits [deg], Q7.24 (raw = value * 2^24), range 0..90 */
+    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q8.23 (raw = value * 2^23) */
+    int32_t u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74], Q12.19 (raw = value * 2^19) */
+    int32_t u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32], Q6.25 (raw = value * 2^25) */
+    int32_t unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19) */
+    int32_t e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84], Q6.25 (raw = value * 2^25) */
+    int32_t sigma1; /**< sigma_1 [chain units], range [-400, 400], Q9.22 (raw = value * 2^22) */
+    int32_t sigma2; /**< sigma_2 [chain units], range [-500, 500], Q9.22 (raw = value * 2^22) */
+    int32_t sigma3; /**< sigma_3 [chain units], range [-5000, 5000], Q13.18 (raw = value * 2^18) */
+    int32_t psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14], Q39.-8 (raw = value * 2^-8) */
+    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_q_t;
 
