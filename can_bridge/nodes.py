@@ -223,9 +223,10 @@ class ControllerNode(_Node):
         if not isinstance(out, StepOutput):
             out = StepOutput(float(out))
         self.mode = Mode.NORMAL
+        # count before sending: the peer may read the counter as soon as the command arrives
+        self.samples += 1
         self._send(codec.PITCH_CMD, codec.pack_command(
             Command(s.seq, out.pitch_cmd_deg, self.mode), self.alive.next(codec.PITCH_CMD)))
-        self.samples += 1
         self._status(self.mode, out)
         return True
 
