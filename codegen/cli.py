@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from typing import Any, Callable, Sequence
 
@@ -165,7 +166,9 @@ def _add_optional(sub: Any, name: str, module: str, fn: str, run: str) -> None:
         return
     if not (hasattr(m, fn) and hasattr(m, run)):
         return
-    sp_ = sub.add_parser(name, help=(m.__doc__ or "").strip().splitlines()[0] if m.__doc__ else None)
+    first = (m.__doc__ or "").strip().splitlines()[0] if m.__doc__ else ""
+    help_ = re.sub(r"^`+hosmc \w+`+:\s*", "", first)  # the docstring's "`hosmc x`: " prefix
+    sp_ = sub.add_parser(name, help=help_ or None)
     getattr(m, fn)(sp_)
     sp_.set_defaults(func=getattr(m, run))
 
