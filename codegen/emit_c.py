@@ -12,7 +12,6 @@ from importlib.resources import files
 from typing import Any
 
 import jinja2
-import mpmath
 import sympy
 
 from . import __version__
@@ -287,4 +286,3 @@ def content_hash(texts: dict[str, str]) -> str:
     return h.hexdigest()
 
 
-_ = mpmath  # literals are computed through formats (mpmath precision set in ir)
