@@ -6,7 +6,6 @@ same op list and the same fixed-point layout the Python reference executes.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from importlib.resources import files
 from typing import Any
@@ -277,12 +276,3 @@ def render(spec: Spec, prog: Program, formats: list[str]) -> dict[str, str]:
     if "q" in formats:
         out["hosmc_q.h"] = (rt / "hosmc_q.h").read_text()
     return out
-
-
-def content_hash(texts: dict[str, str]) -> str:
-    h = hashlib.sha256()
-    for k in sorted(texts):
-        h.update(k.encode() + b"\0" + texts[k].encode())
-    return h.hexdigest()
-
-

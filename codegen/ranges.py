@@ -45,10 +45,6 @@ def _mul(a: Interval, b: Interval) -> Interval:
     return Interval(min(c), max(c))
 
 
-def _spow_mono(a: Interval, f) -> Interval:  # type: ignore[no-untyped-def]
-    return Interval(f(a.lo), f(a.hi))
-
-
 def _cbrt(x: float) -> float:
     return math.copysign(abs(x) ** (1 / 3), x)
 
@@ -87,7 +83,7 @@ def analyse(p: Program) -> list[Interval]:
         elif k == "sqrt":
             r = Interval(math.sqrt(max(A[0].lo, 0.0)), math.sqrt(max(A[0].hi, 0.0)))
         elif k == "cbrt":
-            r = _spow_mono(A[0], _cbrt)
+            r = Interval(_cbrt(A[0].lo), _cbrt(A[0].hi))  # monotone
         elif k == "root":
             n = o.attr[0]
             r = Interval(max(A[0].lo, 0.0) ** (1 / n), max(A[0].hi, 0.0) ** (1 / n))
