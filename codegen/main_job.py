@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import shutil
@@ -25,11 +26,10 @@ import numpy as np
 
 from .check import check
 from .cli import derive_document
-from .formats import HEX_DIGITS, q_layout
+from .formats import q_layout
 from .generate import generate_files
 from .lower import program
-from .reference import Reference
-from .replay import _to_raw, build_c, encode_inputs, fields
+from .replay import build_c, encode_inputs, parse_inputs, run_python
 from .spec import load, shipped_spec
 
 DEFAULT_SPEC = "fowt_r3.toml"
@@ -60,15 +60,9 @@ def replay_proof(spec_path: Path, gen: Path, build: Path, steps: int = 2000) -> 
             x = np.floor(x * 2.0 ** np.array([ql.plan.var_frac[v.name] for v in prog.inputs]) + 0.5).astype(np.int64)
         text = encode_inputs(prog, fmt, x)
         c = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.splitlines()
-        ref = Reference(prog, fmt)
-        params, state = ref.default_params(), ref.init_state(1)
-        fl = [f for f in fields(prog, fmt) if f["role"] != "input"]
-        bad = 0
-        for k in range(steps):
-            o, state = ref.step(params, state, {v.name: x[k:k + 1, i] for i, v in enumerate(prog.inputs)})
-            rec = " ".join(f"{_to_raw((o if f['role'] == 'output' else state)[f['name']][0], f['ctype']):0{HEX_DIGITS[f['ctype']]}x}"
-                           for f in fl)
-            bad += rec != c[k]
+        py = io.StringIO()  # the reference through the same replay contract
+        run_python(spec, prog, fmt, parse_inputs(prog, fmt, text.splitlines()), py)
+        bad = sum(a != b for a, b in zip(c, py.getvalue().splitlines(), strict=True))
         out[fmt] = bad
     return out
 
