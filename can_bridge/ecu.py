@@ -5,7 +5,7 @@ raw bus integers exactly as the C binding ``generated_c/ecu/ecu_ctrl_fowt_<fmt>.
 raw integers straight through; float: raw * 2^-k; pitch_cmd -> PITCH_CMD raw rounded half up
 after clamping to the DBC range; |w| with the runtime's sqrt twin).
 
-:class:`EcuNode` answers sensor samples like ``ecu_template/ecu_main.c``: same E2E checks,
+:class:`EcuNode` answers sensor samples like ``ecu_template/ecu_core.c``: same E2E checks,
 same watchdog (documented times in :class:`WatchdogConfig`: no good sample for ``timeout_ms``
 or a bad sample -> HOLD the last command for ``hold_ms`` -> ramp to the safe pitch (the DBC's
 start value of PITCH_CMD) at ``rate_dps`` -> SAFE; ``recover_n`` good samples in a row -> NORMAL). Time is integer milliseconds handed in
@@ -20,7 +20,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import can
 
@@ -54,11 +54,19 @@ class WatchdogConfig:
     recover_n: int = 3  #: good samples in a row back to NORMAL [-R]
     wait_first: bool = True  #: watchdog armed by the first good sample [-w 1]
 
+    #: the options' documented ranges (ECU_MAX_* in the C: a tick of at most a minute, times of
+    #: at most a day, so every product and difference of the C stays far inside its types)
+    MAX_PERIOD_MS: ClassVar[int] = 60_000
+    MAX_TIME_MS: ClassVar[int] = 86_400_000
+    MAX_RECOVER_N: ClassVar[int] = 1000
+
     def __post_init__(self) -> None:
-        if self.period_ms <= 0 or self.timeout_ms <= 0 or self.hold_ms < 0:
-            raise ValueError("watchdog: period and timeout must be > 0, hold >= 0")
-        if not 0 < self.rate_dps <= 100 or self.recover_n < 1:
-            raise ValueError("watchdog: rate must be in (0, 100] deg/s, recover_n >= 1")
+        if not (1 <= self.period_ms <= self.MAX_PERIOD_MS and 1 <= self.timeout_ms <= self.MAX_TIME_MS
+                and 0 <= self.hold_ms <= self.MAX_TIME_MS):
+            raise ValueError(f"watchdog: period 1..{self.MAX_PERIOD_MS} ms, timeout 1..{self.MAX_TIME_MS} ms, "
+                             f"hold 0..{self.MAX_TIME_MS} ms")
+        if not 0 < self.rate_dps <= 100 or not 1 <= self.recover_n <= self.MAX_RECOVER_N:
+            raise ValueError(f"watchdog: rate must be in (0, 100] deg/s, recover_n 1..{self.MAX_RECOVER_N}")
 
     @classmethod
     def for_sample_time(cls, ts: float) -> WatchdogConfig:
@@ -177,6 +185,12 @@ class GeneratedStep:
 EcuLaw = Callable[[Sensors], "tuple[int | None, int]"]
 
 
+def passthrough(s: Sensors) -> tuple[int | None, int]:
+    """The twin of ``ecu_template/ecu_ctrl_passthrough.c``: the command is the measured blade
+    pitch (as PITCH_CMD raw, rounded half up; exact, the sensor's scale is finer), flags 0."""
+    return round_half_up(s.blade_pitch_deg, CMD.frac), 0
+
+
 def _in_range(name: str, signal: str, raw: int) -> bool:
     sig = codec.message(name).get_signal_by_name(signal)
     assert sig.minimum is not None and sig.maximum is not None
@@ -184,10 +198,13 @@ def _in_range(name: str, signal: str, raw: int) -> bool:
 
 
 class EcuNode(ControllerNode):
-    """The ECU program's logic in Python (``ecu_main.c``), stepping a :data:`EcuLaw`.
+    """The ECU program's logic in Python (``ecu_core.c``), stepping a :data:`EcuLaw`.
 
     Call :meth:`start` once, then either :meth:`poll` with the caller's clock or :meth:`serve`
-    (wall clock, in a thread). ``cmd_tx`` counts PITCH_CMD frames handed to the bus.
+    (wall clock, in a thread); or, call for call as the C core's API, :meth:`handle_at`
+    (``ecu_core_on_frame``) and :meth:`timers` (``ecu_core_timers``). ``cmd_tx`` counts
+    PITCH_CMD frames handed to the bus. ``tests/test_ecu_core.py`` holds this class and the C
+    core to the same frames, byte for byte.
     """
 
     def __init__(self, bus: can.BusABC, law: EcuLaw, config: WatchdogConfig | None = None,
@@ -220,9 +237,10 @@ class EcuNode(ControllerNode):
             self.start(t_ms)
         while (msg := self._recv(0.0)) is not None:
             self.handle_at(msg, t_ms)
-        self._timers(t_ms)
+        self.timers(t_ms)
 
-    def _timers(self, t: int) -> None:
+    def timers(self, t: int) -> None:
+        """ecu_core_timers(): the tick when due (an overrun skips), then the heartbeat when due."""
         if t >= self._next_tick:
             self.on_tick(t)
             self._next_tick += self.cfg.period_ms
@@ -246,9 +264,9 @@ class EcuNode(ControllerNode):
             msg = self._recv(min(wait, poll))
             if msg is not None:
                 self.handle_at(msg, now())
-            self._timers(now())
+            self.timers(now())
 
-    # ---- the ECU logic (ecu_main.c, function for function) -----------------------------------
+    # ---- the ECU logic (ecu_core.c, function for function) -----------------------------------
 
     def handle(self, msg: can.Message) -> bool:
         """ControllerNode's entry point, on the wall clock."""
@@ -257,8 +275,10 @@ class EcuNode(ControllerNode):
         return self.cmd_tx > before
 
     def handle_at(self, msg: can.Message, t: int) -> None:
-        """on_frame(): one received frame at ``t`` ms."""
+        """ecu_core_on_frame(): one received frame at ``t`` ms."""
         name = codec.name_of(msg.arbitration_id)
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            name = None  # the C core takes only the exact standard IDs
         if name not in (codec.SENSORS_A, codec.SENSORS_B):
             self.stats.foreign += name is None
             return

@@ -2,8 +2,10 @@
 
 ``generate(ctrl, root)`` writes ``root/ecu/``:
 
-* ``ecu_main.c``: the hand-written SocketCAN main loop, copied from ``can_bridge/ecu_template/``
-  (edit it there);
+* ``ecu_core.h``, ``ecu_core.c``: the hand-written ECU logic (frames in, frames out through a
+  callback, time handed in as integer ms; the twin of :class:`can_bridge.ecu.EcuNode`) and
+  ``ecu_main.c``, the SocketCAN main loop around it, copied from ``can_bridge/ecu_template/``
+  (edit them there);
 * ``ecu_ctrl.h``: its controller interface, rendered with the bus contract (PITCH_CMD's
   scale, range and safe start value, the sensor scales: all from the DBC) and the ECU's
   default options (:class:`can_bridge.ecu.WatchdogConfig`, the period from the controller's
@@ -16,9 +18,9 @@
 Build one ECU with the codec (``generated_c/can``) and the controller (``generated_c/fowt_r3``)::
 
     gcc -std=c99 ... -Igenerated_c/can -Igenerated_c/fowt_r3 -Igenerated_c/ecu \\
-        generated_c/ecu/ecu_main.c generated_c/ecu/ecu_ctrl_fowt_q.c \\
+        generated_c/ecu/ecu_main.c generated_c/ecu/ecu_core.c generated_c/ecu/ecu_ctrl_fowt_q.c \\
         generated_c/fowt_r3/fowt_hosmc_q.c generated_c/can/fowt_can.c \\
-        generated_c/can/fowt_can_e2e.c -lm
+        generated_c/can/fowt_can_e2e.c
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from codegen.rounding import round_half_up
 
 SUBDIR = "ecu"
 FORMATS = ("f64", "f32", "q")
-COPIED = ("ecu_main.c",)
+COPIED = ("ecu_core.h", "ecu_core.c", "ecu_main.c")
 HEADER = "ecu_ctrl.h.jinja"
 BINDING = "ecu_ctrl_fowt.c.jinja"
 

@@ -1,4 +1,5 @@
-"""Build on the host the C programs that the vcan tests run inside user-mode Linux.
+"""Build on the host the C programs that the vcan tests run inside user-mode Linux (and the
+ECU's host-side replay driver).
 
 gcc inside UML is about 20x slower than on the host (every syscall traps), so
 ``.ci/vcan-tests`` runs ``python -m can_bridge.prebuild`` first. It writes ``build/vcan/``:
@@ -12,7 +13,11 @@ gcc inside UML is about 20x slower than on the host (every syscall traps), so
 * ``gen/ecu/``: the ECU program as :mod:`can_bridge.gen_ecu` renders it for that controller;
 * ``ecu``: the ECU program with the placeholder pass-through controller binding;
 * ``ecu_fowt_<fmt>`` (f64, f32, q): the ECU program bound to the controller
-  (``<p>_step_<fmt>``).
+  (``<p>_step_<fmt>``);
+* ``ecu_replay``, ``ecu_replay_fowt_<fmt>``: the ECU's logic (``ecu_core.c``) on a fake clock,
+  records on stdin and the frames it sends on stdout (``can_bridge/c/ecu_replay.c``), with
+  the pass-through and the generated bindings: what ``tests/test_ecu_core.py`` holds against
+  :class:`can_bridge.ecu.EcuNode`.
 
 Everything is compiled with the project's flags (:mod:`codegen.toolchain`).
 
@@ -34,6 +39,7 @@ from codegen.toolchain import BuildError, compile_c
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "vcan"
 CONTROLLER_SUBDIR = "fowt_r3"
+FORMATS = ("f64", "f32", "q")
 
 
 @dataclass(frozen=True)
@@ -50,12 +56,18 @@ class Program:
 
 def _programs() -> tuple[Program, ...]:
     P = shipped(DEFAULT_FOWT_SPEC).name
+    core = ("gen", "ecu/ecu_core.c")
     return (
         Program("can_responder", ("c/can_responder.c",)),
-        Program("ecu", ("ecu_template/ecu_ctrl_passthrough.c",), ("-lm",), (("gen", "ecu/ecu_main.c"),)),
-        *(Program(f"ecu_fowt_{fmt}", (), ("-lm",),
-                  (("gen", "ecu/ecu_main.c"), ("gen", f"ecu/ecu_ctrl_fowt_{fmt}.c"), ("ctrl", f"{P}_{fmt}.c")))
-          for fmt in ("f64", "f32", "q")),
+        Program("ecu", ("ecu_template/ecu_ctrl_passthrough.c",), (), (("gen", "ecu/ecu_main.c"), core)),
+        *(Program(f"ecu_fowt_{fmt}", (), (),
+                  (("gen", "ecu/ecu_main.c"), core, ("gen", f"ecu/ecu_ctrl_fowt_{fmt}.c"), ("ctrl", f"{P}_{fmt}.c")))
+          for fmt in FORMATS),
+        # the ECU's logic on a fake clock: records on stdin, frames out (tests/test_ecu_core.py)
+        Program("ecu_replay", ("c/ecu_replay.c", "ecu_template/ecu_ctrl_passthrough.c"), (), (core,)),
+        *(Program(f"ecu_replay_fowt_{fmt}", ("c/ecu_replay.c",), (),
+                  (core, ("gen", f"ecu/ecu_ctrl_fowt_{fmt}.c"), ("ctrl", f"{P}_{fmt}.c")))
+          for fmt in FORMATS),
     )
 
 

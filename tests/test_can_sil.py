@@ -51,8 +51,8 @@ def assert_same_channels(ref: SimResult, got: SimResult) -> None:
 
 def test_generated_ecu_is_what_the_generator_makes() -> None:
     files = gen_ecu.render(CTRL)
-    assert set(files) == {"ecu_main.c", "ecu_ctrl.h", *(gen_ecu.binding_name(f)
-                                                          for f in gen_ecu.FORMATS)}
+    assert set(files) == {"ecu_core.h", "ecu_core.c", "ecu_main.c", "ecu_ctrl.h",
+                          *(gen_ecu.binding_name(f) for f in gen_ecu.FORMATS)}
     assert files == gen_ecu.render(CTRL)  # deterministic
     committed = ROOT / "generated_c" / gen_ecu.SUBDIR
     for name, text in files.items():
