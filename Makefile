@@ -5,15 +5,19 @@ PY    := $(VENV)/bin/python
 HOSMC := $(VENV)/bin/hosmc
 STAMP := $(VENV)/.setup-stamp
 # Debian packages the tests and tools use: clang (second compiler), valgrind (bench),
-# user-mode-linux + kmod + can-utils (real SocketCAN vcan on kernels without CAN).
-APT_PKGS := gcc libc6-dev clang valgrind user-mode-linux kmod can-utils
+# user-mode-linux + kmod + can-utils (real SocketCAN vcan on kernels without CAN),
+# libclang-rt-14-dev (clang 14's sanitizer runtimes and libFuzzer: tests/fuzz, clang ASan).
+APT_PKGS := gcc libc6-dev clang libclang-rt-14-dev valgrind user-mode-linux kmod can-utils
 ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
 .PHONY: setup gen check-gen build discon test test-host test-vcan lint sil sil-vcan fault-table bench bench-sil arm run clean
 
+# The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
+# package added to APT_PKGS reaches machines whose venv is already set up.
 setup: $(STAMP)
+	@tools/apt_install.sh $(APT_PKGS)
 
 $(STAMP): pyproject.toml tools/apt_install.sh
 	@tools/apt_install.sh $(APT_PKGS)
