@@ -12,7 +12,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon test test-host test-vcan lint sil sil-vcan fault-table bench bench-sil arm run clean
+.PHONY: setup gen check-gen build discon test test-host test-vcan test-fuzz fuzz lint sil sil-vcan fault-table bench bench-sil arm run clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -43,13 +43,21 @@ check-gen: setup
 discon: setup
 	$(HOSMC) discon --src generated_c/discon --out build/discon
 
-test: test-host test-vcan
+test: test-host test-vcan test-fuzz
 
 test-host: setup
 	$(PY) -m pytest -q -m "not vcan"
 
 test-vcan: setup
 	@bash .ci/vcan-tests
+
+# libFuzzer harnesses of tests/fuzz/ on the committed generated C (clang, ASan + UBSan), from the
+# committed seed corpus; fails on a finding (the reproducer goes to build/fuzz/artifacts/)
+test-fuzz: setup
+	$(PY) -m tests.fuzz.run --seconds 15
+
+fuzz: setup
+	$(PY) -m tests.fuzz.run --seconds 60
 
 lint: setup
 	$(VENV)/bin/ruff check codegen sim_python can_bridge hosmc tests bench

@@ -1,0 +1,74 @@
+"""The fuzz harnesses of tests/fuzz/ can fail: a planted bug is found from the committed corpus.
+
+``make test-fuzz`` (part of ``make test``) fuzzes the real generated C for 15 s per harness and
+fails on a finding; this test shows that a finding is what a bug produces. Each case copies the
+generated C the harness builds on into a scratch folder, plants one bug, and runs the harness
+for a fixed number of inputs from its committed seed corpus (``-seed=1``: reproducible); the
+same runs on the unchanged C find nothing.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tests.fuzz import run as fuzz
+
+PLANTED = {
+    # a frame with a bad CRC nudges the command: "a bad CRC never changes the command"
+    "crc-moves-command": ("ecu", "ecu/ecu_core.c", "    e->faults |= fault;\n    e->bad++;",
+                          "    e->faults |= fault;\n    e->bad++;\n"
+                          "    if (fault == ECU_F_CRC && e->cmd_raw < ECU_CMD_MAX_RAW) { e->cmd_raw++; }"),
+    # the ramp overshoots the safe pitch: "the command is within the DBC range", "SAFE is 90 deg"
+    "ramp-overshoots": ("ecu", "ecu/ecu_core.c", "e->cmd_raw += (gap > step) ? step", "e->cmd_raw += (gap >= 0) ? step"),
+    # the receiver takes a repeated alive counter as fresh
+    "repeat-accepted": ("can", "can/fowt_can_e2e.c", "if (delta == 0u) {", "if (delta == 16u) {"),
+}
+
+
+#: inputs per run: the ECU's seeds are whole SIL stretches (about 1.5k inputs/s under the sanitizers)
+RUNS = {"can": 30000, "ecu": 3000}
+
+
+@pytest.fixture(scope="module")
+def clang() -> str:
+    if shutil.which(fuzz.CC) is None:
+        pytest.skip(f"{fuzz.CC} not installed (make setup installs it)")
+    return fuzz.CC
+
+
+def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str, str] | None) -> subprocess.CompletedProcess[str]:
+    """The harness on a scratch copy of the generated C (one bug planted), RUNS[name] inputs."""
+    h = fuzz.harness(name)
+    gen = tmp_path / "generated_c"
+    for d in h.include:
+        shutil.copytree(fuzz.GEN / d, gen / d)
+    if mutate is not None:
+        rel, old, new = mutate
+        src = (gen / rel).read_text()
+        assert src.count(old) == 1, f"the line to mutate is gone from {rel}"
+        (gen / rel).write_text(src.replace(old, new))
+    exe = fuzz.build(h, tmp_path / "bin", gen)
+    work = tmp_path / "work"
+    work.mkdir()
+    return subprocess.run([str(exe), f"-runs={RUNS[name]}", "-seed=1", f"-artifact_prefix={tmp_path}/", str(work),
+                           str(fuzz.HERE / "corpus" / name)], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("case", sorted(PLANTED))
+def test_a_planted_bug_is_a_finding(case: str, clang: str, tmp_path: Path) -> None:
+    name, *mutation = PLANTED[case]
+    proc = _fuzz(name, tmp_path, tuple(mutation))  # type: ignore[arg-type]
+    assert proc.returncode != 0, f"{case}: no finding in {RUNS[name]} runs:\n{proc.stderr[-2000:]}"
+    assert "deadly signal" in proc.stderr or "ERROR:" in proc.stderr, proc.stderr[-2000:]
+    assert list(tmp_path.glob("crash-*")), "no reproducer written"
+
+
+@pytest.mark.parametrize("name", ["can", "ecu"])
+def test_the_same_runs_find_nothing_without_the_bug(name: str, clang: str, tmp_path: Path) -> None:
+    proc = _fuzz(name, tmp_path, None)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert f"Done {RUNS[name]} runs" in proc.stderr
