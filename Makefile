@@ -12,7 +12,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon test test-host test-vcan test-fuzz fuzz lint sil sil-vcan fault-table bench bench-sil arm run clean
+.PHONY: setup gen check-gen build discon test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil arm run clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -69,6 +69,18 @@ sil: setup
 sil-vcan: setup
 	$(PY) -m can_bridge.prebuild
 	.ci/uml-vcan-run -t 1800 -- $(HOSMC) sil --bus socketcan:vcan0 --ecu c --format q --scenario paper --duration 600 --out out/sil-vcan
+
+# The soak (can_bridge/soak.py): real-time SIL over vcan inside user-mode Linux with the C ECU
+# for SOAK_REALTIME_S, then every fault type at once on the simulator's clock for SOAK_FAULTS_S;
+# report out/soak/soak.md and soak.json. Both run, one after the other; it fails if a check does.
+SOAK_REALTIME_S ?= 600
+SOAK_FAULTS_S ?= 3600
+soak: setup
+	$(PY) -m can_bridge.prebuild
+	@rc=0; \
+	.ci/uml-vcan-run -t $$(( $(SOAK_REALTIME_S) + 600 )) -- $(PY) -m can_bridge.soak realtime --duration $(SOAK_REALTIME_S) --out out/soak || rc=1; \
+	nice -n 10 $(PY) -m can_bridge.soak faults --duration $(SOAK_FAULTS_S) --out out/soak || rc=1; \
+	exit $$rc
 
 fault-table: setup
 	$(PY) -m can_bridge.fault_table --out out/fault_table

@@ -222,6 +222,8 @@ class EcuNode(ControllerNode):
         self.cmd_tx = self.bad = 0
         self._next_tick = self._next_hb = 0
         self._started = False
+        #: every change of mode: (t ms, new mode, command raw, time of the last good sample ms)
+        self.transitions: list[tuple[int, Mode, int, int]] = []
 
     # ---- time ------------------------------------------------------------------------------
 
@@ -239,10 +241,15 @@ class EcuNode(ControllerNode):
             self.handle_at(msg, t_ms)
         self.timers(t_ms)
 
+    def _note_mode(self, t: int) -> None:
+        if not self.transitions or self.transitions[-1][1] is not self.mode:
+            self.transitions.append((t, self.mode, self.cmd_raw, self.last_good_ms))
+
     def timers(self, t: int) -> None:
         """ecu_core_timers(): the tick when due (an overrun skips), then the heartbeat when due."""
         if t >= self._next_tick:
             self.on_tick(t)
+            self._note_mode(t)
             self._next_tick += self.cfg.period_ms
             if self._next_tick < t:
                 self._next_tick = t + self.cfg.period_ms  # overrun: skip, don't burst
@@ -276,6 +283,10 @@ class EcuNode(ControllerNode):
 
     def handle_at(self, msg: can.Message, t: int) -> None:
         """ecu_core_on_frame(): one received frame at ``t`` ms."""
+        self._on_frame(msg, t)
+        self._note_mode(t)
+
+    def _on_frame(self, msg: can.Message, t: int) -> None:
         name = codec.name_of(msg.arbitration_id)
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
             name = None  # the C core takes only the exact standard IDs

@@ -14,6 +14,8 @@ reorder   probability that the frame is held back and sent right after the next 
 bitflip   probability that one random data bit is flipped (the CRC then no longer matches)
 silence   ``A-B``: frames number A..B-1 (0-based, counted at the wrapper) are dropped;
           ``A s-B s`` with an ``s`` suffix (``1.0s-1.3s``): seconds on the injector clock
+silence_every  ``P`` (frames) or ``Ps`` (seconds, the unit of ``silence``): the silence repeats,
+          windows [A + nP, B + nP) for n = 0, 1, ...; P must exceed B - A (the data returns)
 babble    probability that a babbling node follows the frame with ``babble_burst`` junk frames
           at ``babble_id`` (default 0x000, the highest priority)
 babble_burst  frames per babble burst (default 8);  babble_id  their 11-bit ID
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 import random
 import time
 from collections import Counter
@@ -38,8 +41,8 @@ from typing import Any
 
 import can
 
-KNOWN = ("loss", "delay", "dup", "reorder", "bitflip", "silence", "babble", "babble_burst",
-         "babble_id", "seed")
+KNOWN = ("loss", "delay", "dup", "reorder", "bitflip", "silence", "silence_every", "babble",
+         "babble_burst", "babble_id", "seed")
 
 
 class FaultSpecError(ValueError):
@@ -57,6 +60,7 @@ class FaultSpec:
     bitflip: float = 0.0
     silence: tuple[float, float] | None = None
     silence_in_seconds: bool = False
+    silence_every: float | None = None  #: period of the silence windows (silence's unit)
     babble: float = 0.0
     babble_burst: int = 8
     babble_id: int = 0x000
@@ -111,6 +115,8 @@ def parse_fault_spec(spec: str) -> FaultSpec:
                 )
             values["silence"] = (a, b)
             values["silence_in_seconds"] = secs
+        elif key == "silence_every":
+            values[key] = text  # checked below, against silence
         else:  # integers
             try:
                 n = int(text, 0)
@@ -120,6 +126,19 @@ def parse_fault_spec(spec: str) -> FaultSpec:
             if not 0 <= n <= limit or (key == "babble_burst" and n == 0):
                 raise FaultSpecError(f"fault spec: {key}={text!r} is not an integer in range")
             values[key] = n
+    if "silence_every" in values:
+        text = values["silence_every"]
+        secs = text.endswith("s")
+        try:
+            period = float(text.rstrip("s"))
+        except ValueError:
+            period = -1.0
+        win = values.get("silence")
+        if win is None or secs != values["silence_in_seconds"] or not period > win[1] - win[0] \
+                or not math.isfinite(period):
+            raise FaultSpecError(f"fault spec: silence_every={text!r} needs silence=A-B in the same unit "
+                                 "and a period longer than the window")
+        values["silence_every"] = period
     return FaultSpec(**values)
 
 
@@ -134,6 +153,8 @@ def format_fault_spec(spec: FaultSpec) -> str:
         if f.name == "silence":
             u = "s" if spec.silence_in_seconds else ""
             parts.append(f"silence={v[0]:g}{u}-{v[1]:g}{u}")
+        elif f.name == "silence_every":
+            parts.append(f"silence_every={v:g}{'s' if spec.silence_in_seconds else ''}")
         else:
             parts.append(f"{f.name}={v}")
     return ",".join(parts)
@@ -183,7 +204,24 @@ class FaultInjector:
             return False
         a, b = self.spec.silence
         x = now - self._t0 if self.spec.silence_in_seconds else index
+        if self.spec.silence_every is not None and x >= a:
+            x = a + (x - a) % self.spec.silence_every
         return a <= x < b
+
+    def silence_windows(self, until: float) -> list[tuple[float, float]]:
+        """The silence windows [start, end) that begin before ``until`` (the silence's unit;
+        seconds from the injector's start, or frame numbers)."""
+        if self.spec.silence is None:
+            return []
+        a, b = self.spec.silence
+        p = self.spec.silence_every
+        out = []
+        while a < until:
+            out.append((a, b))
+            if p is None:
+                break
+            a, b = a + p, b + p
+        return out
 
     def process(self, msg: can.Message) -> list[can.Message]:
         """Frames to put on the bus now for one frame sent (delayed ones come from :meth:`due`)."""

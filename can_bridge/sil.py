@@ -33,10 +33,10 @@ from can_bridge.bus import BusSpecError, make_bus, parse_spec
 from can_bridge.codec import Mode
 from can_bridge.ecu import EcuNode, GeneratedStep, WatchdogConfig
 from can_bridge.ecu_process import start_c_ecu, stop_c_ecu
-from can_bridge.faults import FaultSpecError, FaultyBus, parse_fault_spec
+from can_bridge.faults import FaultInjector, FaultSpecError, FaultyBus, parse_fault_spec
 from can_bridge.log import CanLog
 from can_bridge.signals import QuantizedController
-from can_bridge.sil_controller import MODES, SilController, SilSimNode, SimClock, stats_ms
+from can_bridge.sil_controller import MODES, SilController, SilSimNode, SimClock, miss_causes, stats_ms
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
 from sim_python.generated import GeneratedController
 from sim_python.run import Case, CaseError
@@ -128,12 +128,19 @@ class SilOutcome:
     fault_onset_s: float | None
     fault_end_s: float | None
     wall_time_s: float
+    #: the Python ECU's changes of mode (EcuNode.transitions); None for the C ECU
+    ecu_transitions: list[tuple[int, Mode, int, int]] | None = None
+    #: the simulator's fault injector (None without faults)
+    injector: FaultInjector | None = None
 
     def latency(self) -> dict[str, Any]:
         c = self.controller
-        return {"sensor_to_command": stats_ms(c.latency), "tick_jitter": stats_ms(c.jitter),
-                "deadline_misses": c.misses, "overruns": c.overruns,
-                "samples": len(c.samples)}
+        out = {"sensor_to_command": stats_ms(c.latency), "tick_jitter": stats_ms(c.jitter),
+               "deadline_misses": c.misses, "overruns": c.overruns,
+               "samples": len(c.samples)}
+        if c.mode == "realtime":
+            out["miss_causes"] = miss_causes(c)
+        return out
 
     def safe_state(self) -> dict[str, float | None]:
         """Time from the first lost sensor sample to SAFE, and from data back to NORMAL."""
@@ -238,7 +245,8 @@ def run(cfg: SilConfig, progress: Callable[[float], None] | None = None) -> SilO
         for close in reversed(closers):
             close()
     return SilOutcome(cfg, result, ctrl, accounting, summary, onset, end,
-                      time.perf_counter() - wall0)
+                      time.perf_counter() - wall0, ecu.transitions if ecu is not None else None,
+                      sim_bus.injector if isinstance(sim_bus, FaultyBus) else None)
 
 
 def _account(sent: int, node: SilSimNode, ecu_bus: can.BusABC | None) -> dict[str, int]:

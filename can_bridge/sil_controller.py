@@ -8,8 +8,9 @@ PITCH_CMD that comes back. Modes:
   A Python ECU on the virtual bus is polled right after the send (on the simulator's clock)
   instead of answering from a thread: the same frames, without the thread hand-offs.
 - ``realtime``: sample k is sent at t0 + k*ts on the wall clock (``time.sleep`` pacing, no busy
-  wait); the matching command must arrive within ``deadline`` of the tick, otherwise it is a
-  deadline miss and the newest command received so far (or the last one) is applied.
+  wait); the matching command must be read within ``deadline`` of the tick, otherwise it is a
+  deadline miss (its cause: :func:`miss_causes`) and the newest command received so far (or
+  the last one) is applied.
 - ``simtime``: the same paced protocol on the simulator's clock with the Python ECU polled after
   each send: deterministic and as fast as the CPU, for fault runs on the virtual bus.
 
@@ -24,6 +25,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 import numpy as np
@@ -101,6 +103,10 @@ class SilController:
         self.misses = 0  #: samples without their PITCH_CMD in time
         self.overruns = 0  #: realtime: ticks that started a whole period late
         self.samples: list[tuple[float, int, float, bool]] = []  #: (t, mode, pitch, matched)
+        #: realtime: per sample (SEQ, tick, send) on the perf clock, and send on the bus clock
+        self.sends: list[tuple[int, float, float, float]] = []
+        #: realtime: per E2E-good PITCH_CMD taken (SEQ, read on the perf clock, bus timestamp)
+        self.arrivals: list[tuple[int, float, float]] = []
 
     def _take(self, msg: can.Message) -> CanCommand | None:
         """Account for one received frame; the command if it is an E2E-good PITCH_CMD."""
@@ -149,6 +155,8 @@ class SilController:
             cmd = self._take(msg)
             if cmd is None:
                 continue
+            if self.mode == "realtime":
+                self.arrivals.append((cmd.seq, clock(), msg.timestamp))
             newest = cmd
             if cmd.seq == seq and not matched:
                 matched = True
@@ -176,6 +184,8 @@ class SilController:
             self.sim_clock.t = m.t
         seq = self.node.seq
         t_send = clock()
+        if self.mode == "realtime":
+            self.sends.append((seq, target, t_send, time.time()))
         self.node.send_sensors(sensors_of(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep" and self.ecu_poll is not None:
@@ -196,6 +206,8 @@ class SilController:
             cmd, matched = self._wait(seq, 0.0, t_send, clock, False)
         else:
             cmd, matched = self._wait(seq, target + self.deadline, t_send, clock, True)
+            # read after the deadline (the simulator itself was descheduled): a miss all the same
+            matched = matched and t_send + self.latency[-1] <= target + self.deadline
         self.misses += not matched
         if cmd is not None:
             self.applied, self.applied_mode = cmd.pitch_cmd_deg, cmd.mode
@@ -210,6 +222,61 @@ class SilController:
 
     def close(self) -> None:
         pass
+
+
+#: why a realtime sample had no command by its deadline (:func:`miss_causes`)
+MISS_CAUSES = ("host_stall", "late_command", "lost_frame")
+
+
+def miss_causes(ctrl: SilController) -> dict[str, Any]:
+    """Classify every realtime deadline miss by its cause, from the times the run recorded.
+
+    For a sample whose PITCH_CMD did not come within the deadline after its tick:
+
+    * ``host_stall``: the simulator was late, not the ECU: it sent the sensors more than half
+      the deadline after the tick (its sleep overran), or the command was on the bus before
+      the deadline and the simulator read it only later (bus timestamps: the kernel's receive
+      time on SocketCAN, the sender's on the virtual bus);
+    * ``late_command``: sent in time, the command reached the bus after the deadline (the ECU
+      process answered late);
+    * ``lost_frame``: the command for that sample never arrived (or not E2E-good).
+
+    Returns the counts, and per miss (sample, cause, how late the sensors went out, when the
+    command was on the bus and when it was read, after the tick [ms]; None when it never
+    came), the first 50.
+    """
+    first: dict[int, tuple[float, float]] = {}
+    out: dict[str, Any] = {c: 0 for c in MISS_CAUSES}
+    details: list[dict[str, Any]] = []
+    # SEQ wraps at 4096: a command answers the latest sample sent with its SEQ before it came
+    by_seq: dict[int, list[int]] = {}
+    for k, (seq, _, _, _) in enumerate(ctrl.sends):
+        by_seq.setdefault(seq, []).append(k)
+    arrivals = sorted(ctrl.arrivals, key=lambda a: a[1])
+    for seq, read, bus_ts in arrivals:
+        ks = [k for k in by_seq.get(seq, []) if ctrl.sends[k][2] <= read]
+        if ks and ks[-1] not in first:
+            first[ks[-1]] = (read, bus_ts)
+    for k, (_, tick, sent, sent_epoch) in enumerate(ctrl.sends):
+        matched = k < len(ctrl.samples) and ctrl.samples[k][3]
+        if matched:
+            continue
+        deadline = tick + ctrl.deadline
+        got = first.get(k)
+        on_bus = None if got is None else sent + (got[1] - sent_epoch)  # bus time on the perf clock
+        if sent - tick > ctrl.deadline / 2:
+            cause = "host_stall"
+        elif on_bus is None:
+            cause = "lost_frame"
+        else:
+            cause = "host_stall" if on_bus <= deadline else "late_command"
+        out[cause] += 1
+        if len(details) < 50:
+            details.append({"sample": k, "cause": cause, "send_late_ms": round((sent - tick) * 1e3, 3),
+                            "command_on_bus_after_tick_ms": None if on_bus is None else round((on_bus - tick) * 1e3, 3),
+                            "command_read_after_tick_ms": None if got is None else round((got[0] - tick) * 1e3, 3)})
+    out["misses"] = details
+    return out
 
 
 def stats_ms(values: list[float]) -> dict[str, float | int | None]:

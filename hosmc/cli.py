@@ -288,13 +288,22 @@ def cmd_sil(args: argparse.Namespace) -> int:
     print(report.table(), end="")
     print(f"sil: {args.ecu} ECU ({args.format}) on {args.bus}, {cfg.mode}: {case.total_duration:g} s simulated "
           f"in {res.wall_time_s:.1f} s ({info['speed_x_realtime']:.1f}x real time); latency p50 {ms(lat['p50_ms'])} "
-          f"p99 {ms(lat['p99_ms'])} max {ms(lat['max_ms'])}; deadline misses {info['latency']['deadline_misses']}; "
+          f"p99 {ms(lat['p99_ms'])} max {ms(lat['max_ms'])}; deadline misses {info['latency']['deadline_misses']}"
+          f"{_miss_causes(info['latency'])}; "
           f"commands sent {acc['sent']} received {acc['received']} lost {acc['lost_injected']} "
           f"unaccounted {acc['unaccounted']}")
     if args.reference:
         print(f"sil: equals the in-process loop bit for bit: {info['reference']['equal']}")
     print(f"wrote {out}/metrics.json, can.blf, timeseries.csv, table1.md" + ("" if args.no_plots else " and PNGs"))
     return 0
+
+
+def _miss_causes(latency: dict[str, Any]) -> str:
+    """ " (host stall 5, late command 1, lost frame 0)" for a realtime run, else ""."""
+    c = latency.get("miss_causes")
+    if not c or not latency["deadline_misses"]:
+        return ""
+    return " (" + ", ".join(f"{k.replace('_', ' ')} {c[k]}" for k in ("host_stall", "late_command", "lost_frame")) + ")"
 
 
 # ---------------------------------------------------------------- the parser
@@ -363,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                               "(default: lockstep)")
     si.add_argument("--fault", default="", metavar="SPEC",
                     help="fault injection, e.g. loss=0.05,seed=3 or silence=5s-20s (keys: loss delay dup reorder "
-                         "bitflip silence babble babble_burst babble_id seed); without --realtime it runs on the "
+                         "bitflip silence silence_every babble babble_burst babble_id seed); without --realtime it runs on the "
                          "simulator's clock (virtual bus, python ECU)")
     si.add_argument("--reference", action="store_true",
                     help="also run the in-process loop with the same quantisation and report whether the SIL "

@@ -59,6 +59,9 @@ class Case:
             raise CaseError("--duration: must be a positive number of seconds (at most 86400)")
         if not (math.isfinite(self.ts) and 0.0 < self.ts <= 0.1):
             raise CaseError("--ts: must be in (0, 0.1] s")
+        if self.total_duration < 4 * self.ts - 1e-12:  # the wind record and the metric window need a few
+            raise CaseError(f"--duration: must cover at least 4 controller samples ({4 * self.ts:g} s at --ts "
+                            f"{self.ts:g}), got {self.total_duration:g} s")
         if not 1 <= self.substeps <= 100:
             raise CaseError("--substeps: must be an integer 1..100")
         if self.seed < 0:

@@ -69,6 +69,9 @@ def test_parse_full_spec_round_trips() -> None:
         ("silence=130-100", "silence='130-100'"),
         ("silence=1s-2", "silence='1s-2'"),
         ("babble_id=0x800", "babble_id='0x800'"),
+        ("silence_every=10s", "silence_every='10s' needs silence"),
+        ("silence=1s-3s,silence_every=2s", "a period longer than the window"),
+        ("silence=10-30,silence_every=5s", "in the same unit"),
         ("loss", "loss needs a value"),
         ("loss=0.1,loss=0.2", "loss given twice"),
     ],
@@ -141,6 +144,20 @@ def test_silence_by_seconds() -> None:
         clock.t = i * 0.1
         got += inj.process(m)
     assert _seqs(got) == list(range(10)) + list(range(20, 40))
+
+
+def test_silence_repeats_every_period() -> None:
+    clock = FakeClock()
+    inj = FaultInjector("silence=1s-2s,silence_every=3s", clock)
+    got = []
+    for i, m in enumerate(_frames(100)):
+        clock.t = i * 0.1
+        got += inj.process(m)
+    quiet = {i for i in range(100) if any(a <= i / 10 < b for a, b in ((1, 2), (4, 5), (7, 8)))}
+    assert _seqs(got) == [i for i in range(100) if i not in quiet]
+    assert inj.silence_windows(9.0) == [(1.0, 2.0), (4.0, 5.0), (7.0, 8.0)]
+    spec = parse_fault_spec("silence=1s-2s,silence_every=3s")
+    assert parse_fault_spec(format_fault_spec(spec)) == spec and spec.silence_every == 3.0
 
 
 def test_delay_holds_frames_until_due() -> None:

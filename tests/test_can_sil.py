@@ -166,7 +166,11 @@ def test_realtime_virtual_counts() -> None:
     out = sil.run(config(1.0, bus="virtual", ecu="python", mode="realtime"))
     lat = out.latency()
     assert lat["samples"] == 100 and len(out.controller.jitter) == 100
-    assert lat["sensor_to_command"]["n"] + lat["deadline_misses"] == 100
+    # answered in time, plus the misses (never answered, or answered after the deadline)
+    n_ok = sum(1 for *_, on_time in out.controller.samples if on_time)
+    assert n_ok + lat["deadline_misses"] == 100 and lat["sensor_to_command"]["n"] >= n_ok
+    causes = lat["miss_causes"]
+    assert causes["host_stall"] + causes["late_command"] + causes["lost_frame"] == lat["deadline_misses"]
     assert out.accounting["unaccounted"] == 0 and out.accounting["sent"] >= 90
     print(f"\nrealtime virtual: {lat}")
 
@@ -209,6 +213,10 @@ def test_hosmc_sil_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     (["--format", "q15"], "--format"),
     (["--fault", "loss=x"], "--fault"),
     (["--duration", "0"], "--duration"),
+    (["--duration", "0.03"], "--duration: must cover at least 4 controller samples"),
+    (["--realtime", "--fault", "silence_every=3s"], "--fault: fault spec: silence_every='3s' needs silence"),
+    (["--realtime", "--bus", "socketcan:nosuchcan0"], "--bus socketcan:nosuchcan0: no network interface"),
+    (["--realtime", "--ecu", "c"], "--ecu c"),
     (["--scenario", "moon"], "--scenario"),
     (["--ecu", "c", "--bus", "socketcan:vcan0", "--fault", "loss=0.1"], "--fault"),
     (["--seed", "-3"], "--seed"),
