@@ -78,6 +78,7 @@ SOAK_FAULTS_S ?= 3600
 soak: setup
 	$(PY) -m can_bridge.prebuild
 	@rc=0; \
+	export SOAK_HOST_LOAD="$$(cut -d' ' -f1-3 /proc/loadavg)"; \
 	.ci/uml-vcan-run -t $$(( $(SOAK_REALTIME_S) + 600 )) -- $(PY) -m can_bridge.soak realtime --duration $(SOAK_REALTIME_S) --out out/soak || rc=1; \
 	nice -n 10 $(PY) -m can_bridge.soak faults --duration $(SOAK_FAULTS_S) --out out/soak || rc=1; \
 	exit $$rc

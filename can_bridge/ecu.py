@@ -35,7 +35,7 @@ from codegen.rounding import round_half_up, shift_round
 FORMATS = ("f64", "f32", "q")
 CMD = codec.command_format()  # PITCH_CMD's scale, range and safe value: the DBC's
 W_NORM_MAX_RAW = 0xFFFFFF
-HEARTBEAT_MS = 100
+HEARTBEAT_MS = 100  #: HEARTBEAT_ECU period (ECU_HEARTBEAT_MS in the C is generated from it)
 
 
 class GenEcuError(RuntimeError):

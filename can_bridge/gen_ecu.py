@@ -33,7 +33,7 @@ from typing import Any
 import jinja2
 
 from can_bridge import codec
-from can_bridge.ecu import ControllerLayout, GenEcuError, WatchdogConfig, layout
+from can_bridge.ecu import HEARTBEAT_MS, ControllerLayout, GenEcuError, WatchdogConfig, layout
 from can_bridge.signals import BusMap, bus_map
 from codegen.controller import Controller
 from codegen.rounding import round_half_up
@@ -82,6 +82,7 @@ def header_context(ctrl: Controller) -> dict[str, Any]:
                         "unit": s.unit, "lo": f"{s.minimum:g}", "hi": f"{s.maximum:g}"})
     wd = WatchdogConfig.for_sample_time(ctrl.sample_time)
     return {"dbc_name": codec.DBC_NAME, "dbc_sha": _dbc_sha(), "cmd": cmd, "sensors": sensors, "wd": wd,
+            "heartbeat_ms": HEARTBEAT_MS,
             "cmd_min_deg": _deg(cmd.min_raw, cmd.frac), "cmd_max_deg": _deg(cmd.max_raw, cmd.frac),
             "cmd_safe_deg": _deg(cmd.safe_raw, cmd.frac)}
 

@@ -26,7 +26,7 @@ import pytest
 
 from can_bridge import codec, prebuild
 from can_bridge.codec import Fault, Mode, Sensors
-from can_bridge.ecu import CMD, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig, passthrough
+from can_bridge.ecu import CMD, HEARTBEAT_MS, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig, passthrough
 from codegen.rounding import round_half_up
 
 A_ID = codec.message(codec.SENSORS_A).frame_id
@@ -218,6 +218,8 @@ class Binding:
 
 BINDINGS = {"passthrough": Binding("ecu_replay", lambda: passthrough),
             "fowt_q": Binding("ecu_replay_fowt_q", lambda: GeneratedStep("q"))}
+#: the float bindings too, in lockstep (the watchdog does not depend on the format)
+FLOAT_BINDINGS = {f"fowt_{f}": Binding(f"ecu_replay_fowt_{f}", lambda f=f: GeneratedStep(f)) for f in ("f32", "f64")}
 
 
 def both(programs: dict[str, Path], binding: str, script: Script,
@@ -226,7 +228,7 @@ def both(programs: dict[str, Path], binding: str, script: Script,
 
     ``cfg`` None: the C program on its own defaults (no options), Python on WatchdogConfig().
     """
-    b = BINDINGS[binding]
+    b = (BINDINGS | FLOAT_BINDINGS)[binding]
     c = run_c(programs[b.exe], script, [] if cfg is None else cfg.args())
     py = run_python(b.law(), cfg or WatchdogConfig(), script)
     assert_same(c, py)
@@ -243,7 +245,7 @@ def lockstep(n: int, period: int = 10, t0: int = 0) -> Script:
 
 # ---- the cases ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("binding", sorted(BINDINGS))
+@pytest.mark.parametrize("binding", sorted(BINDINGS | FLOAT_BINDINGS))
 def test_lockstep(programs: dict[str, Path], binding: str) -> None:
     n = 300
     run = both(programs, binding, lockstep(n), WatchdogConfig())
@@ -256,7 +258,7 @@ def test_lockstep(programs: dict[str, Path], binding: str) -> None:
         assert len({c.pitch_cmd_deg for _, c in cmds}) > 50  # the controller moves
         assert any(st.w_norm > 0 for _, st in run.statuses())
     hb = [s for s in run.sent if s.can_id == HB_ID]
-    assert [s.t for s in hb] == list(range(10, n * 10 + 1, 100))  # the first timers call, then every 100 ms
+    assert [s.t for s in hb] == list(range(10, n * 10 + 1, HEARTBEAT_MS))  # the first timers call, then every 100 ms
     assert run.summary == {"rx": 2 * n, "tx": 2 * n + len(hb), "samples": n, "bad": 0,
                            "mode": int(Mode.NORMAL), "cmds": n}
 
@@ -269,10 +271,10 @@ def test_lockstep_against_the_bit_true_reference(programs: dict[str, Path]) -> N
 
 
 def _timeout_script(cfg: WatchdogConfig, n_good: int, quiet_ms: int, n_back: int) -> tuple[Script, int]:
-    """n_good samples, then no frames for quiet_ms (the timers every ms), then n_back samples."""
+    """n_good samples, then no frames for quiet_ms (the timers at every tick), then n_back samples."""
     s = lockstep(n_good, cfg.period_ms)
     t_last = n_good * cfg.period_ms
-    s.quiet(t_last + 1, t_last + quiet_ms)
+    s.quiet(t_last + cfg.period_ms, t_last + quiet_ms, every=cfg.period_ms)
     t = t_last + quiet_ms
     for _ in range(n_back):
         s.sample(t)
@@ -455,7 +457,7 @@ def test_the_c_defaults_are_the_python_defaults(programs: dict[str, Path]) -> No
         s.sample(t)
         t += wd.period_ms
     quiet = wd.timeout_ms + wd.hold_ms + int(1000 * 90 / wd.rate_dps) + 500
-    s.quiet(t, t + quiet)
+    s.quiet(t, t + quiet, every=wd.period_ms)
     t += quiet
     for _ in range(wd.recover_n + 2):
         s.sample(t)
@@ -539,6 +541,7 @@ def test_watchdog_config_limits_are_the_c_limits() -> None:
     h = gen_ecu.render(shipped("fowt_r3.toml"))["ecu_ctrl.h"]
     for key in ("MAX_PERIOD_MS", "MAX_TIME_MS", "MAX_RECOVER_N"):
         assert f"#define ECU_{key} {getattr(WatchdogConfig, key)} " in h
+    assert f"#define ECU_HEARTBEAT_MS {HEARTBEAT_MS} " in h
     with pytest.raises(ValueError):
         WatchdogConfig(period_ms=WatchdogConfig.MAX_PERIOD_MS + 1)
     with pytest.raises(ValueError):

@@ -43,15 +43,17 @@ def clang() -> str:
 def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str, str] | None) -> subprocess.CompletedProcess[str]:
     """The harness on a scratch copy of the generated C (one bug planted), RUNS[name] inputs."""
     h = fuzz.harness(name)
-    gen = tmp_path / "generated_c"
-    for d in h.include:
-        shutil.copytree(fuzz.GEN / d, gen / d)
-    if mutate is not None:
+    if mutate is None:
+        exe = fuzz.build(h, fuzz.ROOT / "build" / "fuzz")  # the binary make test-fuzz runs
+    else:
+        gen = tmp_path / "generated_c"
+        for d in h.include:
+            shutil.copytree(fuzz.GEN / d, gen / d)
         rel, old, new = mutate
         src = (gen / rel).read_text()
         assert src.count(old) == 1, f"the line to mutate is gone from {rel}"
         (gen / rel).write_text(src.replace(old, new))
-    exe = fuzz.build(h, tmp_path / "bin", gen)
+        exe = fuzz.build(h, tmp_path / "bin", gen)
     work = tmp_path / "work"
     work.mkdir()
     return subprocess.run([str(exe), f"-runs={RUNS[name]}", "-seed=1", f"-artifact_prefix={tmp_path}/", str(work),

@@ -50,8 +50,6 @@ enum {
     ECU_F_RANGE = 32
 };
 
-#define ECU_HEARTBEAT_MS 100 /**< HEARTBEAT_ECU period [ms] */
-
 /** The watchdog's documented times; build it with ecu_config(). */
 typedef struct {
     int64_t period_ms;     /**< tick [ms], 1..ECU_MAX_PERIOD_MS (the controller's sample time) */

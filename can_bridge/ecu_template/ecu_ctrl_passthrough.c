@@ -1,7 +1,8 @@
 /*
- * ecu_ctrl_passthrough.c - placeholder controller binding for ecu_main.c: the command is the
- * measured blade pitch. Lets the ECU program and its watchdog be tested before the generated
- * controller (fowt_hosmc_step_<t>) is bound in its own binding file.
+ * ecu_ctrl_passthrough.c - placeholder controller binding for the ECU's logic (ecu_core.c): the
+ * command is the measured blade pitch (its Python twin: can_bridge.ecu.passthrough). Lets the
+ * ECU program and its watchdog be tested without the generated controller
+ * (fowt_hosmc_step_<t>), which is bound in its own binding file.
  */
 #include <stddef.h>
 

@@ -34,6 +34,7 @@
 #define ECU_DEFAULT_RATE_DPS 8.0
 #define ECU_DEFAULT_RECOVER_N 3
 #define ECU_DEFAULT_WAIT_FIRST 1
+#define ECU_HEARTBEAT_MS 100 /**< HEARTBEAT_ECU period [ms] */
 
 /* The options' documented ranges (can_bridge.ecu.WatchdogConfig: the Python twin checks the same). */
 #define ECU_MAX_PERIOD_MS 60000 /**< -p 1..this [ms] */
