@@ -75,9 +75,9 @@ def realtime(duration: float, bus: str = "socketcan:vcan0", ecu: str = "c", fmt:
     _check(checks, "every miss has a cause", sum(causes[k] for k in MISS_CAUSES) == lat["deadline_misses"],
            ", ".join(f"{k} {causes[k]}" for k in MISS_CAUSES))
     return {"run": "realtime", "bus": bus, "ecu": ecu, "format": fmt, "duration_s": duration,
-            # the machine's load (1, 5, 15 min) when it started: set by make soak on the host,
-            # since inside user-mode Linux /proc/loadavg is the guest's
-            "host_load_at_start": os.environ.get("SOAK_HOST_LOAD") or " ".join(map(str, os.getloadavg())),
+            # the machine's load (1, 5, 15 min) when it started: make soak reads it on the host,
+            # since inside user-mode Linux /proc/loadavg is the guest's (None: not given)
+            "host_load_at_start": os.environ.get("SOAK_HOST_LOAD"),
             "rate_hz": round(1.0 / cfg.case.ts), "deadline_ms": c.deadline * 1e3, "samples": n,
             "watchdog": dataclasses.asdict(cfg.wd), "latency": lat["sensor_to_command"], "tick_jitter": lat["tick_jitter"],
             "deadline_misses": lat["deadline_misses"], "miss_causes": {k: causes[k] for k in MISS_CAUSES},
@@ -189,8 +189,9 @@ def markdown(docs: dict[str, dict[str, Any]]) -> str:
         r = docs["realtime"]
         la, ji, mc = r["latency"], r["tick_jitter"], r["miss_causes"]
         lines += [f"## Real time: {r['ecu']} ECU ({r['format']}) on {r['bus']}, {r['duration_s']:g} s at "
-                  f"{r['rate_hz']} Hz (wall {r['wall_time_s']} s; load average of the machine at the "
-                  f"start {r['host_load_at_start']})", "",
+                  f"{r['rate_hz']} Hz (wall {r['wall_time_s']} s"
+                  + (f"; load average of the machine at the start {r['host_load_at_start']}"
+                     if r.get("host_load_at_start") else "") + ")", "",
                   "| samples | latency p50 [ms] | p99 | max | tick jitter p99 [ms] | max | deadline "
                   f"({r['deadline_ms']:.1f} ms) misses | host stall | late command | lost frame |",
                   "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
