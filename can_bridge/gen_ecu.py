@@ -2,8 +2,10 @@
 
 ``generate(ctrl, root)`` writes ``root/ecu/``:
 
-* ``ecu_main.c``: the hand-written SocketCAN main loop, copied from ``can_bridge/ecu_template/``
-  (edit it there);
+* ``ecu_core.h``, ``ecu_core.c``: the hand-written ECU logic (frames in, frames out through a
+  callback, time handed in as integer ms; the twin of :class:`can_bridge.ecu.EcuNode`) and
+  ``ecu_main.c``, the SocketCAN main loop around it, copied from ``can_bridge/ecu_template/``
+  (edit them there);
 * ``ecu_ctrl.h``: its controller interface, rendered with the bus contract (PITCH_CMD's
   scale, range and safe start value, the sensor scales: all from the DBC) and the ECU's
   default options (:class:`can_bridge.ecu.WatchdogConfig`, the period from the controller's
@@ -16,9 +18,9 @@
 Build one ECU with the codec (``generated_c/can``) and the controller (``generated_c/fowt_r3``)::
 
     gcc -std=c99 ... -Igenerated_c/can -Igenerated_c/fowt_r3 -Igenerated_c/ecu \\
-        generated_c/ecu/ecu_main.c generated_c/ecu/ecu_ctrl_fowt_q.c \\
+        generated_c/ecu/ecu_main.c generated_c/ecu/ecu_core.c generated_c/ecu/ecu_ctrl_fowt_q.c \\
         generated_c/fowt_r3/fowt_hosmc_q.c generated_c/can/fowt_can.c \\
-        generated_c/can/fowt_can_e2e.c -lm
+        generated_c/can/fowt_can_e2e.c
 """
 
 from __future__ import annotations
@@ -31,14 +33,14 @@ from typing import Any
 import jinja2
 
 from can_bridge import codec
-from can_bridge.ecu import ControllerLayout, GenEcuError, WatchdogConfig, layout
+from can_bridge.ecu import HEARTBEAT_MS, ControllerLayout, GenEcuError, WatchdogConfig, layout
 from can_bridge.signals import BusMap, bus_map
 from codegen.controller import Controller
 from codegen.rounding import round_half_up
 
 SUBDIR = "ecu"
 FORMATS = ("f64", "f32", "q")
-COPIED = ("ecu_main.c",)
+COPIED = ("ecu_core.h", "ecu_core.c", "ecu_main.c")
 HEADER = "ecu_ctrl.h.jinja"
 BINDING = "ecu_ctrl_fowt.c.jinja"
 
@@ -80,6 +82,7 @@ def header_context(ctrl: Controller) -> dict[str, Any]:
                         "unit": s.unit, "lo": f"{s.minimum:g}", "hi": f"{s.maximum:g}"})
     wd = WatchdogConfig.for_sample_time(ctrl.sample_time)
     return {"dbc_name": codec.DBC_NAME, "dbc_sha": _dbc_sha(), "cmd": cmd, "sensors": sensors, "wd": wd,
+            "heartbeat_ms": HEARTBEAT_MS,
             "cmd_min_deg": _deg(cmd.min_raw, cmd.frac), "cmd_max_deg": _deg(cmd.max_raw, cmd.frac),
             "cmd_safe_deg": _deg(cmd.safe_raw, cmd.frac)}
 
