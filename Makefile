@@ -19,15 +19,14 @@ OUT   ?= out/run
 setup: $(STAMP)
 	@tools/apt_install.sh $(APT_PKGS)
 
-$(STAMP): pyproject.toml tools/apt_install.sh
+$(STAMP): pyproject.toml tools/apt_install.sh tools/venv_install.sh
 	@tools/apt_install.sh $(APT_PKGS)
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
-	@$(PY) -m pip install -q --upgrade pip >$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
 	@echo "setup: installing the project and its test tools into $(VENV)"
-	@$(PY) -m pip install -q -e '.[test,lint]' >>$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
+	@tools/venv_install.sh $(VENV) -e '.[test,lint]'
 	@# ROSCO's libdiscon.so, the reference DISCON the tests and make run compare against
 	@# (--no-deps: only the compiled controller and its example inputs are used)
-	@$(PY) -m pip install -q --no-deps rosco==2.10.6 >>$(VENV)/pip.log 2>&1 || { tail -30 $(VENV)/pip.log; exit 1; }
+	@tools/venv_install.sh $(VENV) --no-deps rosco==2.10.6
 	@touch $(STAMP)
 
 gen: setup
