@@ -9,11 +9,14 @@ the tower-top fore-aft deflection and the generator speed, peaks in 0.2-0.6 Hz (
 1.0-3.0 Hz (drivetrain). Our plant: ``land-*`` (fixed platform, two-mass drivetrain, first
 tower fore-aft mode) with the pitch actuator made close to OpenFAST's (none): 10 Hz, 10 deg/s.
 Prints a Markdown table and writes it with the time series into ``--out``. Several minutes.
+``--write-reference`` also stores OpenFAST's statistics in ``tests/data/openfast_land.json``,
+the table tests/test_openfast_land.py holds our plant to (no OpenFAST needed to re-check).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -31,6 +34,7 @@ from sim_python.scenario import build_inputs, get_scenario, initial_state, with_
 
 DT = 0.00625
 SKIP = 60.0
+REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "openfast_land.json"
 ACTUATOR = {"act_w0": 2 * np.pi * 10.0, "pitch_rate_max": np.radians(10.0)}
 
 
@@ -117,11 +121,29 @@ def _stats(t, rotor, pitch, tower, gen, dt) -> dict[str, float]:
             "drivetrain_peak_hz": _peak(gen[w], dt, 1.0, 3.0)}
 
 
+def run_ours(name: str, lib: Path, infile: Path, out: Path):
+    """Our land plant with ROSCO's library in case ``name``: (stats, scenario, inputs, x0, result)."""
+    sc = _case(name)
+    inputs = build_inputs(sc, sc.duration, DT / 2, 1)
+    plant = Plant(sc.plant)
+    x0 = initial_state(sc, plant)
+    ctrl = DisconController(lib, infile, ts=DT, out_dir=out)
+    try:
+        r = simulate(ctrl, inputs, sc.duration, x0, plant=plant)
+    finally:
+        ctrl.close()
+    stats = _stats(r["t"], r["rotor_speed_rpm"], r["blade_pitch_deg"], r["tower_top_defl_m"],
+                   r["gen_speed_rpm"], DT)
+    return stats, sc, inputs, x0, r
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="bench.openfast_land")
     ap.add_argument("--openfast", default=os.environ.get("OPENFAST"))
     ap.add_argument("--cases", default="steady,step,turbulent")
     ap.add_argument("--out", default="out/openfast_land")
+    ap.add_argument("--write-reference", action="store_true",
+                    help=f"store OpenFAST's statistics in {REFERENCE.relative_to(REFERENCE.parents[2])}")
     args = ap.parse_args(argv)
     if not args.openfast or not Path(args.openfast).is_file():
         print("bench.openfast_land: error: --openfast: no OpenFAST executable given or found")
@@ -136,19 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     deck = rosco_in.parent
     rows = ["| case | host | rotor speed mean / std / max [rpm] | pitch mean / std [deg] | "
             "tower peak [Hz] | drivetrain peak [Hz] | wall [s] |", "|---|---|---|---|---|---|---|"]
+    reference: dict[str, dict[str, float]] = {}
     for name in args.cases.split(","):
-        sc = _case(name)
-        inputs = build_inputs(sc, sc.duration, DT / 2, 1)
-        plant = Plant(sc.plant)
-        x0 = initial_state(sc, plant)
         w0 = time.perf_counter()
-        ctrl = DisconController(lib, infile, ts=DT, out_dir=out / "ours")
-        try:
-            r = simulate(ctrl, inputs, sc.duration, x0, plant=plant)
-        finally:
-            ctrl.close()
-        ours = _stats(r["t"], r["rotor_speed_rpm"], r["blade_pitch_deg"], r["tower_top_defl_m"],
-                      r["gen_speed_rpm"], DT)
+        ours, sc, inputs, x0, r = run_ours(name, lib, infile, out / "ours")
         w1 = time.perf_counter()
         of = _openfast_case(Path(args.openfast), deck, out / f"openfast_{name}", sc, inputs, x0,
                             lib, infile)
@@ -169,8 +182,16 @@ def main(argv: list[str] | None = None) -> int:
                  ours_gen=r["gen_speed_rpm"], of_t=of["Time"], of_rotor=of["RotSpeed"],
                  of_pitch=of["BldPitch1"], of_tower=of["TTDspFA"], of_gen=of["GenSpeed"])
         print("\n".join(rows[-3:]), flush=True)
+        reference[name] = {k: round(v, 4) for k, v in theirs.items()}
     (out / "table.md").write_text("\n".join(rows) + "\n")
     print(f"wrote {out / 'table.md'}")
+    if args.write_reference:
+        old = json.loads(REFERENCE.read_text())["cases"] if REFERENCE.is_file() else {}
+        doc = {"source": "python -m bench.openfast_land --write-reference (OpenFAST v5.0.0 from "
+                         "../shared/vendor, ROSCO 2.10.6's land deck and library)",
+               "dt": DT, "skip_s": SKIP, "cases": {**old, **reference}}
+        REFERENCE.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {REFERENCE}")
     return 0
 
 

@@ -76,7 +76,14 @@ class Scenario:
         return self.value
 
 
-LAND_PLANT = PlantParams(platform="fixed", drivetrain="two-mass", tower_fa=True)
+LAND_K_SHAFT = 5.07e8
+"""N m/rad: the effective shaft spring of the land scenarios, J_eff (2 pi 1.7 Hz)^2. Our two-mass
+model has rigid blades; folding their edgewise compliance into the shaft puts the drivetrain
+mode where OpenFAST's land deck has it (1.67-1.82 Hz; J09's 8.676e8 gives 2.2 Hz). The floating
+plant keeps J09's value (docs/plant.md sections 2 and 10)."""
+
+LAND_PLANT = PlantParams(platform="fixed", drivetrain="two-mass", tower_fa=True,
+                         k_shaft=LAND_K_SHAFT)
 """the land-based NREL 5 MW with the flexibility that OpenFAST's land deck has"""
 
 SCENARIOS: dict[str, Scenario] = {
