@@ -16,6 +16,11 @@ SHIPPED = ("chain_r3_paper.toml", "chain_r3_stable.toml", DEFAULT_FOWT_SPEC)
 
 
 def main(argv: list[str]) -> int:
+    if len(argv) > 1 or (argv and argv[0].startswith("-")):
+        # an option taken for the output folder once wrote a tree named '--check'
+        print(f"make_gen: error: {' '.join(argv)}: expected one output folder and no options "
+              "(usage: python -m hosmc.make_gen [DIR]; make check-gen checks)", file=sys.stderr)
+        return 2
     root = Path(argv[0] if argv else "generated_c")
     root.mkdir(parents=True, exist_ok=True)
     ctrls = {name: shipped(name) for name in SHIPPED}

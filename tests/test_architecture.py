@@ -171,3 +171,13 @@ def test_wheel_installs_and_generates_outside_the_checkout(tmp_path: Path) -> No
 def test_libraries_print_nothing_on_import(pkg: str) -> None:
     r = subprocess.run([sys.executable, "-c", f"import {pkg}"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+
+
+def test_make_gen_refuses_an_option_for_its_folder(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "hosmc.make_gen", "--check"], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "expected one output folder" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "--check").exists()
