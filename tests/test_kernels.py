@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import sys
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -424,7 +425,7 @@ def test_accuracy_against_mpmath(name: str) -> None:
     base, _, ns = name.partition(":")
     n = int(ns or 0)
     bits = 32 if base.endswith("f32") else 64
-    x = accuracy_samples(base.replace("root", "sqrt"), 1500, seed=hash(name) % 1000)
+    x = accuracy_samples(base.replace("root", "sqrt"), 1500, seed=zlib.crc32(name.encode()) % 1000)  # fixed, never hash()
     y = getattr(K, base)(x, n) if n else getattr(K, base)(x)
     worst = max(ulp_error(float(yi), reference(base, float(xi), n), bits)
                 for xi, yi in zip(x, y))
