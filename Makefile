@@ -12,7 +12,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run mutate check-numbers clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -68,8 +68,20 @@ test-fuzz: setup
 fuzz: setup
 	$(PY) -m tests.fuzz.run --seconds 60
 
+# The mutation score (tools/mutations.py): each mutation in a scratch copy under $TMPDIR, regenerated
+# where the generator is mutated, its named tests run; at most 2 at once; out/mutate/mutate.md.
+# Fails when a mutation survives (or proves nothing: stale edit, collection error, timeout).
+mutate: setup
+	nice -n 10 $(PY) -m tools.mutate --jobs 2
+
+# The README's expensive figures (bench instructions and ratios to CasADi, SIL speed against the
+# in-process loop) re-run and held to their bands in tests/data/readme_numbers.json; the cheap
+# ones (Table I, seed 1) are tests/test_readme_numbers.py in make test.
+check-numbers: setup
+	nice -n 10 $(PY) -m tools.readme_numbers --check-expensive
+
 lint: setup
-	$(VENV)/bin/ruff check codegen sim_python can_bridge hosts hosmc tests bench
+	$(VENV)/bin/ruff check codegen sim_python can_bridge hosts hosmc tests bench tools
 	$(VENV)/bin/mypy codegen sim_python can_bridge hosts hosmc
 
 sil: setup
