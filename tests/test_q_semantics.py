@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -75,7 +76,7 @@ def test_reference_ops_round_half_up_to_the_exact_value(spec: str) -> None:
     n, steps = 64, 25
     params = ref.default_params()
     state = ref.init_state(n)
-    counts = {"checked": 0, "inexact": 0}
+    counts = {"checked": 0, "inexact": 0, "roots": 0}
     walk = {v.name: rng.uniform(0, 1, n) for v in p.inputs}
     for _ in range(steps):
         ins = {}
@@ -86,6 +87,9 @@ def test_reference_ops_round_half_up_to_the_exact_value(spec: str) -> None:
         flags = np.zeros(n, dtype=np.int64)
         val = ref._run_q(params, state, ins, flags, n)
         for o, d in zip(p.ops, q.op):
+            if o.kind in ("sqrt", "cbrt", "root"):
+                counts["roots"] += _check_root(spec, o, d, val)
+                continue
             if o.kind not in ("add", "sub", "mul", "neg", "abs"):
                 continue
             a = [np.asarray(val[i], dtype=object) for i in o.args]
@@ -109,7 +113,34 @@ def test_reference_ops_round_half_up_to_the_exact_value(spec: str) -> None:
             if d["sh"] > 0:
                 counts["inexact"] += int(np.count_nonzero(S % (1 << d["sh"])))
         _, state = ref.step(params, state, ins)
-    assert counts["checked"] > 1000 and counts["inexact"] > 100, counts
+    assert counts["checked"] > 1000 and counts["inexact"] > 100 and counts["roots"] > 100, counts
+
+
+def _iroot(x: int, n: int) -> int:
+    """floor(x^(1/n)) of an integer x >= 0 (math.isqrt, or bisection on integers)."""
+    if n == 2:
+        return math.isqrt(x)
+    lo, hi = 0, 1 << (x.bit_length() // n + 1)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if mid**n <= x else (lo, mid - 1)
+    return lo
+
+
+def _check_root(spec: str, o: Any, d: dict[str, int], val: list[Any]) -> int:
+    """A root op's raws against floor(y + 1/2), y = (a 2^s)^(1/n): (2y)^n = a 2^(s + n) is an
+    integer when s + n >= 0, so floor(2y) is its integer root and floor(y + 1/2) = (floor(2y) + 1) // 2."""
+    kind, n = o.kind, {"sqrt": 2, "cbrt": 3}.get(o.kind) or o.attr[0]
+    sh = d["s"] + n
+    if sh < 0:
+        return 0  # the argument is truncated first: not one exact rounding
+    args, got = val[o.args[0]], val[o.id]
+    for a, g in zip(np.asarray(args).tolist(), np.asarray(got).tolist()):
+        m = abs(a) if kind == "cbrt" else a
+        y = (_iroot(m << sh, n) + 1) // 2 if m > 0 else 0
+        want = -y if kind == "cbrt" and a < 0 else y
+        assert g == want, f"{spec} op {o.id} ({kind}, s {d['s']}): root of raw {a} is {g}, rounded exactly {want}"
+    return len(np.asarray(got).tolist())
 
 
 def _q_sat_bit(ctrl_name: str, header: str) -> int:

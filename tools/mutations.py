@@ -91,7 +91,7 @@ MUTATIONS: tuple[Mutation, ...] = (
          Edit("codegen/emit_c.py", 'r = f"(int32_t)(({fn}({arg}{extra}) + 1u) >> 1)"',
               'r = f"(int32_t)(({fn}({arg}{extra})) >> 1)"'),
          Edit("codegen/qbounds.py", " + 1) >> 1", ") >> 1", count=2)),
-        (Q_C,), regen=True),
+        (f"{Q_SEM}::test_reference_ops_round_half_up_to_the_exact_value", Q_C), regen=True),
     Mutation(
         "q_sat_bound_off_by_one", "flag", "hosmc_q_sat lets INT32_MAX + 1 through (range check > becomes > +1)",
         (Edit("codegen/runtime/hosmc_q.h", "if (v > (int64_t)INT32_MAX) {", "if (v > (int64_t)INT32_MAX + 1) {"),),
