@@ -158,7 +158,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "alive_wrap_15_python", "alive", "the Python transmitters' alive counter wraps at 15 instead of 16",
         (Edit("can_bridge/codec.py", "self._next[name] = (value + 1) % ALIVE_MOD", "self._next[name] = (value + 1) % (ALIVE_MOD - 1)"),),
-        (f"{CODEC}::test_e2e_checker_verdicts", "tests/test_can_faults.py", "tests/test_can_nodes.py")),
+        ("tests/test_e2e_sender.py",)),
     Mutation(
         "e2e_jump_tolerance", "alive", "the C E2E check accepts one skipped frame more than max_delta",
         (Edit("can_bridge/gen_codec.py", "return (delta > max_delta) ?", "return (delta > max_delta + 1u) ?"),),
