@@ -70,9 +70,10 @@ fuzz: setup
 
 # The mutation score (tools/mutations.py): each mutation in a scratch copy under $TMPDIR, regenerated
 # where the generator is mutated, its named tests run; at most 2 at once; out/mutate/mutate.md.
-# Fails when a mutation survives (or proves nothing: stale edit, collection error, timeout).
+# Fails when a mutation survives (or proves nothing: stale edit, collection error, timeout), or
+# when a named test fails unmutated (--baseline: then a kill would mean nothing).
 mutate: setup
-	nice -n 10 $(PY) -m tools.mutate --jobs 2
+	nice -n 10 $(PY) -m tools.mutate --jobs 2 --baseline
 
 # The README's expensive figures (bench instructions and ratios to CasADi, SIL speed against the
 # in-process loop) re-run and held to their bands in tests/data/readme_numbers.json; the cheap

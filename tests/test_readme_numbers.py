@@ -35,6 +35,15 @@ def test_a_drifted_readme_figure_is_reported() -> None:
     assert any("the README says" in p for p in rn.check_readme(text=drifted))
 
 
+def test_a_drifted_ratio_in_the_prose_is_reported() -> None:
+    text = rn.README.read_text()
+    doc = rn.load()
+    sentence, (nc, nr, ni), (dc, dr, di) = rn.DERIVED[0]
+    quoted = sentence.format(x=doc["table1"]["values"][nc][nr][ni] / doc["table1"]["values"][dc][dr][di])
+    assert quoted in text
+    assert any("should say" in p for p in rn.check_readme(text=text.replace(quoted, quoted + "7")))
+
+
 def test_every_table1_row_and_column_is_covered() -> None:
     doc = rn.load()
     header, *rows = rn.markdown_table(rn.README.read_text(), rn.TABLE1_ANCHOR)

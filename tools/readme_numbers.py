@@ -6,7 +6,8 @@ it and its regression band. Two kinds:
 * ``table1`` (cheap, checked by ``tests/test_readme_numbers.py`` in ``make test``): the README's
   Table I (paper scenario, 600 s, seed 1) for the in-process columns named in :data:`COLUMNS`,
   every row of the table (:data:`ROWS` says which metrics.json value each cell is), from
-  ``hosmc simulate`` (the command in the file);
+  ``hosmc simulate`` (the command in the file), and the ratios of its cells the prose quotes
+  (:data:`DERIVED`: "Rotor-speed std, baseline / generated C: 6.1");
 * ``bench`` and ``sil`` (expensive, ``make check-numbers``): instructions per step of the
   generated C and their ratio to CasADi's (``bench.run``, callgrind), and the SIL lockstep
   loop's speed relative to the in-process loop in the same run (``bench.sil_speed``).
@@ -50,6 +51,16 @@ ROWS: dict[str, tuple[tuple[str, str | None], ...]] = {
     "platform pitch rate std [deg/s]": (("platform_pitch_rate_deg_s", "std"),),
     "blade-pitch travel [deg]": (("blade_pitch_travel_deg", None),),
 }
+#: README sentences quoting ratios of Table I cells: (text with {x}, numerator, denominator),
+#: each cell as (column, row label, index in the cell)
+DERIVED: tuple[tuple[str, tuple[str, str, int], tuple[str, str, int]], ...] = (
+    ("Rotor-speed std, baseline / generated C: {x:.1f}",
+     ("baseline PI", "rotor speed mean / std [rpm]", 1), ("generated C, q", "rotor speed mean / std [rpm]", 1)),
+    ("Platform-pitch std: {x:.2f}x the baseline",
+     ("generated C, q", "platform pitch mean / std [deg]", 1), ("baseline PI", "platform pitch mean / std [deg]", 1)),
+    ("travel: {x:.0f}x the baseline",
+     ("generated C, q", "blade-pitch travel [deg]", 0), ("baseline PI", "blade-pitch travel [deg]", 0)),
+)
 TABLE1_ANCHOR = "Control quality, paper scenario"
 BENCH_ANCHOR = "Generated code on x86"
 #: regression bands (relative): the run is deterministic for a fixed seed, so the bands only
@@ -59,7 +70,12 @@ BENCH_ANCHOR = "Generated code on x86"
 #: are the data file's (kept by --update).
 TABLE1_REL_TOL_DEFAULT = {"mean": 0.005, "std": 0.01, "value": 0.01}
 BENCH_REL_TOL_DEFAULT = 0.05  # callgrind counts: compiler updates move them a little
-SIL_BAND_DEFAULT = (0.2, 1.2)  # SIL lockstep speed / in-process speed, same run (shared machine)
+#: a README bench quote may differ from the measured count by this much (relative): callgrind's
+#: count moves by a fraction of an instruction per step between builds (1029.47 quoted 1030)
+BENCH_QUOTE_SLACK = 0.001
+#: SIL lockstep speed / in-process speed in the same run: its band is half to twice the value
+#: --update-expensive measured (the machine is shared; a 2x slowdown of the SIL path fails)
+SIL_BAND_FACTOR = 2.0
 
 
 def table1_command(out: Path) -> list[str]:
@@ -100,11 +116,12 @@ def markdown_table(text: str, anchor: str) -> list[list[str]]:
     return rows
 
 
-def quotes(value: float, quoted: str) -> bool:
-    """``quoted`` (as printed, thousands separators allowed) is ``value`` rounded to its digits."""
+def quotes(value: float, quoted: str, slack: float = 0.0) -> bool:
+    """``quoted`` (as printed, thousands separators allowed) is ``value`` rounded to its digits,
+    give or take ``slack`` (relative)."""
     q = quoted.replace(",", "").rstrip("x")
     decimals = len(q.split(".")[1]) if "." in q else 0
-    return abs(float(q) - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
+    return abs(float(q) - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9) + slack * abs(value)
 
 
 def metric(m: dict[str, Any], key: str, stat: str | None) -> float:
@@ -140,6 +157,15 @@ def check_readme(doc: dict[str, Any] | None = None, text: str | None = None) -> 
             for c, v in zip(cells, want):
                 if not quotes(v, c):
                     problems.append(f"Table I {col!r} {label!r}: the README says {c}, the data file {v:.6g}")
+    for sentence, (nc, nr, ni), (dc, dr, di) in DERIVED:
+        try:
+            x = values[nc][nr][ni] / values[dc][dr][di]
+        except (KeyError, IndexError):
+            problems.append(f"{sentence!r}: a cell it divides is not in the data file (DERIVED)")
+            continue
+        want = sentence.format(x=x)
+        if not re.search(re.escape(" ".join(want.split())) + r"(?!\d|\.\d)", " ".join(text.split())):
+            problems.append(f"the README should say {want!r} (Table I's figures; DERIVED)")
     bench = doc.get("bench")
     if bench:
         t = markdown_table(text, BENCH_ANCHOR)
@@ -151,7 +177,7 @@ def check_readme(doc: dict[str, Any] | None = None, text: str | None = None) -> 
                 continue
             v = bench["values"][fmt]
             for col, key in (("instructions / step", "instr_per_step"), ("vs CasADi", "ratio_to_casadi")):
-                if col in h and not quotes(v[key], row[h.index(col)]):
+                if col in h and not quotes(v[key], row[h.index(col)], BENCH_QUOTE_SLACK):
                     problems.append(f"bench {fmt} {col}: the README says {row[h.index(col)]}, the data file {v[key]:.4g}")
         if f"{bench['casadi_instr_per_step']:.0f} instructions per step" not in text:
             problems.append(f"the README does not quote CasADi's {bench['casadi_instr_per_step']:.0f} instructions per step")
@@ -199,7 +225,7 @@ def run_bench(out: Path, rel_tol: float = BENCH_REL_TOL_DEFAULT) -> dict[str, An
                                        "ratio_to_casadi": row["ratio_to_casadi"]} for row in chain}}
 
 
-def run_sil(band: tuple[float, float] | list[float] = SIL_BAND_DEFAULT) -> dict[str, Any]:
+def run_sil() -> dict[str, Any]:
     r = subprocess.run([sys.executable, "-m", "bench.sil_speed", "--duration", "60", "--repeat", "3"], cwd=ROOT,
                        capture_output=True, text=True)
     if r.returncode != 0:
@@ -207,8 +233,9 @@ def run_sil(band: tuple[float, float] | list[float] = SIL_BAND_DEFAULT) -> dict[
     m = re.search(r"\| SIL lockstep, virtual bus \| ([\d.]+) \| ([\d.]+) \|", r.stdout)
     if not m:
         raise RuntimeError(f"bench.sil_speed printed no SIL row:\n{r.stdout}")
+    r_ = float(m.group(2))
     return {"command": "python -m bench.sil_speed --duration 60 --repeat 3 (make bench-sil)",
-            "band": list(band), "ratio_to_in_process": float(m.group(2))}
+            "band": [round(r_ / SIL_BAND_FACTOR, 3), round(r_ * SIL_BAND_FACTOR, 3)], "ratio_to_in_process": r_}
 
 
 def check_expensive(doc: dict[str, Any]) -> list[str]:
@@ -256,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.update_expensive:
         with tempfile.TemporaryDirectory() as tmp:
             doc["bench"] = run_bench(Path(tmp) / "bench", doc.get("bench", {}).get("rel_tol", BENCH_REL_TOL_DEFAULT))
-        doc["sil"] = run_sil(doc.get("sil", {}).get("band", SIL_BAND_DEFAULT))
+        doc["sil"] = run_sil()
     if a.update or a.update_expensive:
         save(doc)
         print(f"readme_numbers: wrote {DATA.relative_to(ROOT)}")
