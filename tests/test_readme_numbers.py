@@ -12,11 +12,13 @@ to theirs by ``make check-numbers``.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
 
-from tools import readme_numbers as rn
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tools/ is not installed: the checkout's
+from tools import readme_numbers as rn  # noqa: E402
 
 
 def test_the_readme_quotes_the_data_file() -> None:
