@@ -99,7 +99,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "literal_round_floor", "rounding", "the one rounding rule for literals, inputs and CAN signals: half up -> floor",
         (Edit("codegen/rounding.py", "            return f + (t - f >= 0.5)  #", "            return f  #"),),
-        ("tests/test_rounding.py",)),
+        ("tests/test_rounding.py",), regen=True),
     # ---- kernels: iteration counts, rounding --------------------------------------------------
     Mutation(
         "sqrt_f64_three_heron_steps", "kernel", "sqrt_f64 with 3 Heron steps instead of 4 (C and both twins)",
