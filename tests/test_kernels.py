@@ -378,8 +378,10 @@ def test_hypothesis_integer(gcc_lib: CLib, x: int, n: int, xq: int, fx: int, fy:
 # --------------------------------------------------------------------------------------------
 # Accuracy against mpmath (documented bounds, see docs/kernels.md).
 
-ULP_BOUND = {"sqrt": 1.0, "cbrt": 1.0, "exp": 1.0, "root": 1.5}
-EXP_Q_BOUND = {30: 1.0, 26: 0.53, 16: 0.501}  # LSB, measured max 0.94 / 0.526 / 0.5
+# the bounds docs/kernels.md states, per kernel (sqrt_f32 is correctly rounded)
+ULP_BOUND = {"sqrt_f32": 0.5, "sqrt_f64": 0.750, "cbrt_f32": 0.873, "cbrt_f64": 0.667,
+             "exp_f32": 0.938, "exp_f64": 0.933, "root_f32": 1.02, "root_f64": 1.02}
+EXP_Q_BOUND = {30: 0.94, 26: 0.526, 16: 0.5}  # LSB
 
 
 def ulp_error(y: float, exact: Any, bits: int) -> float:
@@ -429,7 +431,7 @@ def test_accuracy_against_mpmath(name: str) -> None:
     y = getattr(K, base)(x, n) if n else getattr(K, base)(x)
     worst = max(ulp_error(float(yi), reference(base, float(xi), n), bits)
                 for xi, yi in zip(x, y))
-    assert worst <= ULP_BOUND[base.split("_")[0]], (name, worst)
+    assert worst <= ULP_BOUND[base], (name, worst)
 
 
 @pytest.mark.parametrize("fy", [30, 26, 16])
