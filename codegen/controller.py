@@ -19,10 +19,11 @@ from typing import Any
 from .emit_c import FormatEmitter, render
 from .formats import QLayout, q_layout
 from .fowt import fowt_program
-from .ir import Program
+from .ir import Program, check_raw_inputs, prune
 from .lower import chain_program
 from .records import FORMATS, fields
 from .reference import Reference
+from .region3 import region3_program
 from .spec import IoSignal, Spec, load, shipped_spec
 
 #: how often each spec (by source name) was parsed and lowered in this process (tests count)
@@ -100,7 +101,8 @@ def build(spec: Spec) -> Controller:
     key = (spec.source, spec.sha256())
     if key not in _BY_SPEC:
         BUILDS[spec.source] += 1
-        prog = fowt_program(spec) if spec.fowt is not None else chain_program(spec)
+        prog = prune({"fowt": fowt_program, "region3": region3_program, "chain": chain_program}[spec.kind](spec))
+        check_raw_inputs(prog)
         _BY_SPEC[key] = Controller(spec, prog, q_layout(prog))
     return _BY_SPEC[key]
 

@@ -180,15 +180,51 @@ class FormatEmitter:
         if k == "root":
             return [f"const {T} {t} = hosmc_rt_root_{K}({a[0]}, {o.attr[0]}u);"]
         if k == "clamp":
+            if not o.attr[0]:
+                return [f"const {T} {t} = ({a[0]} < {a[1]}) ? {a[1]} : (({a[0]} > {a[2]}) ? {a[2]} : {a[0]});"]
             f = self.flag_macro(o.attr[0])
             return [f"{T} {t};",
                     f"if ({a[0]} < {a[1]}) {{ {t} = {a[1]}; flags |= {f}; }}",
                     f"else if ({a[0]} > {a[2]}) {{ {t} = {a[2]}; flags |= {f}; }}",
                     f"else {{ {t} = {a[0]}; }}"]
+        if k == "mulclamp":
+            return [f"const {T} {t}_p = {a[0]} * {a[1]};",
+                    f"const {T} {t} = ({t}_p < {a[2]}) ? {a[2]} : (({t}_p > {a[3]}) ? {a[3]} : {t}_p);"]
+        if k == "div":
+            return [f"const {T} {t} = {a[0]} / {a[1]};"]
+        if k == "ratio":
+            one = c_float(1.0, K)
+            return [f"{T} {t} = {z};",
+                    f"if ({a[1]} != {z}) {{",
+                    f"    {t} = {a[0]} / {a[1]};",
+                    f"    if (!({t} > {z})) {{ {t} = {z}; }} else if ({t} > {one}) {{ {t} = {one}; }}",
+                    "}"]
+        if k == "interp":
+            import mpmath
+
+            n = len(o.args) - 1
+            x0 = c_float(float_literal(o.attr[0], K), K)
+            inv = c_float(float_literal(1 / mpmath.mpf(o.attr[1]), K), K)
+            last = c_float(float(n - 1), K)
+            return [f"{T} {t}_f = ({a[0]} - {x0}) * {inv};",
+                    f"if (!({t}_f > {z})) {{ {t}_f = {z}; }} else if ({t}_f > {last}) {{ {t}_f = {last}; }}",
+                    f"int32_t {t}_i = (int32_t){t}_f;",
+                    f"if ({t}_i > {n - 2}) {{ {t}_i = {n - 2}; }}",
+                    f"const {T} {t}_t = {t}_f - ({T}){t}_i;",
+                    f"const {T} {t}_tab[{n}] = {{{', '.join(a[1:])}}};",
+                    f"const {T} {t} = {t}_tab[{t}_i] + {t}_t * ({t}_tab[{t}_i + 1] - {t}_tab[{t}_i]);"]
         if k == "gt":
             return [f"const bool {t} = {a[0]} > {a[1]};"]
         if k == "or":
             return [f"const bool {t} = {a[0]} || {a[1]};"]
+        if k == "and":
+            return [f"const bool {t} = {a[0]} && {a[1]};"]
+        if k == "not":
+            return [f"const bool {t} = !{a[0]};"]
+        if k == "inrange":
+            return [f"const bool {t} = ({a[0]} >= {a[1]}) && ({a[0]} <= {a[2]});"]
+        if k == "setflag":
+            return [f"if ({a[0]}) {{ flags |= {self.flag_macro(o.attr[0])}; }}"]
         if k == "select":
             return [f"const {T} {t} = {a[0]} ? {a[1]} : {a[2]};"]
         if k == "acc_add":  # Kahan step into the accumulator, then the projection clamp
@@ -213,15 +249,10 @@ class FormatEmitter:
         return f"i_{v.name}"
 
     def q_input_guards(self) -> list[str]:
-        """Each input clamped to its declared raw range (what the range analysis assumed)."""
+        """The raw inputs as received: the op list checks each one (inrange, clamp) before use."""
         if self.q is None:
             return []
-        out = []
-        for v in self.p.inputs:
-            lo, hi = self.q.input_raw[v.name]
-            out.append(f"const int32_t {self._q_in(v)} = hosmc_q_clamp(in->{v.name}, {_int_lit(lo)}, "
-                       f"{_int_lit(hi)}, HOSMC_Q_FLAG_SAT, &flags);")
-        return out
+        return [f"const int32_t {self._q_in(v)} = in->{v.name};" for v in self.p.inputs]
 
     def _narrow(self, expr: str, wide: bool, n: Any) -> str:
         """int32 expression of hosmc_q_rescale(expr, n.sh) (range check only if n.sat)."""
@@ -307,13 +338,54 @@ class FormatEmitter:
         if k == "clamp":
             lo = self._bound(a[1], b["L"])
             hi = self._bound(a[2], b["H"])
+            if not o.attr[0]:
+                return [f"{I} {t}_lo = {lo};", f"{I} {t}_hi = {hi};",
+                        f"{I} {t} = ({a[0]} < {t}_lo) ? {t}_lo : (({a[0]} > {t}_hi) ? {t}_hi : {a[0]});"]
             return [f"{I} {t} = hosmc_q_clamp({a[0]}, {lo}, {hi}, {self.flag_macro(o.attr[0])}, &flags);"]
+        if k == "mulclamp":
+            lo, _ = _shift_c(f"(int64_t){a[2]}", (0, 0), d["slo"], True)
+            hi, _ = _shift_c(f"(int64_t){a[3]}", (0, 0), d["shi"], True)
+            pr = f"{t}_p"
+            return [f"int64_t {pr} = (int64_t){a[0]} * {a[1]};",
+                    f"if ({pr} < {lo}) {{ {pr} = {lo}; }} else if ({pr} > {hi}) {{ {pr} = {hi}; }}",
+                    f"{I} {t} = {self._narrow(pr, True, b['n'])};"]
+        if k == "div":
+            s_ = d["s"]
+            num = f"(int64_t){a[0]} * ((int64_t)1 << {s_})" if s_ > 0 else f"(int64_t){a[0]}"
+            den = f"(int64_t){a[1]} * ((int64_t)1 << {-s_})" if s_ < 0 else f"(int64_t){a[1]}"
+            return [f"{I} {t} = hosmc_q_div({num}, {den}, &flags);"]
+        if k == "ratio":
+            return [f"{I} {t} = hosmc_q_ratio({a[0]}, {a[1]}, {d['sa']}, {d['sb']});"]
+        if k == "interp":
+            n, kk, kq = d["n"], d["kk"], d["k"]
+            maxd = (n - 1) << kq
+            out = [f"int64_t {t}_d = (int64_t){a[0]} - {d['x0']};",
+                   f"if ({t}_d < 0) {{ {t}_d = 0; }} else if ({t}_d > {maxd}) {{ {t}_d = {maxd}; }}",
+                   f"int32_t {t}_i = (int32_t)({t}_d >> {kq});",
+                   f"if ({t}_i > {n - 2}) {{ {t}_i = {n - 2}; }}",
+                   f"const int64_t {t}_t = ({t}_d - ((int64_t){t}_i << {kq})){f' >> {kq - kk}' if kq > kk else ''};",
+                   f"const int32_t {t}_tab[{n}] = {{{', '.join(a[1:])}}};",
+                   f"{I} {t} = {t}_tab[{t}_i] + (int32_t)(((int64_t)({t}_tab[{t}_i + 1] - (int64_t){t}_tab[{t}_i]) * {t}_t "
+                   f"+ ((int64_t)1 << {kk - 1})) >> {kk});"]
+            return out
         if k == "gt":
             ea, wa = _shift_c(a[0], A[0], d["sa"], False)
             eb, wb = _shift_c(a[1], A[1], d["sb"], False)
             return [f"const bool {t} = {ea} > {eb};"]
         if k == "or":
             return [f"const bool {t} = {a[0]} || {a[1]};"]
+        if k == "and":
+            return [f"const bool {t} = {a[0]} && {a[1]};"]
+        if k == "not":
+            return [f"const bool {t} = !{a[0]};"]
+        if k == "inrange":  # the raw input is any int32: every comparison in int64
+            x1, _ = _shift_c(f"(int64_t){a[0]}", (0, 0), d["sa"], True)
+            lo, _ = _shift_c(f"(int64_t){a[1]}", (0, 0), d["sl"], True)
+            x2, _ = _shift_c(f"(int64_t){a[0]}", (0, 0), d["sa2"], True)
+            hi, _ = _shift_c(f"(int64_t){a[2]}", (0, 0), d["sh"], True)
+            return [f"const bool {t} = ({x1} >= {lo}) && ({x2} <= {hi});"]
+        if k == "setflag":
+            return [f"if ({a[0]}) {{ flags |= {self.flag_macro(o.attr[0])}; }}"]
         if k == "select":
             return [f"{I} {t} = {a[0]} ? {self._narrow(a[1], False, b['na'])} : {self._narrow(a[2], False, b['nb'])};"]
         if k == "acc_read":
@@ -389,6 +461,12 @@ class FormatEmitter:
         out = []
         for name, i in self.p.updates:
             o = self.p.ops[i]
+            sh = self.q.update_shift.get(name, 0) if self.q is not None else 0
+            if sh:  # the update's format differs from the state's: rescale (checked where it can exceed)
+                from .qbounds import rescale as q_rescale
+
+                out.append(f"s->{name} = {self._narrow(self.ref(i), False, q_rescale(self._qiv(i), sh))};")
+                continue
             out.append(f"s->{name} = {self.ref(i)};")
             if o.kind == "acc_add" and self.q is None:
                 out.append(f"s->{companion(name)} = t{i}_c;")

@@ -100,6 +100,56 @@ def root(a: A, n: int, s: int) -> A:
     return np.where(pos, r, 0)
 
 
+def div(a: A, b: A, s: int, flags: A) -> A:
+    """hosmc_q_div(a 2^s, b) for s >= 0, hosmc_q_div(a, b 2^-s) for s < 0: round(num / den) half
+    up, saturated to int32 (flagged); den = 0 saturates by the sign of num (0 / 0 = 0)."""
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    num = a * (1 << s) if s >= 0 else a
+    den = b if s >= 0 else b * (1 << -s)
+    zero = den == 0
+    neg = (num < 0) != (den < 0)
+    n = np.abs(num)
+    d = np.where(zero, 1, np.abs(den))
+    q = n // d
+    rem = n - q * d
+    up = np.where(neg, rem > d - rem, rem >= d - rem)
+    q = q + up
+    v = np.where(neg, -q, q)
+    v = np.where(zero, np.where(num > 0, I32_MAX + 1, np.where(num < 0, I32_MIN - 1, 0)), v)
+    return sat(v, flags)
+
+
+def ratio(a: A, b: A, sa: int, sb: int) -> A:
+    """hosmc_q_ratio: a / b clamped to [0, 1] in Q1.30 (0 where a = 0, b = 0 or the signs
+    differ), |a| 2^sa and |b| 2^sb aligned, normalised below 2^32, then (A 2^31 / B + 1) / 2."""
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    zero = (a == 0) | (b == 0) | ((a < 0) != (b < 0))
+    big_a = np.abs(a) << sa
+    big_b = np.abs(b) << sb
+    one = big_a >= big_b
+    for _ in range(31):
+        m = big_b >= (1 << 32)
+        big_a = np.where(m, big_a >> 1, big_a)
+        big_b = np.where(m, big_b >> 1, big_b)
+    q = ((np.where(one | zero, 0, big_a) << 31) // np.where(big_b == 0, 1, big_b) + 1) >> 1
+    return np.where(zero, 0, np.where(one, 1 << 30, q)).astype(np.int64)
+
+
+def interp(x: A, table: list[A], x0: int, k: int, kk: int) -> A:
+    """Linear interpolation on the raw grid x0 + j 2^k (j < n), clamped at both ends; the
+    fraction keeps kk <= 30 bits; the result lies between two table entries (no saturation)."""
+    n = len(table)
+    d = np.clip(np.asarray(x, dtype=np.int64) - x0, 0, (n - 1) << k)
+    i = np.minimum(d >> k, n - 2)
+    t = (d - (i << k)) >> (k - kk)
+    tab = np.stack([np.broadcast_to(np.asarray(t_, dtype=np.int64), d.shape) for t_ in table])
+    lo = np.take_along_axis(tab, i[None, :], axis=0)[0]
+    hi = np.take_along_axis(tab, (i + 1)[None, :], axis=0)[0]
+    return lo + (((hi - lo) * t + (1 << (kk - 1))) >> kk)
+
+
 def clamp(a: A, lo: A, hi: A, bit: int, flags: A) -> A:
     below, above = a < lo, a > hi
     flags |= np.where(below | above, bit, 0)

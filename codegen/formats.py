@@ -54,6 +54,7 @@ class QLayout:
     param_raw: dict[str, int]
     bounds: list[dict[str, Any]] = field(default_factory=list)  # codegen.qbounds, per op
     input_raw: dict[str, tuple[int, int]] = field(default_factory=dict)  # declared raw input ranges
+    update_shift: dict[str, int] = field(default_factory=dict)  # state <- op: op format - state format
 
 
 def _align(fa: int, fb: int) -> tuple[int, int, int]:
@@ -101,6 +102,9 @@ def q_layout(p: Program) -> QLayout:
             d["shi"] = a[2] - fy
         elif k == "gt":
             _, d["sa"], d["sb"] = _align(a[0], a[1])
+        elif k == "inrange":
+            _, d["sa"], d["sl"] = _align(a[0], a[1])
+            _, d["sa2"], d["sh"] = _align(a[0], a[2])
         elif k == "select":
             d["sa"] = a[1] - fy
             d["sb"] = a[2] - fy
@@ -110,7 +114,34 @@ def q_layout(p: Program) -> QLayout:
             fa = acc_frac[o.attr[0]]
             d["sh"] = a[0] + a[1] - fa  # g * h straight into the accumulator's format
             d["slim"] = a[2] - fa
-        elif k in ("input", "param", "state", "or"):
+        elif k == "mulclamp":  # the bounds aligned to the product's format a0 + a1, then one rounding
+            fp = a[0] + a[1]
+            d["slo"], d["shi"] = a[2] - fp, a[3] - fp
+            d["sh"] = fp - fy
+            if d["slo"] < -31 or d["shi"] < -31:
+                raise ValueError(f"op {o.id} (mulclamp): bound formats too far from the product's")
+        elif k == "div":
+            d["s"] = fy - a[0] + a[1]  # y = round(a 2^s / b), s in [-DIV_SHIFT, DIV_SHIFT]
+        elif k == "ratio":  # |a| and |b| aligned to one format (left shifts), then divided
+            F = min(max(a[0], a[1]), min(a[0], a[1]) + 31)
+            d["sa"], d["sb"] = F - a[0], F - a[1]
+            if d["sa"] < 0 or d["sb"] < 0:
+                raise ValueError(f"op {o.id} (ratio): operand formats too far apart")
+        elif k == "interp":
+            x0, step = mpmath.mpf(o.attr[0]), mpmath.mpf(o.attr[1])
+            e = int(mpmath.floor(mpmath.log(step, 2) + mpmath.mpf("0.5")))
+            if mpmath.mpf(2) ** e != step:
+                raise ValueError(f"op {o.id} (interp): the grid step {o.attr[1]} is not a power of two")
+            x0r = x0 * mpmath.mpf(2) ** a[0]
+            if x0r != mpmath.floor(x0r):
+                raise ValueError(f"op {o.id} (interp): the grid origin is not a multiple of the input's LSB")
+            d["x0"] = int(x0r)
+            d["k"] = e + a[0]  # raw grid step = 2^k
+            if d["k"] < 1:
+                raise ValueError(f"op {o.id} (interp): the grid step is below two LSB of the input")
+            d["kk"] = min(d["k"], 30)  # the fraction t is used with kk bits
+            d["n"] = len(o.args) - 1
+        elif k in ("input", "param", "state", "or", "and", "not", "setflag"):
             pass
         else:
             raise ValueError(f"no Q layout for {k}")
@@ -118,4 +149,6 @@ def q_layout(p: Program) -> QLayout:
     del var
     input_raw = {v.name: (q_literal(v.lo, pl.var_frac[v.name]), q_literal(v.hi, pl.var_frac[v.name]))
                  for v in p.inputs}
-    return QLayout(pl, ops, acc_frac, param_raw, analyse(p, pl, ops, acc_frac, q_literal), input_raw)
+    wide = {v.name for v in p.states if v.wide}
+    upd = {n: f[i] - pl.var_frac[n] for n, i in p.updates if n not in wide}
+    return QLayout(pl, ops, acc_frac, param_raw, analyse(p, pl, ops, acc_frac, q_literal, upd), input_raw, upd)

@@ -23,7 +23,7 @@ import sympy as sp
 
 from .derive import SignedPow, derive
 from .ir import Builder, Program
-from .lower import ExprLowering, chain_law, io_input, spec_param
+from .lower import ExprLowering, chain_law, checked_inputs, spec_param
 from .spec import Spec
 
 
@@ -46,7 +46,7 @@ def fowt_program(spec: Spec) -> Program:
     b = Builder(c.name)
     # the inputs as the spec's I/O contract declares them (their Q formats are the CAN signals'
     # scaling, so the raw integers on the bus are exactly what the fixed-point controller consumes)
-    w_r, w_y, beta_m = (io_input(b, s) for s in spec.io.inputs)
+    w_r, w_y, beta_m = checked_inputs(b, spec)
 
     def prm(name: str, value: object, desc: str, unit: str = "-", lo: float | None = None, hi: float | None = None) -> int:
         v = float(mpmath.mpf(value))  # type: ignore[arg-type]

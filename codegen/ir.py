@@ -11,8 +11,19 @@ Primitive kinds (args are op ids; attributes in `attr`):
   sgn                      three-way sign, sgn(0) = 0
   sqrt                     x >= 0;  cbrt: signed cube root;  root(n): x >= 0
   exp                      exponential (Gaussian basis: x <= 0)
-  clamp(lo, hi, flag)      saturation with a flag bit when active
-  gt(a, b), or(a, b) / select(c,a,b)  comparison and logic (booleans) and choice
+  clamp(lo, hi, flag)      saturation with a flag bit when active (flag "": none, a bound that
+                           holds by construction and only absorbs rounding)
+  mulclamp(a, b, lo, hi)   a b clamped to [lo, hi] (no flag): fixed point clamps the exact int64
+                           product, so the result takes the format of [lo, hi], not of a b
+  div(a, b)                a / b; the range analysis requires b's interval to exclude zero
+  ratio(a, b)              a / b clamped to [0, 1] (0 where b = 0, a / b <= 0 or NaN): the
+                           position of a root in a bracket, b may come arbitrarily close to 0
+  interp(x, t_0..t_n-1)    linear interpolation of the table t on the uniform grid x0 + j step
+                           (attr: x0, step = 2^k), clamped at both ends: fixed point indexes it
+                           with a shift
+  gt(a, b), or(a, b), and(a, b), not(a) / select(c,a,b)  comparison and logic (booleans), choice
+  inrange(x, lo, hi)       lo <= x <= hi (false for NaN): the input check
+  setflag(c, flag)         sets the flag bit where c holds (a statement, kept by prune)
   acc_read(state)          read a wide accumulator (Q: int64; float: Kahan pair)
   acc_add(state, g, h, lim, flag)  the accumulator's next value state + g h, clamped to +-lim
 """
@@ -59,6 +70,7 @@ class Program:
     updates: list[tuple[str, int]] = field(default_factory=list)  # state <- op (acc_add for wide)
     ops: list[Op] = field(default_factory=list)
     flags: list[tuple[str, str]] = field(default_factory=list)  # (NAME, description) bit i
+    effects: list[int] = field(default_factory=list)  # setflag ops (statements every step runs)
 
     def flag_bit(self, name: str) -> int:
         return [f[0] for f in self.flags].index(name)
@@ -90,8 +102,9 @@ class Builder:
             self.p.params.append(Var(name, lo, hi, unit, desc, default=mpmath.mpf(value)))
         return self.op("param", attr=(name,))
 
-    def state(self, name: str, init: float, lo: float, hi: float, unit: str, desc: str, wide: bool = False) -> int:
-        self.p.states.append(Var(name, lo, hi, unit, desc, default=init, wide=wide))
+    def state(self, name: str, init: float, lo: float, hi: float, unit: str, desc: str, wide: bool = False,
+              frac: int | None = None) -> int:
+        self.p.states.append(Var(name, lo, hi, unit, desc, default=init, wide=wide, frac=frac))
         return self.op("acc_read" if wide else "state", attr=(name,))
 
     def const(self, value: Any) -> int:
@@ -137,11 +150,44 @@ class Builder:
     def clamp(self, a: int, lo: int, hi: int, flag: str) -> int:
         return self.op("clamp", a, lo, hi, attr=(flag,))
 
+    def mulclamp(self, a: int, b: int, lo: int, hi: int) -> int:
+        return self.op("mulclamp", a, b, lo, hi)
+
+    def div(self, a: int, b: int) -> int:
+        return self.op("div", a, b)
+
+    def ratio(self, a: int, b: int) -> int:
+        return self.op("ratio", a, b)
+
+    def interp(self, x: int, table: list[int], x0: Any, step: Any) -> int:
+        """Linear interpolation of the table (parameter ops) on x0 + j step (step = 2^k)."""
+        return self.op("interp", x, *table, attr=(mpmath.nstr(mpmath.mpf(x0), 60), mpmath.nstr(mpmath.mpf(step), 60)))
+
     def gt(self, a: int, b: int) -> int:
         return self.op("gt", a, b)
 
     def or_(self, a: int, b: int) -> int:
         return self.op("or", a, b)
+
+    def inrange(self, x: int, lo: int, hi: int) -> int:
+        return self.op("inrange", x, lo, hi)
+
+    def setflag(self, cond: int, flag: str) -> None:
+        i = self.op("setflag", cond, attr=(flag,))
+        if i not in self.p.effects:
+            self.p.effects.append(i)
+
+    def and_(self, a: int, b: int) -> int:
+        return self.op("and", a, b)
+
+    def not_(self, a: int) -> int:
+        return self.op("not", a)
+
+    def max_(self, a: int, b: int) -> int:
+        return self.select(self.gt(a, b), a, b)
+
+    def min_(self, a: int, b: int) -> int:
+        return self.select(self.gt(b, a), a, b)
 
     def select(self, c: int, a: int, b: int) -> int:
         return self.op("select", c, a, b)
@@ -202,3 +248,38 @@ class Builder:
 
     def update(self, state: str, a: int) -> None:
         self.p.updates.append((state, a))
+
+
+def prune(p: Program) -> Program:
+    """The program without the ops no output and no state update reaches (e.g. the bracket
+    updates after the last unrolled iteration), ids renumbered in order; unchanged when
+    every op is live."""
+    live = set()
+    stack = [i for _, i in p.outputs] + [i for _, i in p.updates] + list(p.effects)
+    while stack:
+        i = stack.pop()
+        if i in live:
+            continue
+        live.add(i)
+        stack.extend(p.ops[i].args)
+    if len(live) == len(p.ops):
+        return p
+    new_id: dict[int, int] = {}
+    ops: list[Op] = []
+    for o in p.ops:
+        if o.id in live:
+            new_id[o.id] = len(ops)
+            ops.append(Op(len(ops), o.kind, tuple(new_id[a] for a in o.args), o.attr))
+    q = Program(p.name, p.inputs, p.params, p.states, [(v, new_id[i]) for v, i in p.outputs],
+                [(n, new_id[i]) for n, i in p.updates], ops, p.flags, [new_id[i] for i in p.effects])
+    return q
+
+
+def check_raw_inputs(p: Program) -> None:
+    """Every input op is read only by its check (inrange) and its clamp: the analyses bound an
+    input by its declared range, which holds for the clamped value, not for the raw sample."""
+    for o in p.ops:
+        for j, a in enumerate(o.args):
+            if p.ops[a].kind == "input" and not (o.kind == "inrange" or (o.kind == "clamp" and j == 0)):
+                raise ValueError(f"{p.name}: op {o.id} ({o.kind}) reads the raw input "
+                                 f"{p.ops[a].attr[0]}: use codegen.lower.checked_inputs")

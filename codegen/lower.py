@@ -126,8 +126,48 @@ def spec_param(b: Builder, spec: Spec, name: str, key: str, value: Any = None, i
 
 
 def io_input(b: Builder, s: IoSignal) -> int:
-    """A controller input as the I/O contract declares it (range, unit, Q fraction, doc)."""
+    """A controller input as the I/O contract declares it (range, unit, Q fraction, doc): the
+    raw value as received. Lowerings take :func:`checked_inputs` instead."""
     return b.input(s.name, s.min, s.max, s.unit, s.description, frac=s.frac)
+
+
+def checked_inputs(b: Builder, spec: Spec) -> list[int]:
+    """Every input as the law may use it (issue 12): a sample that is not finite or lies beyond
+    [min - margin, max + margin] is invalid (flag IN_BAD) and replaced by the last valid sample
+    of that input, held in the state (`<name>_last`; before the first valid sample the row's
+    `hold`); a valid sample is clamped to [min, max] (flag IN_CLAMP when it had to). After
+    `io.fault_after` consecutive samples with an invalid input the fault flag IN_FAULT is
+    raised (and stays while they continue): the hosts act on it. So a bad value never reaches
+    a filter, the differentiator or the adaptation, in any format."""
+    io = spec.io
+    b.flag("IN_BAD", "an input was not finite or beyond its declared range by more than its margin: the last "
+           "valid sample was used")
+    b.flag("IN_CLAMP", "a valid input outside its declared range (within the margin) was clamped to it")
+    b.flag("IN_FAULT", "io.fault_after consecutive samples had an invalid input (the host should hold, then go safe)")
+    used, bad = [], None
+    for s in io.inputs:
+        x = io_input(b, s)
+        m = io.margin(s)
+        ok = b.inrange(x, b.const(s.min - m), b.const(s.max + m))
+        lo, hi = b.const(s.min), b.const(s.max)
+        last = b.state(f"{s.name}_last", io.hold(s), s.min, s.max, s.unit,
+                       f"last valid sample of {s.name} (the value used when a sample is invalid)")
+        xc = b.clamp(x, lo, hi, "")
+        b.setflag(b.and_(ok, b.not_(b.inrange(x, lo, hi))), "IN_CLAMP")
+        v = b.select(ok, xc, last)
+        b.update(f"{s.name}_last", v)
+        used.append(v)
+        nb = b.not_(ok)
+        bad = nb if bad is None else b.or_(bad, nb)
+    assert bad is not None
+    b.setflag(bad, "IN_BAD")
+    n = io.fault_after
+    count = b.state("bad_count", 0.0, 0.0, float(n), "samples", "consecutive samples with an invalid input (saturates)")
+    cnt1 = b.add(count, b.const(1))
+    nxt = b.select(bad, b.select(b.gt(cnt1, b.const(n)), b.const(n), cnt1), b.const(0))
+    b.update("bad_count", nxt)
+    b.setflag(b.not_(b.gt(b.const(n), nxt)), "IN_FAULT")
+    return used
 
 
 def gain_param_range(val: mpmath.mpf) -> tuple[float, float]:
@@ -137,7 +177,7 @@ def gain_param_range(val: mpmath.mpf) -> tuple[float, float]:
 
 
 def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: int | None = None,
-              build_updates: bool = True) -> dict[str, Any]:
+              build_updates: bool = True, u0: int | None = None) -> dict[str, Any]:
     """u = u0 - w^T h(sigma), u0 = -l_r sgn(sw), w <- w + Ts eta dV0/dsigma_r h (clamped).
 
     adapt: a boolean op; where false the weights stay frozen (anti-windup). With
@@ -147,7 +187,8 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
     low = ExprLowering(b, dict(zip(d.sigma, sigma)), gains, gain_param_range)
     sw = low(d.switching_argument)
     lr = low.param(d.gains[-1])
-    u0 = b.neg(b.mul(b.sgn(sw), lr))
+    if u0 is None:  # the paper's explicit relay (the implicit law comes in from codegen.implicit)
+        u0 = b.neg(b.mul(b.sgn(sw), lr))
     # Gaussian basis, paper eq. (6): h_j = exp(-|sigma - c_j|^2 / (2 r_j^2)) / (sqrt(2 pi) r_j)
     h = []
     for j, (cen, rj) in enumerate(zip(rb.centers, rb.widths), 1):
@@ -209,12 +250,26 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
 
 def chain_program(spec: Spec) -> Program:
     """The bare chain controller: inputs sigma_1..sigma_r, outputs u, u0, uNN, psi_r, sw."""
+    from .implicit import ChainLawOps
+
     d = derive(spec.order)
-    b = Builder(spec.controller.name)
-    sig = [io_input(b, s) for s in spec.io.inputs]
-    r = chain_law(b, d, spec, sig)
+    c = spec.controller
+    b = Builder(c.name)
+    sig = checked_inputs(b, spec)
+    u0 = None
+    if c.scheme == "implicit":
+        u0 = ChainLawOps(b, d, c.gains, "implicit", c.step(), c.solver_iterations)(sig)
+    if not spec.rbfnn.enabled:
+        law = ChainLawOps(b, d, c.gains, c.scheme, c.step(), c.solver_iterations)
+        u0 = law(sig) if u0 is None else u0
+        b.output("u", u0, "control units", "u = u0, the chain input (no network)")
+        b.output("u0", u0, "control units", f"u0: Hong's HOSMC ({c.scheme})")
+        b.output("sw", law.sw(sig), "sigma units", "degree-1 switching argument sigma_r - v_(r-1), sign of psi_r")
+        return b.p
+    r = chain_law(b, d, spec, sig, u0=u0)
     b.output("u", r["u"], "control units", "u = u0 - uNN, the chain input")
-    b.output("u0", r["u0"], "control units", "u0 = -l_r sgn(psi_r), Hong's HOSMC")
+    b.output("u0", r["u0"], "control units", "u0 = -l_r sgn(psi_r), Hong's HOSMC" if c.scheme == "explicit"
+             else "u0: Hong's HOSMC, the implicit (backward-Euler) inclusion solved")
     b.output("unn", r["unn"], "control units", "uNN = w^T h(sigma), the RBFNN term")
     b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r (before the adaptation clamp)")
     b.output("sw", r["sw"], "sigma units", "degree-1 switching argument sigma_r - v_(r-1), sign of psi_r")

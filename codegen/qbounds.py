@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any, Callable
 
 from . import kernels
@@ -104,7 +105,7 @@ def _cbrt_raw(a: int, s: int) -> int:
 
 
 def analyse(p: Any, plan: Any, ops: list[dict[str, int]], acc_frac: dict[str, int],
-            q_literal: Callable[[Any, int], int]) -> list[dict[str, Any]]:
+            q_literal: Callable[[Any, int], int], update_shift: dict[str, int] | None = None) -> list[dict[str, Any]]:
     """Per op: 'iv' (raw interval of the result) and the narrowings with their saturation.
     ``q_literal``: the layout's rounding of an exact value to a raw literal."""
     var = {v.name: v for v in p.inputs + p.params + p.states}
@@ -116,7 +117,8 @@ def analyse(p: Any, plan: Any, ops: list[dict[str, int]], acc_frac: dict[str, in
         res = _pass(p, plan, ops, var, st, q_literal)
         grown = False
         for name, i in p.updates:
-            new = _union(st[name], res[i]["iv"])
+            sh = (update_shift or {}).get(name, 0)
+            new = _union(st[name], rescale(res[i]["iv"], sh).out if sh else res[i]["iv"])
             if new != st[name]:
                 st[name], grown = new, True
         if not grown:
@@ -181,7 +183,32 @@ def _pass(p: Any, plan: Any, ops: list[dict[str, int]], var: dict[str, Any], st:
             r["L"], r["H"] = L, H
             a = A[0]
             r["iv"] = (min(L.out[0], H.out[0], max(a[0], L.out[0])), max(L.out[1], H.out[1], min(a[1], H.out[1])))
-        elif k in ("gt", "or"):
+        elif k == "mulclamp":
+            pr = _mul(A[0], A[1], False)
+            L, H = shift(A[2], d["slo"]), shift(A[3], d["shi"])
+            lo_, hi_ = max(pr[0], L[0]), min(pr[1], H[1])
+            if lo_ > hi_:
+                lo_, hi_ = L[0], H[1]
+            r["P"], r["L"], r["H"] = pr, L, H
+            n = rescale((min(lo_, L[0]), max(hi_, H[1])), d["sh"])
+            r["n"], r["iv"] = n, n.out
+        elif k == "div":
+            s_ = d["s"]
+            num = shift(A[0], -s_) if s_ >= 0 else A[0]
+            den = A[1] if s_ >= 0 else shift(A[1], s_)
+            if den[0] <= 0 <= den[1]:
+                raise ValueError(f"op {o.id} (div): the divisor's raw interval {den} contains zero")
+            qs = [Fraction(x, y) for x in num for y in den]
+            lo_, hi_ = math.floor(min(qs) + Fraction(1, 2)), math.floor(max(qs) + Fraction(1, 2))
+            r["sat"] = lo_ < I32[0] or hi_ > I32[1]
+            r["iv"] = (max(lo_, I32[0]), min(hi_, I32[1]))
+        elif k == "ratio":
+            r["iv"] = (0, 1 << 30)
+        elif k == "interp":
+            r["iv"] = (min(t[0] for t in A[1:]), max(t[1] for t in A[1:]))
+        elif k in ("inrange", "setflag"):
+            r["iv"] = (0, 1)
+        elif k in ("gt", "or", "and", "not"):
             if k == "gt":
                 r["a"], r["b"] = shift(A[0], d["sa"]), shift(A[1], d["sb"])
             r["iv"] = (0, 1)

@@ -18,6 +18,7 @@ from .ir import Program
 
 F_MIN, F_MAX = -8, 46  # fraction-bit limits for int32 values
 ACC_BITS = 62  # int64 accumulators keep one bit of headroom below 2^63
+DIV_SHIFT = 30  # a division's pre-shift |f_y - f_a + f_b| is at most this (operands < 2^61)
 
 
 @dataclass(frozen=True)
@@ -93,7 +94,23 @@ def analyse(p: Program) -> list[Interval]:
             r = Interval(max(A[0].lo, A[1].lo), min(A[0].hi, A[2].hi))
             if r.lo > r.hi:
                 r = Interval(A[1].lo, A[2].hi)
-        elif k in ("gt", "or"):
+        elif k == "mulclamp":
+            pr = _mul(A[0], A[1])
+            r = Interval(max(pr.lo, A[2].lo), min(pr.hi, A[3].hi))
+            if r.lo > r.hi:
+                r = Interval(A[2].lo, A[3].hi)
+        elif k == "div":
+            b = A[1]
+            if not (b.lo > 0 or b.hi < 0):
+                raise ValueError(f"op {o.id} (div): the divisor's interval [{b.lo:g}, {b.hi:g}] contains zero: "
+                                 "a division needs a divisor bounded away from zero")
+            c = [A[0].lo / b.lo, A[0].lo / b.hi, A[0].hi / b.lo, A[0].hi / b.hi]
+            r = Interval(min(c), max(c))
+        elif k == "ratio":
+            r = Interval(0.0, 1.0)
+        elif k == "interp":
+            r = Interval(min(t.lo for t in A[1:]), max(t.hi for t in A[1:]))
+        elif k in ("gt", "or", "and", "not", "inrange", "setflag"):
             r = Interval(0.0, 1.0)
         elif k == "select":
             r = Interval(min(A[1].lo, A[2].lo), max(A[1].hi, A[2].hi))
@@ -122,17 +139,23 @@ def plan(p: Program) -> QPlan:
         var_frac[v.name] = v.frac if v.frac is not None else frac_for(max(abs(v.lo), abs(v.hi)))
     for v in p.states:
         mag = max(abs(v.lo), abs(v.hi))
-        var_frac[v.name] = frac_for(mag, ACC_BITS) if v.wide else frac_for(mag)
+        var_frac[v.name] = v.frac if v.frac is not None else frac_for(mag, ACC_BITS) if v.wide else frac_for(mag)
     f: list[int] = []
     for o, r in zip(p.ops, iv):
         if o.kind in ("input", "param", "state"):
             fr = var_frac[o.attr[0]]
         elif o.kind == "acc_read":
             fr = frac_for(r.mag)
-        elif o.kind in ("gt", "or", "acc_add"):
+        elif o.kind in ("gt", "or", "and", "not", "inrange", "setflag", "acc_add"):
             fr = 0
         elif o.kind == "clamp":
             fr = f[o.args[0]]  # compare and return in the input's format
+        elif o.kind == "ratio":
+            fr = 30  # [0, 1] in Q1.30
+        elif o.kind == "interp":
+            fr = f[o.args[1]]  # the table's format (every entry has the same)
+            if any(f[i] != fr for i in o.args[1:]):
+                raise ValueError(f"op {o.id} (interp): the table entries must share one Q format")
         else:
             fr = max(F_MIN, min(F_MAX, frac_for(r.mag)))
         if o.kind == "sqrt":  # isqrt(x << (2 f_y - f_x + 2)) must fit in 64 bits
@@ -144,6 +167,11 @@ def plan(p: Program) -> QPlan:
             fr = min(fr, (33 - n + f[o.args[0]]) // n)
         elif o.kind == "exp":
             fr = min(fr, 30)
+        elif o.kind == "div":  # the numerator a 2^s (s = f_y - f_a + f_b) stays below 2^61
+            fa, fb = f[o.args[0]], f[o.args[1]]
+            fr = min(fr, fa - fb + DIV_SHIFT)
+            if fr - fa + fb < -DIV_SHIFT:
+                raise ValueError(f"op {o.id} (div): result format {fr} too coarse for its operands")
         f.append(fr)
     return QPlan(f, var_frac, iv)
 
@@ -177,8 +205,14 @@ def signs(p: Program) -> list[int]:
             s = 1
         elif k in ("cbrt", "sgn"):
             s = S[0]
+        elif k == "div":
+            s = S[0] * S[1]
+        elif k == "ratio":
+            s = 1
         elif k == "clamp":
             s = S[1] if S[1] == S[2] else 0
+        elif k == "mulclamp":
+            s = S[2] if S[2] == S[3] else 0
         elif k == "select":
             s = S[1] if S[1] == S[2] else 0
         out.append(s)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import mpmath
 import numpy as np
 
 from . import fixedpoint as fx
@@ -68,6 +69,8 @@ class Reference:
             if isinstance(val[i], tuple):
                 for k, v in val[i][1].items():
                     new_state[k] = v
+            elif self.q is not None and self.q.update_shift.get(name, 0):
+                new_state[name] = fx.rescale(val[i], self.q.update_shift[name], flags)
             else:
                 new_state[name] = val[i]
         return out, new_state
@@ -117,12 +120,48 @@ class Reference:
             elif k == "clamp":
                 lo, hi = a[1], a[2]
                 below, above = a[0] < lo, a[0] > hi
-                flags |= np.where(below | above, 1 << self.bits[o.attr[0]], 0)
+                if o.attr[0]:
+                    flags |= np.where(below | above, 1 << self.bits[o.attr[0]], 0)
                 r = np.where(below, lo, np.where(above, hi, a[0]))
+            elif k == "mulclamp":
+                t = a[0] * a[1]
+                r = np.where(t < a[2], a[2], np.where(t > a[3], a[3], t))
+            elif k == "div":
+                with np.errstate(all="ignore"):
+                    r = a[0] / a[1]
+            elif k == "ratio":  # b != 0 ? clamp(a / b, 0, 1) : 0, NaN -> 0
+                nz = a[1] != 0
+                with np.errstate(all="ignore"):
+                    t = a[0] / np.where(nz, a[1], dt(1))
+                t = np.where(nz & (t > 0), t, dt(0))
+                r = np.where(t > 1, dt(1), t)
+            elif k == "interp":
+                x0 = dt(float_literal(o.attr[0], self.fmt))
+                inv = dt(float_literal(1 / mpmath.mpf(o.attr[1]), self.fmt))
+                nt = len(a) - 1
+                with np.errstate(all="ignore"):
+                    fr = (a[0] - x0) * inv
+                fr = np.where(fr > 0, fr, dt(0))
+                fr = np.where(fr > nt - 1, dt(nt - 1), fr)
+                i = np.minimum(fr.astype(np.int32), nt - 2)
+                t = (fr - i.astype(dt)).astype(dt)
+                tab = np.stack(a[1:])
+                lo_ = np.take_along_axis(tab, i[None, :].astype(np.int64), axis=0)[0]
+                hi_ = np.take_along_axis(tab, (i + 1)[None, :].astype(np.int64), axis=0)[0]
+                r = lo_ + t * (hi_ - lo_)
             elif k == "gt":
                 r = a[0] > a[1]
             elif k == "or":
                 r = a[0] | a[1]
+            elif k == "and":
+                r = a[0] & a[1]
+            elif k == "not":
+                r = ~a[0]
+            elif k == "inrange":
+                r = (a[0] >= a[1]) & (a[0] <= a[2])
+            elif k == "setflag":
+                flags |= np.where(a[0], 1 << self.bits[o.attr[0]], 0)
+                r = a[0]
             elif k == "select":
                 r = np.where(a[0], a[1], a[2])
             elif k == "acc_add":  # Kahan step, then the projection clamp
@@ -140,7 +179,7 @@ class Reference:
                 r = (t, {name: t.astype(dt), companion(name): cn.astype(dt)})
             else:
                 raise ValueError(f"no float rule for {k}")
-            if not isinstance(r, tuple) and k not in ("gt", "or"):
+            if not isinstance(r, tuple) and k not in ("gt", "or", "and", "not", "inrange", "setflag"):
                 r = np.asarray(r, dtype=dt)
             v.append(r)
         return v
@@ -155,10 +194,8 @@ class Reference:
             a = [v[i] for i in o.args]
             k = o.kind
             r: Any
-            if k == "input":  # clamped to the declared raw range the analysis assumed
-                ilo, ihi = q.input_raw[o.attr[0]]
-                r = fx.clamp(np.asarray(inputs[o.attr[0]], dtype=np.int64), np.full(n, ilo, dtype=np.int64),
-                             np.full(n, ihi, dtype=np.int64), fx.FLAG_SAT, flags)
+            if k == "input":  # the raw int32 as received: the op list checks it (inrange, clamp)
+                r = np.asarray(inputs[o.attr[0]], dtype=np.int64)
             elif k == "param":
                 r = np.full(n, int(params[o.attr[0]]), dtype=np.int64)
             elif k == "state":
@@ -188,11 +225,32 @@ class Reference:
                 r = np.asarray(kernels.exp_q(x, d["fx"], f[o.id]), dtype=np.int64)
             elif k == "clamp":
                 lo, hi = fx.bound(a[1], d["slo"]), fx.bound(a[2], d["shi"])
-                r = fx.clamp(a[0], lo, hi, 1 << self.bits[o.attr[0]], flags)
+                r = fx.clamp(a[0], lo, hi, 1 << self.bits[o.attr[0]] if o.attr[0] else 0, flags)
+            elif k == "mulclamp":
+                pr = a[0] * a[1]
+                lo_, hi_ = fx.shift64(a[2], d["slo"]), fx.shift64(a[3], d["shi"])
+                pr = np.where(pr < lo_, lo_, np.where(pr > hi_, hi_, pr))
+                r = fx.rescale(pr, d["sh"], flags)
+            elif k == "div":
+                r = fx.div(a[0], a[1], d["s"], flags)
+            elif k == "ratio":
+                r = fx.ratio(a[0], a[1], d["sa"], d["sb"])
+            elif k == "interp":
+                r = fx.interp(a[0], a[1:], d["x0"], d["k"], d["kk"])
             elif k == "gt":
                 r = fx.shift64(a[0], d["sa"]) > fx.shift64(a[1], d["sb"])
             elif k == "or":
                 r = a[0] | a[1]
+            elif k == "and":
+                r = a[0] & a[1]
+            elif k == "not":
+                r = ~a[0]
+            elif k == "inrange":
+                x = a[0]
+                r = (fx.shift64(x, d["sa"]) >= fx.shift64(a[1], d["sl"])) & (fx.shift64(x, d["sa2"]) <= fx.shift64(a[2], d["sh"]))
+            elif k == "setflag":
+                flags |= np.where(a[0], 1 << self.bits[o.attr[0]], 0)
+                r = a[0]
             elif k == "select":  # C evaluates one branch only: so do its flags
                 fa, fb = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
                 ra, rb = fx.rescale(a[1], d["sa"], fa), fx.rescale(a[2], d["sb"], fb)

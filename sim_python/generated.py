@@ -2,7 +2,7 @@
 
 `rbfnn-hosmc-c:<fmt>` runs the generated C (ctypes), `rbfnn-hosmc-ref:<fmt>` the bit-true
 Python reference of the same op list; <fmt> is f64, f32 or q, optionally `,spec=PATH` for
-another FOWT spec (default: codegen/specs/fowt_r3.toml). Which measurement feeds which input
+another FOWT spec (default: codegen.controller.DEFAULT_FOWT_SPEC). Which measurement feeds which input
 is the spec's I/O contract (`[[io.input]] measurement`), not a table here.
 """
 
@@ -17,8 +17,8 @@ DIAG = {"u0": "u0", "uNN": "unn", "u": "u", "e": "e"}  # diagnostic name -> cont
 
 class GeneratedController:
     def __init__(self, ctrl: Controller, fmt: str, impl: str, name: str | None = None) -> None:
-        if ctrl.spec.fowt is None:
-            raise ValueError(f"{ctrl.spec.source}: spec has no [fowt] section (not a FOWT controller)")
+        if ctrl.spec.kind == "chain":
+            raise ValueError(f"{ctrl.spec.source}: not a FOWT controller (no [fowt] or [region3] section)")
         self.law = GeneratedLaw(ctrl, fmt, impl)
         self.ts = ctrl.sample_time
         self.name = name or f"rbfnn-hosmc-{impl}-{fmt}"

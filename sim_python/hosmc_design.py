@@ -17,8 +17,10 @@ set written out):
 3. Differentiator of order r - 1 on e (explicit or implicit, implicit_hosm.Differentiator):
    x = (e, e', ..., e^(r-1)). First sample: state (e, 0, ..).
 4. Chain coordinates: sigma_i = c T^(i-1) x_{i-1} (gain c [1/rpm], time scale T [s]).
-5. Input gain: g = G(beta_ref) [rpm/s per deg], the tabulated g_sn on a uniform pitch grid
-   (linear interpolation, clamped at both ends), times gain_scale, then g = min(g, -g_min).
+5. Input gain: the tabulated g_sn on a uniform pitch grid, times gain_scale, floored at the
+   nodes (g_j = min(g_j, -g_min)); k_u = c T^r g and 1/k_u are tabulated at the nodes and
+   both interpolated linearly at beta_ref (clamped at both ends): no run-time division by a
+   scheduled gain (the op list's form, codegen.region3).
 6. Admissible chain inputs. The chain input is the (r-1)-th derivative v of the pitch
    reference (r = 2: the rate rho, r = 3: the acceleration a), u = k_u v, k_u = c T^r g < 0.
    Rate window [r_lo, r_hi] = [max(-R, (b_min - beta)/Ts), min(R, (b_max - beta)/Ts)];
@@ -29,7 +31,7 @@ set written out):
 8. Chain law: the chain is sigma^(r) = u + phi with u_nn the estimate of phi, so the law
    solves its inclusion for u0 = u + u_nn on [u_lo + u_nn, u_hi + u_nn] (ChainLaw, backward-Euler
    step H = `horizon`), and u = u0 - u_nn.
-9. Pitch reference: v = u / k_u; r = 2: rho' = v; r = 3: rho' = rho + Ts v; rho' clamped to the
+9. Pitch reference: v = u (1/k_u); r = 2: rho' = v; r = 3: rho' = rho + Ts v; rho' clamped to the
    rate window (rounding only); beta' = beta + Ts rho' (inside [b_min, b_max] by construction;
    clamped again against rounding).
 10. Output stage: beta_cmd = beta' (actuator "none", the default: hosts that apply the command
@@ -59,52 +61,63 @@ SQRT_2PI = math.sqrt(2.0 * math.pi)
 # Filters (Tustin, as ROSCO's Filters.f90 LPFilter / SecLPFilter / NotchFilter)
 
 
-class Lowpass1:
-    """y/u = w / (s + w), Tustin: a1 y = -a0 y_1 + b (u + u_1), a1 = 2 + w h, a0 = w h - 2."""
+def _clip(y: float, rng: tuple[float, float] | None) -> float:
+    if rng is None:
+        return y
+    return rng[0] if y < rng[0] else (rng[1] if y > rng[1] else y)
 
-    def __init__(self, w: float, h: float) -> None:
+
+class Lowpass1:
+    """y/u = w / (s + w), Tustin: a1 y = -a0 y_1 + b (u + u_1), a1 = 2 + w h, a0 = w h - 2;
+    the output clamped to ``rng`` when given (the op list's state bounds)."""
+
+    def __init__(self, w: float, h: float, rng: tuple[float, float] | None = None) -> None:
         self.a1, self.a0, self.b = 2.0 + w * h, w * h - 2.0, w * h
         self.y = self.u = math.nan
+        self.rng = rng
 
     def __call__(self, u: float) -> float:
         if self.y != self.y:  # first sample: steady state
             self.y = self.u = u
             return u
-        y = (-self.a0 * self.y + self.b * (u + self.u)) / self.a1
+        y = _clip((-self.a0 * self.y + self.b * (u + self.u)) / self.a1, self.rng)
         self.y, self.u = y, u
         return y
 
 
 class Biquad:
-    """y = (b2 u + b1 u_1 + b0 u_2 - a1 y_1 - a0 y_2) / a2, started in steady state (unit DC)."""
+    """y = (b2 u + b1 u_1 + b0 u_2 - a1 y_1 - a0 y_2) / a2, started in steady state (unit DC);
+    the output clamped to ``rng`` when given."""
 
-    def __init__(self, b2: float, b1: float, b0: float, a2: float, a1: float, a0: float) -> None:
+    def __init__(self, b2: float, b1: float, b0: float, a2: float, a1: float, a0: float,
+                 rng: tuple[float, float] | None = None) -> None:
         self.c = (b2 / a2, b1 / a2, b0 / a2, a1 / a2, a0 / a2)
         self.u1 = self.u2 = self.y1 = self.y2 = math.nan
+        self.rng = rng
 
     def __call__(self, u: float) -> float:
         if self.y1 != self.y1:
             self.u1 = self.u2 = self.y1 = self.y2 = u
             return u
         b2, b1, b0, a1, a0 = self.c
-        y = b2 * u + b1 * self.u1 + b0 * self.u2 - a1 * self.y1 - a0 * self.y2
+        y = _clip(b2 * u + b1 * self.u1 + b0 * self.u2 - a1 * self.y1 - a0 * self.y2, self.rng)
         self.u2, self.u1, self.y2, self.y1 = self.u1, u, self.y1, y
         return y
 
 
-def lowpass2(w: float, zeta: float, h: float) -> Biquad:
+def lowpass2(w: float, zeta: float, h: float, rng: tuple[float, float] | None = None) -> Biquad:
     """w^2 / (s^2 + 2 zeta w s + w^2), Tustin (ROSCO SecLPFilter)."""
     w2h2 = h * h * w * w
     return Biquad(w2h2, 2.0 * w2h2, w2h2, w2h2 + 4.0 + 4.0 * zeta * w * h,
-                  2.0 * w2h2 - 8.0, w2h2 + 4.0 - 4.0 * zeta * w * h)
+                  2.0 * w2h2 - 8.0, w2h2 + 4.0 - 4.0 * zeta * w * h, rng)
 
 
-def notch(w: float, beta_num: float, beta_den: float, h: float) -> Biquad:
+def notch(w: float, beta_num: float, beta_den: float, h: float, rng: tuple[float, float] | None = None) -> Biquad:
     """(s^2 + 2 b_n w s + w^2) / (s^2 + 2 b_d w s + w^2), Tustin K = 2/h (ROSCO NotchFilter)."""
     k = 2.0 / h
     return Biquad(k * k + 2.0 * w * beta_num * k + w * w, 2.0 * w * w - 2.0 * k * k,
                   k * k - 2.0 * w * beta_num * k + w * w, k * k + 2.0 * w * beta_den * k + w * w,
-                  2.0 * w * w - 2.0 * k * k, k * k - 2.0 * w * beta_den * k + w * w)
+                  2.0 * w * w - 2.0 * k * k, k * k - 2.0 * w * beta_den * k + w * w, rng)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -200,6 +213,12 @@ class DesignParams:
     """notch denominator damping [-] (width)"""
     ptfm_lpf_freq: float = 0.0
     """platform-pitch-rate low-pass corner [rad/s]; 0: off"""
+    diff_scheme: str = ""
+    """differentiator scheme ('explicit' or 'implicit'; empty: the law's ``scheme``)"""
+    diff_zmax: tuple[float, ...] = ()
+    """bounds of the differentiator's state (one per order; empty: none), the op list's clamps"""
+    filter_range: tuple[float, ...] = ()
+    """(lo, hi) clamp of the speed filters' outputs (empty: none), the op list's state bounds"""
     diff_l: float = 5.0
     """differentiator Lipschitz constant L of e^(r) [rpm/s^r]"""
     diff_kappa: tuple[float, ...] = (1.5, 1.1)
@@ -240,6 +259,8 @@ class DesignParams:
     """s_n: sigma / s_n is the network input (one per chain coordinate; empty: all 1)"""
     nn_centres: tuple[float, ...] = (-1.0, 0.0, 1.0)
     """centre coordinates per axis (the centres are their grid, len^r of them) [normalised]"""
+    nn_centre_list: tuple[tuple[float, ...], ...] = ()
+    """explicit centres (overrides the grid of nn_centres) [normalised]"""
     nn_width: float = 1.0
     """Gaussian width [normalised]"""
     nn_eta: float = 1.0
@@ -292,6 +313,39 @@ TODAY = replace(R3, scheme="explicit", speed_signal="rotor", sigma_gain=5.0, k_y
 #: the first-order 3 rad/s low-pass: better without sensor noise, chatters with the encoders
 LPF1 = replace(DEFAULT, lpf_order=1)
 PARAM_SETS: dict[str, DesignParams] = {"default": DEFAULT, "lpf1": LPF1, "r3": R3, "today": TODAY}
+
+
+def params_from_spec(spec: Any) -> DesignParams:
+    """The design parameters of a region-3 controller spec (codegen.spec.Spec with [region3]):
+    the twin's reading of the same numbers, for the op list against this prototype."""
+    from codegen.region3 import FILTER_MARGIN
+
+    c, r3, sch, fl, act, df, rb = (spec.controller, spec.region3, spec.schedule, spec.filters, spec.actuator,
+                                   spec.differentiator, spec.rbfnn)
+    if r3 is None:
+        raise ValueError(f"{spec.source}: not a region-3 controller (no [region3] section)")
+    row = spec.io.inputs[0]
+    div = fl.gear_ratio if fl.speed == "generator" else 1.0
+    span = (row.max - row.min) / div
+    widths = set(rb.widths)
+    if rb.enabled and len(widths) != 1:
+        raise ValueError("hosmc-design: one network width for every centre")
+    return replace(
+        DEFAULT, ts=c.sample_time, order=c.order, scheme=c.scheme, diff_scheme=df.scheme,
+        solver_iterations=c.solver_iterations, horizon=c.horizon, w_rd=r3.rated_rotor_speed,
+        speed_signal=fl.speed, gear_ratio=fl.gear_ratio, k_y=fl.k_y,
+        lpf_freq=fl.lowpass_freq if fl.lowpass_order else 0.0, lpf_order=fl.lowpass_order or 2,
+        lpf_damping=fl.lowpass_damping, notch_freq=fl.notch_freq, notch_beta_num=fl.notch_beta_num,
+        notch_beta_den=fl.notch_beta_den, ptfm_lpf_freq=0.0, diff_l=df.lipschitz, diff_kappa=df.kappa,
+        diff_zmax=df.estimate_max,
+        filter_range=(row.min / div - FILTER_MARGIN * span, row.max / div + FILTER_MARGIN * span),
+        sigma_gain=r3.sigma_gain, time_scale=r3.time_scale, gains=c.gains, gain_table=sch.input_gain,
+        gain_grid=(sch.grid[0], sch.grid[1]), gain_min=sch.gain_min, gain_scale=1.0, rate_max=r3.rate_max,
+        accel_max=r3.accel_max if r3.accel_max > 0 else 1e9, pitch_min=r3.pitch_min, pitch_max=r3.pitch_max,
+        actuator=act.stage, act_w0=act.w0, act_xi=act.xi, nn=rb.enabled,
+        nn_scales=rb.scales if rb.enabled else (), nn_centre_list=rb.centers if rb.enabled else (),
+        nn_width=min(widths) if rb.enabled else 1.0, nn_eta=rb.eta if rb.enabled else 1.0,
+        nn_leak=rb.leak, nn_wmax=rb.weight_limit, nn_signal=rb.signal, nn_signal_max=rb.psi_limit)
 
 
 def params_by_name(spec: str) -> DesignParams:
@@ -356,12 +410,18 @@ class HosmcDesign:
         r = p.order
         h_chain = (p.horizon if p.horizon > 0.0 else p.ts) / p.time_scale
         self.law = ChainLaw(p.gains, h_chain, p.scheme, p.solver_iterations)
-        self.diff = Differentiator(r - 1, p.diff_l, p.diff_kappa, p.ts, p.scheme)
+        self.diff = Differentiator(r - 1, p.diff_l, p.diff_kappa, p.ts, p.diff_scheme or p.scheme,
+                                   bounds=p.diff_zmax or None)
         self.lpf: Any = None
+        rng = (p.filter_range[0], p.filter_range[1]) if p.filter_range else None
         if p.lpf_freq > 0.0:
-            self.lpf = (Lowpass1(p.lpf_freq, p.ts) if p.lpf_order == 1
-                        else lowpass2(p.lpf_freq, p.lpf_damping, p.ts))
-        self.notch = notch(p.notch_freq, p.notch_beta_num, p.notch_beta_den, p.ts) if p.notch_freq > 0 else None
+            self.lpf = (Lowpass1(p.lpf_freq, p.ts, rng) if p.lpf_order == 1
+                        else lowpass2(p.lpf_freq, p.lpf_damping, p.ts, rng))
+        self.notch = notch(p.notch_freq, p.notch_beta_num, p.notch_beta_den, p.ts, rng) if p.notch_freq > 0 else None
+        # the schedule's nodes: g floored, then k_u and 1/k_u tabulated
+        nodes = [min(g * p.gain_scale, -p.gain_min) for g in p.gain_table]
+        self._ku_tab = tuple(self._ku_base * g for g in nodes)
+        self._inv_tab = tuple(1.0 / k for k in self._ku_tab)
         self.lpf_y = Lowpass1(p.ptfm_lpf_freq, p.ts) if p.ptfm_lpf_freq > 0 else None
         self.net = _NetState()
         if p.nn:
@@ -369,6 +429,8 @@ class HosmcDesign:
             cents: list[tuple[float, ...]] = [()]
             for ax in axes:
                 cents = [c + (v,) for c in cents for v in ax]
+            if p.nn_centre_list:
+                cents = [tuple(c) for c in p.nn_centre_list]
             self.net.centres = cents
             self.net.w = [0.0] * len(cents)
         self.started = False
@@ -396,11 +458,10 @@ class HosmcDesign:
         # 3-4. derivatives and chain coordinates
         x = self.diff.update(e)
         sigma = [self._sig_scale[i] * x[i] for i in range(r)]
-        # 5. scheduled input gain (the law's belief)
-        g = schedule(p.gain_table, p.gain_grid, self.beta_ref) * p.gain_scale
-        if g > -p.gain_min:
-            g = -p.gain_min
-        ku = self._ku_base * g  # u = ku * a, ku < 0
+        # 5. scheduled input gain (the law's belief): u = ku * v, ku < 0
+        ku = schedule(self._ku_tab, p.gain_grid, self.beta_ref)
+        inv_ku = schedule(self._inv_tab, p.gain_grid, self.beta_ref)
+        g = ku / self._ku_base
         # 6. admissible inputs: the pitch reference's (r-1)-th derivative v (r = 2: rate,
         # r = 3: acceleration) keeps rho in the rate window and beta in the stops
         beta, rho = self.beta_ref, self.rho
@@ -437,7 +498,7 @@ class HosmcDesign:
         u = u0 - unn
         clamped = u0 <= max(lo0, -lr) or u0 >= min(hi0, lr)
         # 9. pitch reference
-        v = u / ku
+        v = u * inv_ku
         if r == 2:
             rho_n = v
         else:

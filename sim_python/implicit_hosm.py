@@ -39,8 +39,11 @@ Differentiator (order n, Lipschitz constant L of f^(n+1), gains k_i = kappa_i L^
 from __future__ import annotations
 
 import math
-from fractions import Fraction
-from functools import lru_cache
+
+from codegen.discrete import backward_euler_map, hong_exponents, newton_output_map
+
+__all__ = ["SCHEMES", "ChainLaw", "Differentiator", "backward_euler_map", "hong_exponents", "illinois",
+           "newton_output_map", "sig", "sgn", "v_last"]
 
 SCHEMES = ("explicit", "implicit")
 
@@ -58,18 +61,6 @@ def sgn(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-@lru_cache(maxsize=None)
-def hong_exponents(r: int) -> tuple[tuple[Fraction, ...], tuple[Fraction, ...]]:
-    """(beta_0..beta_{r-1}, e_1..e_{r-1}) with kappa = -1/r: beta_i = (r+i-1)/(r-i) and
-    v_i = -l_i sig(sig(sigma_i, beta_{i-1}) - sig(v_{i-1}, beta_{i-1}), e_i),
-    e_i = alpha_i / beta_{i-1}, alpha_i = (r-i)/(r-i+1) (DESIGN.md, review 1.2)."""
-    if r < 1:
-        raise ValueError("order r must be >= 1")
-    beta = tuple(Fraction(r + i - 1, r - i) for i in range(r))
-    ex = tuple(Fraction(r - i, r - i + 1) / beta[i - 1] for i in range(1, r))
-    return beta, ex
-
-
 def v_last(s: list[float] | tuple[float, ...], l: tuple[float, ...], r: int,
            be: tuple[float, ...], ex: tuple[float, ...]) -> float:
     """v_{r-1}(s_1..s_{r-1}) of Hong's recursion (v_0 = 0)."""
@@ -78,66 +69,6 @@ def v_last(s: list[float] | tuple[float, ...], l: tuple[float, ...], r: int,
         psi = sig(s[i], be[i]) - sig(v, be[i])
         v = -l[i] * sig(psi, ex[i])
     return v
-
-
-def _solve_exact(m: list[list[Fraction]], rhs: list[list[Fraction]]) -> list[list[Fraction]]:
-    """X with m X = rhs (Gauss-Jordan in rationals, small square m)."""
-    n = len(m)
-    a = [row[:] + r[:] for row, r in zip(m, rhs)]
-    for c in range(n):
-        p = next(i for i in range(c, n) if a[i][c] != 0)
-        a[c], a[p] = a[p], a[c]
-        piv = a[c][c]
-        a[c] = [v / piv for v in a[c]]
-        for i in range(n):
-            if i != c and a[i][c] != 0:
-                f = a[i][c]
-                a[i] = [vi - f * vc for vi, vc in zip(a[i], a[c])]
-    return [row[n:] for row in a]
-
-
-@lru_cache(maxsize=None)
-def backward_euler_map(r: int) -> tuple[tuple[Fraction, ...], ...]:
-    """t_ij of T_h (T_ij = t_ij h^(j-i)): T Phi_h T^-1 = Psi_h and T Gamma_h = h Psi_h e_r, with
-    Phi_h = exp(A h) and Gamma_h the zero-order-hold chain, Psi_h = (I - A h)^-1 the
-    backward-Euler chain. Computed at h = 1 from the controllability matrices (the powers of h
-    factor out by homogeneity): T = C_Psi C_Phi^-1."""
-    fac = math.factorial
-
-    def mat_pow_vec(mat: list[list[Fraction]], v: list[Fraction], k: int) -> list[Fraction]:
-        for _ in range(k):
-            v = [sum((mat[i][j] * v[j] for j in range(r)), Fraction(0)) for i in range(r)]
-        return v
-
-    phi = [[Fraction(1, fac(j - i)) if j >= i else Fraction(0) for j in range(r)] for i in range(r)]
-    psi = [[Fraction(1) if j >= i else Fraction(0) for j in range(r)] for i in range(r)]
-    gam = [Fraction(1, fac(r - i)) for i in range(r)]
-    bet = [Fraction(1)] * r
-    c_phi = [mat_pow_vec(phi, gam, k) for k in range(r)]  # columns
-    c_psi = [mat_pow_vec(psi, bet, k) for k in range(r)]
-    cphi = [[c_phi[k][i] for k in range(r)] for i in range(r)]
-    cpsi = [[c_psi[k][i] for k in range(r)] for i in range(r)]
-    # T C_phi = C_psi  <=>  C_phi^T T^T = C_psi^T
-    tt = _solve_exact([list(x) for x in zip(*cphi)], [list(x) for x in zip(*cpsi)])
-    t = [[tt[j][i] for j in range(r)] for i in range(r)]
-    return tuple(tuple(row) for row in t)
-
-
-@lru_cache(maxsize=None)
-def newton_output_map(n: int) -> tuple[tuple[Fraction, ...], ...]:
-    """m_ij (i, j = 0..n): coefficient of z^j in (-ln(1 - z))^i, truncated at degree n."""
-    log_series = [Fraction(0)] + [Fraction(1, k) for k in range(1, n + 1)]
-    rows = []
-    power = [Fraction(1)] + [Fraction(0)] * n  # (-ln(1-z))^0
-    for _i in range(n + 1):
-        rows.append(tuple(power))
-        nxt = [Fraction(0)] * (n + 1)
-        for a, ca in enumerate(power):
-            if ca:
-                for b in range(1, n + 1 - a):
-                    nxt[a + b] += ca * log_series[b]
-        power = nxt
-    return tuple(rows)
 
 
 class ChainLaw:
@@ -228,13 +159,25 @@ class ChainLaw:
         return ((s - x1) / h - xi[1]) / h
 
 
+def ratio(a: float, b: float) -> float:
+    """a / b clamped to [0, 1]; 0 where b = 0, a / b <= 0 or NaN (the op list's ``ratio``)."""
+    if b == 0.0:
+        return 0.0
+    t = a / b
+    if not t > 0.0:
+        return 0.0
+    return 1.0 if t > 1.0 else t
+
+
 def illinois(g, lo: float, hi: float, iterations: int) -> float:
     """Root of the non-decreasing g on [lo, hi], projected onto [lo, hi]: a fixed number of
     Illinois steps. Order of operations (the op list's): g_lo = g(lo), g_hi = g(hi);
     g_hi <= 0 -> hi, g_lo >= 0 -> lo; else refine with 0 as first split point when it lies
     strictly inside (g(0) needs no multiplication and is exact at the origin); then
-    ``iterations`` times: m = (lo g_hi - hi g_lo) / (g_hi - g_lo), g_m = g(m), keep the sign
-    change, halve the kept end's value when the same end is kept twice in a row."""
+    ``iterations`` times: m = lo + (hi - lo) t, t = g_lo / (g_lo - g_hi) (the regula-falsi
+    point, written so that its one division is a ratio in [0, 1]), clamped to [lo, hi],
+    g_m = g(m), keep the sign change, halve the kept end's value when the same end is kept
+    twice in a row; g_m = 0 collapses the bracket onto m (the op list has no early exit)."""
     g_lo, g_hi = g(lo), g(hi)
     if g_hi <= 0.0:
         return hi
@@ -251,9 +194,9 @@ def illinois(g, lo: float, hi: float, iterations: int) -> float:
     side = 0
     m = lo
     for _ in range(iterations):
-        m = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        if not lo <= m <= hi:  # rounding at a degenerate bracket
-            m = 0.5 * (lo + hi)
+        t = ratio(g_lo, g_lo - g_hi)
+        m = lo + (hi - lo) * t
+        m = lo if m < lo else (hi if m > hi else m)
         gm = g(m)
         if gm > 0.0:
             hi, g_hi = m, gm
@@ -274,7 +217,8 @@ class Differentiator:
     """Levant's robust exact differentiator of order n, explicit or implicit."""
 
     def __init__(self, n: int, lipschitz: float, kappa: tuple[float, ...], h: float,
-                 scheme: str = "implicit", newton_steps: int = 6) -> None:
+                 scheme: str = "implicit", newton_steps: int = 6,
+                 bounds: tuple[float, ...] | None = None) -> None:
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, not {scheme!r}")
         if n < 1 or len(kappa) != n + 1:
@@ -291,6 +235,9 @@ class Differentiator:
         # implicit: coefficients of the polynomial p(x) = x^(n+1) + sum_i q_i x^(n-i)
         self._q = [self._hp[i + 1] * self.k[i] for i in range(n)]
         self._dead = self._hp[n + 1] * self.k[n]
+        if bounds is not None and len(bounds) != n + 1:
+            raise ValueError("bounds: one per state (n + 1)")
+        self.bounds = bounds
         self.z: list[float] = [0.0] * (n + 1)
         self.started = False
         self.last_multiplier = 0.0
@@ -318,7 +265,7 @@ class Differentiator:
             e = z[0] - f
             new = [z[i] + h * (-k[i] * sig(e, self.p[i]) + z[i + 1]) for i in range(n)]
             new.append(z[n] - h * k[n] * sgn(e))
-            self.z = new
+            self.z = self._clip(new)
             return self.outputs()
         hp = self._hp
         c = sum(hp[i] * z[i] for i in range(n + 1)) - f
@@ -334,8 +281,14 @@ class Differentiator:
         new[n] = z[n] - h * k[n] * m
         for i in range(n - 1, -1, -1):
             new[i] = z[i] + h * new[i + 1] - h * k[i] * sig(s, self.p[i])
-        self.z = new
+        self.z = self._clip(new)
         return self.outputs()
+
+    def _clip(self, z: list[float]) -> list[float]:
+        """The op list's state bounds (each state clamped to +-bound, after the whole step)."""
+        if self.bounds is None:
+            return z
+        return [-bd if v < -bd else (bd if v > bd else v) for v, bd in zip(z, self.bounds)]
 
     def _root(self, rhs: float) -> float:
         """x >= 0 with x^(n+1) + sum_i q_i x^(n-i) = rhs > 0: Newton from the least of the
@@ -355,5 +308,6 @@ class Differentiator:
             for i in range(n):
                 p += q[i] * x ** (n - i)
                 dp += (n - i) * q[i] * x ** (n - i - 1)
-            x -= (p - rhs) / dp
+            xn = x - (p - rhs) / dp
+            x = 0.0 if xn < 0.0 else (x if xn > x else xn)  # monotone from above: only rounding binds
         return x

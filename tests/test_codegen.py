@@ -23,7 +23,9 @@ from codegen.spec import shipped_spec
 from codegen.toolchain import C_FLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
-SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "fowt_r3.toml"]
+SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "chain_r3_implicit.toml", "fowt_r3.toml",
+         "fowt_r2_implicit.toml"]
+DEFAULT = "fowt_r2_implicit.toml"  # codegen.controller.DEFAULT_FOWT_SPEC (a test below says so)
 FORMATS = ["f64", "f32", "q"]
 UNSIGNED = {"double": np.uint64, "int64_t": np.uint64, "float": np.uint32, "int32_t": np.uint32, "uint32_t": np.uint32}
 
@@ -69,11 +71,21 @@ def test_golden_generated_c_is_current(spec, gen_dirs, request):
         assert (fresh / n).read_text() == (committed / n).read_text(), f"{committed / n} is stale: run make gen"
 
 
+def test_default_spec_is_the_implicit_region3_law():
+    from codegen.controller import DEFAULT_FOWT_SPEC
+
+    assert DEFAULT_FOWT_SPEC == DEFAULT
+    c = spec_of(DEFAULT).spec
+    assert c.kind == "region3" and c.controller.scheme == "implicit" and c.order == 2
+    assert c.actuator is not None and c.actuator.stage == "none" and not c.rbfnn.enabled
+    assert spec_of("fowt_r3.toml").spec.controller.scheme == "explicit"  # the paper's law stays shipped
+
+
 def test_generation_is_deterministic_and_dateless(gen_dirs, tmp_path):
-    generate_files(spec_of("fowt_r3.toml"), FORMATS, tmp_path)
+    generate_files(spec_of(DEFAULT), FORMATS, tmp_path)
     for p in tmp_path.iterdir():
         text = p.read_text()
-        assert text == (gen_dirs["fowt_r3.toml"] / p.name).read_text()
+        assert text == (gen_dirs[DEFAULT] / p.name).read_text()
         assert "2026" not in text and "2025" not in text  # no dates in the output
 
 
@@ -95,7 +107,7 @@ def test_compiles_warning_free_and_without_libm(cc, spec, gen_dirs, tmp_path):
 
 
 def test_header_documents_every_member(gen_dirs):
-    h = (gen_dirs["fowt_r3.toml"] / "fowt_hosmc.h").read_text()
+    h = (gen_dirs["fowt_r3.toml"] / "fowt_paper.h").read_text()
     members = [ln for ln in h.splitlines() if ln.startswith("    ") and ln.split()[0] in
                ("double", "float", "int32_t", "int64_t", "uint32_t")]
     assert len(members) > 100
@@ -164,11 +176,13 @@ def first_difference(c, py, fl):
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
-@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml"])
+@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml", "chain_r3_implicit.toml", DEFAULT])
 def test_replay_bit_exact_100k_random_steps(spec, fmt, replay_exes):
     ctrl = spec_of(spec)
     rng = np.random.default_rng(zlib.crc32(f"{spec}:{fmt}".encode()))  # fixed per case, never hash()
-    n_traj, steps = 100, 1000  # 100,000 steps, state carried within each trajectory
+    # 100,000 steps, state carried within each trajectory (the implicit chain, 24 unrolled
+    # Illinois steps, 20,000: its reference is the slow side)
+    n_traj, steps = (100, 200) if spec == "chain_r3_implicit.toml" else (100, 1000)
     traj = np.stack([random_inputs(ctrl, fmt, steps, rng) for _ in range(n_traj)])
     py, fl = run_python_batch(ctrl, fmt, traj)
     mism = 0
