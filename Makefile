@@ -5,15 +5,19 @@ PY    := $(VENV)/bin/python
 HOSMC := $(VENV)/bin/hosmc
 STAMP := $(VENV)/.setup-stamp
 # Debian packages the tests and tools use: clang (second compiler), valgrind (bench),
-# user-mode-linux + kmod + can-utils (real SocketCAN vcan on kernels without CAN).
-APT_PKGS := gcc libc6-dev clang valgrind user-mode-linux kmod can-utils
+# user-mode-linux + kmod + can-utils (real SocketCAN vcan on kernels without CAN),
+# libclang-rt-14-dev (clang 14's sanitizer runtimes and libFuzzer: tests/fuzz, clang ASan).
+APT_PKGS := gcc libc6-dev clang libclang-rt-14-dev valgrind user-mode-linux kmod can-utils
 ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan lint sil sil-vcan fault-table bench bench-sil bench-target arm run clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean
 
+# The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
+# package added to APT_PKGS reaches machines whose venv is already set up.
 setup: $(STAMP)
+	@tools/apt_install.sh $(APT_PKGS)
 
 $(STAMP): pyproject.toml tools/apt_install.sh
 	@tools/apt_install.sh $(APT_PKGS)
@@ -48,13 +52,21 @@ openfast:
 openfast-check: discon openfast
 	nice -n 10 $(PY) -m hosts.comparison --out out/openfast_check
 
-test: test-host test-vcan
+test: check-gen test-host test-vcan test-fuzz
 
 test-host: setup
 	$(PY) -m pytest -q -m "not vcan"
 
 test-vcan: setup
 	@bash .ci/vcan-tests
+
+# libFuzzer harnesses of tests/fuzz/ on the committed generated C (clang, ASan + UBSan), from the
+# committed seed corpus; fails on a finding (the reproducer goes to build/fuzz/artifacts/)
+test-fuzz: setup
+	$(PY) -m tests.fuzz.run --seconds 15
+
+fuzz: setup
+	$(PY) -m tests.fuzz.run --seconds 60
 
 lint: setup
 	$(VENV)/bin/ruff check codegen sim_python can_bridge hosts hosmc tests bench
@@ -66,6 +78,19 @@ sil: setup
 sil-vcan: setup
 	$(PY) -m can_bridge.prebuild
 	.ci/uml-vcan-run -t 1800 -- $(HOSMC) sil --bus socketcan:vcan0 --ecu c --format q --scenario paper --duration 600 --out out/sil-vcan
+
+# The soak (can_bridge/soak.py): real-time SIL over vcan inside user-mode Linux with the C ECU
+# for SOAK_REALTIME_S, then every fault type at once on the simulator's clock for SOAK_FAULTS_S;
+# report out/soak/soak.md and soak.json. Both run, one after the other; it fails if a check does.
+SOAK_REALTIME_S ?= 600
+SOAK_FAULTS_S ?= 3600
+soak: setup
+	$(PY) -m can_bridge.prebuild
+	@rc=0; \
+	export SOAK_HOST_LOAD="$$(cut -d' ' -f1-3 /proc/loadavg)"; \
+	.ci/uml-vcan-run -t $$(( $(SOAK_REALTIME_S) + 600 )) -- $(PY) -m can_bridge.soak realtime --duration $(SOAK_REALTIME_S) --out out/soak || rc=1; \
+	nice -n 10 $(PY) -m can_bridge.soak faults --duration $(SOAK_FAULTS_S) --out out/soak || rc=1; \
+	exit $$rc
 
 fault-table: setup
 	$(PY) -m can_bridge.fault_table --out out/fault_table
