@@ -9,7 +9,9 @@ STAMP := $(VENV)/.setup-stamp
 # libclang-rt-14-dev (clang 14's sanitizer runtimes and libFuzzer: tests/fuzz, clang ASan).
 APT_PKGS := gcc libc6-dev clang libclang-rt-14-dev valgrind user-mode-linux kmod can-utils
 ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
-SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
+# the shipped specs (hosmc/make_gen.py SHIPPED); chain_r3_implicit.toml is a spec only: clang -O2 takes
+# minutes on its 24 unrolled Illinois steps, tests/test_codegen.py proves it with gcc
+SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml codegen/specs/fowt_r2_implicit.toml
 OUT   ?= out/run
 
 .PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean

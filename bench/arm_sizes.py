@@ -35,7 +35,7 @@ CFLAGS = ["-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb",
           "-Wall", "-Wextra", "-Werror"]
 LDFLAGS = ["--specs=nosys.specs", "-Wl,--gc-sections"]
 # (folder under generated_c, header prefix)
-CONTROLLERS = (("chain_r3_stable", "chain_r3_stable"), ("fowt_r3", "fowt_hosmc"))
+CONTROLLERS = (("chain_r3_stable", "chain_r3_stable"), ("fowt_r3", "fowt_paper"))
 FORMATS = ("f64", "f32", "q")
 GOAL_BYTES = 1536
 STEP_GOAL = {"f32": 1536, "q": 2048}  # issue 13: -Os chain step with its kernels

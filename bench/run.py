@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off"]
 FORMATS = ("f64", "f32", "q")
 CHAIN = ("chain_r3_stable", "chain_r3_stable", "chain_r3_stable.toml")
-FOWT = ("fowt_r3", "fowt_hosmc", "fowt_r3.toml")
+FOWT = ("fowt_r3", "fowt_paper", "fowt_r3.toml")
 CASADI_NAME = "hosmc_casadi"
 GOAL_F64_RATIO = 0.5
 GOAL_INSTR = 300

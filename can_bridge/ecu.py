@@ -113,10 +113,10 @@ def layout(ctrl: Controller) -> ControllerLayout:
     prog, q = ctrl.program, ctrl.q
     weights = tuple(v.name for v in prog.states if v.wide)
     wfrac = {q.plan.var_frac[w] for w in weights}
-    if not weights or len(wfrac) != 1:
-        raise GenEcuError(f"{ctrl.spec.source}: expected weights w1..wN sharing one Q format")
+    if len(wfrac) > 1:
+        raise GenEcuError(f"{ctrl.spec.source}: expected weights w1..wN sharing one Q format (or no network)")
     lay = ControllerLayout(prog.name, ctrl.spec.source, ctrl.sha256, ctrl.output_frac("pitch_cmd"),
-                           weights, wfrac.pop())
+                           weights, wfrac.pop() if wfrac else 0)
     if lay.pitch_cmd_frac <= codec.command_format().frac or lay.pitch_cmd_frac > 30:
         raise GenEcuError(f"{lay.spec_name}: pitch_cmd Q.{lay.pitch_cmd_frac}: the binding needs more fraction "
                           f"bits than PITCH_CMD's {codec.command_format().frac} (a rounding right shift), at most 30")

@@ -15,11 +15,11 @@
   contract checked against the DBC (:func:`can_bridge.signals.bus_map`): the raw CAN integers
   are exactly what the fixed-point controller consumes.
 
-Build one ECU with the codec (``generated_c/can``) and the controller (``generated_c/fowt_r3``)::
+Build one ECU with the codec (``generated_c/can``) and the controller (``generated_c/fowt_r2_implicit``)::
 
-    gcc -std=c99 ... -Igenerated_c/can -Igenerated_c/fowt_r3 -Igenerated_c/ecu \\
+    gcc -std=c99 ... -Igenerated_c/can -Igenerated_c/fowt_r2_implicit -Igenerated_c/ecu \\
         generated_c/ecu/ecu_main.c generated_c/ecu/ecu_core.c generated_c/ecu/ecu_ctrl_fowt_q.c \\
-        generated_c/fowt_r3/fowt_hosmc_q.c generated_c/can/fowt_can.c \\
+        generated_c/fowt_r2_implicit/fowt_hosmc_q.c generated_c/can/fowt_can.c \\
         generated_c/can/fowt_can_e2e.c
 """
 

@@ -6,7 +6,7 @@ gcc inside UML is about 20x slower than on the host (every syscall traps), so
 
 * ``gen/can/``: the C codec freshly generated from the DBC (:mod:`can_bridge.gen_codec`);
 * ``can_responder``: the raw-socket peer of ``tests/test_vcan_c.py``;
-* ``gen/fowt_r3/``: the controller C of the current spec from the front door
+* ``gen/<default FOWT spec>/``: the controller C of the current spec from the front door
   (:mod:`codegen.controller`: the same text ``codegen.native.GeneratedLaw(impl="c")`` compiles,
   so the C ECU and the ctypes controller node run the same C even while ``generated_c/`` is
   being regenerated);
@@ -38,7 +38,7 @@ from codegen.toolchain import BuildError, compile_c
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "vcan"
-CONTROLLER_SUBDIR = "fowt_r3"
+CONTROLLER_SUBDIR = Path(DEFAULT_FOWT_SPEC).stem
 FORMATS = ("f64", "f32", "q")
 
 
@@ -50,7 +50,7 @@ class Program:
     sources: tuple[str, ...]
     libs: tuple[str, ...] = ()
     #: sources in the generated tree: ("gen", path under build/gen) or ("ctrl", file name
-    #: in build/gen/fowt_r3); their directories go on the include path
+    #: in build/gen/<default FOWT spec>); their directories go on the include path
     generated: tuple[tuple[str, str], ...] = ()
 
 

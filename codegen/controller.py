@@ -20,7 +20,7 @@ from .emit_c import FormatEmitter, render
 from .formats import QLayout, q_layout
 from .fowt import fowt_program
 from .ir import Program, check_raw_inputs, prune
-from .lower import chain_program
+from .chain import chain_program
 from .records import FORMATS, fields
 from .reference import Reference
 from .region3 import region3_program
@@ -127,4 +127,4 @@ def shipped(name: str) -> Controller:
 
 
 #: the shipped FOWT controller: what the DISCON, the ECU, SIL and the main job use by default
-DEFAULT_FOWT_SPEC = "fowt_r3.toml"
+DEFAULT_FOWT_SPEC = "fowt_r2_implicit.toml"

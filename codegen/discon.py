@@ -75,8 +75,12 @@ def render_wrapper(ctrl: Controller) -> dict[str, str]:
     """File name -> text of the wrapper and its example input file."""
     spec, prog, ql = ctrl.spec, ctrl.program, ctrl.q
     P = prog.name
-    if spec.fowt is None:
-        raise ValueError(f"{spec.source}: the DISCON wrapper needs a FOWT controller (a [fowt] section)")
+    if spec.kind == "chain":
+        raise ValueError(f"{spec.source}: the DISCON wrapper needs a FOWT controller (a [fowt] or [region3] section)")
+    if spec.actuator is not None and spec.actuator.stage != "none":
+        raise ValueError(f"{spec.source}: actuator.stage = {spec.actuator.stage!r}: the DISCON's hosts apply the "
+                         "pitch command directly (ElastoDyn), so the DISCON needs stage \"none\"")
+    w_rd = spec.fowt.rated_rotor_speed if spec.fowt else spec.region3.rated_rotor_speed if spec.region3 else 12.1
     inputs = [(s.name, _c_double(s.min), _c_double(s.max), ql.plan.var_frac[s.name]) for s in ctrl.inputs]
     ctx = {"P": P, "PU": P.upper(), "banner": banner(spec), "Ts": spec.controller.sample_time,
            "Ts_literal": _c_double(spec.controller.sample_time), "n_instances": N_INSTANCES,
@@ -95,7 +99,7 @@ def render_wrapper(ctrl: Controller) -> dict[str, str]:
               "gearbox_ratio = 97\n"
               "gen_torque = 43093.55       # N m: OC3 baseline constant torque above rated\n"
               "# controller parameter overrides, physical units (see the header), e.g.\n"
-              f"# w_rd = {spec.fowt.rated_rotor_speed if spec.fowt else 12.1}\n")
+              f"# w_rd = {w_rd}\n")
     return {f"{P}_discon.c": c, f"{P}_discon.in": infile}
 
 

@@ -12,7 +12,10 @@ from codegen import discon
 from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from codegen.generate import write_texts
 
-SHIPPED = ("chain_r3_paper.toml", "chain_r3_stable.toml", DEFAULT_FOWT_SPEC)
+# The paper's FOWT law (fowt_r3.toml, explicit, reproducible) beside the default one (the DISCON and
+# the ECU are built on the default). chain_r3_implicit.toml is not shipped as C: clang -O2 needs
+# minutes for its 24 unrolled Illinois steps; tests/test_codegen.py proves it with gcc.
+SHIPPED = ("chain_r3_paper.toml", "chain_r3_stable.toml", "fowt_r3.toml", DEFAULT_FOWT_SPEC)
 
 
 def main(argv: list[str]) -> int:

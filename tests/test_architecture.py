@@ -108,6 +108,7 @@ def test_make_gen_loads_and_lowers_each_spec_once(tmp_path: Path) -> None:
         c.load = counted("load", c.load)
         c.chain_program = counted("lower", c.chain_program)
         c.fowt_program = counted("lower", c.fowt_program)
+        c.region3_program = counted("lower", c.region3_program)
         from hosmc import make_gen
         make_gen.main([{str(tmp_path / "gen")!r}])
         print(json.dumps(counts))
@@ -116,7 +117,7 @@ def test_make_gen_loads_and_lowers_each_spec_once(tmp_path: Path) -> None:
     import json
 
     counts = json.loads(r.stdout.strip().splitlines()[-1])
-    specs = ("chain_r3_paper.toml", "chain_r3_stable.toml", "fowt_r3.toml")
+    specs = ("chain_r3_paper.toml", "chain_r3_stable.toml", "fowt_r3.toml", "fowt_r2_implicit.toml")
     assert counts == {f"{k}:{s}": 1 for s in specs for k in ("load", "lower")}
 
 
@@ -151,11 +152,11 @@ def test_wheel_installs_and_generates_outside_the_checkout(tmp_path: Path) -> No
                 check=True).stdout
     assert str(ROOT) not in where and str(env_dir) in where, where
     hosmc = env_dir / "bin" / "hosmc"
-    spec = run([str(py), "-c", "from codegen.spec import shipped_spec; print(shipped_spec('fowt_r3.toml'))"],
+    spec = run([str(py), "-c", "from codegen.spec import shipped_spec; print(shipped_spec('fowt_r2_implicit.toml'))"],
                check=True).stdout.strip()
     r = run([str(hosmc), "generate", "--spec", spec, "--out", "g"])
     assert r.returncode == 0, r.stderr
-    committed = ROOT / "generated_c" / "fowt_r3"
+    committed = ROOT / "generated_c" / "fowt_r2_implicit"
     for p in committed.iterdir():
         assert (work / "g" / p.name).read_text() == p.read_text(), p.name
     r = run([str(py), "-m", "hosmc.make_gen", "all"])

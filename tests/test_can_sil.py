@@ -17,7 +17,7 @@ from can_bridge import codec, fault_table, gen_ecu, prebuild, sil
 from can_bridge.codec import Mode
 from can_bridge.ecu import WatchdogConfig, layout
 from can_bridge.log import decode_log, read_log
-from codegen.controller import build, shipped
+from codegen.controller import DEFAULT_FOWT_SPEC, build, shipped
 from codegen.spec import parse, shipped_spec
 from codegen.toolchain import C_FLAGS
 from hosmc import cli
@@ -27,7 +27,7 @@ from sim_python.runner import SimResult, simulate
 from sim_python.scenario import build_inputs, get_scenario, initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
-CTRL = shipped("fowt_r3.toml")
+CTRL = shipped(DEFAULT_FOWT_SPEC)  # the law the ECU and SIL run
 
 
 def config(duration: float, **kw) -> sil.SilConfig:
@@ -83,7 +83,7 @@ def test_generated_ecu_builds_for_every_format_with_strict_flags() -> None:
 def test_generator_rejects_a_dbc_mismatch() -> None:
     import tomllib
 
-    data = tomllib.loads(shipped_spec("fowt_r3.toml").read_text())
+    data = tomllib.loads(shipped_spec(DEFAULT_FOWT_SPEC).read_text())
     data["io"]["input"][0]["frac"] = 15
     with pytest.raises(gen_ecu.GenEcuError, match="rotor_speed.*frac 15"):
         gen_ecu.render(build(parse(data, "f.toml")))

@@ -23,8 +23,10 @@ from codegen.spec import shipped_spec
 from codegen.toolchain import C_FLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
-SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "chain_r3_implicit.toml", "fowt_r3.toml",
-         "fowt_r2_implicit.toml"]
+SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "fowt_r3.toml", "fowt_r2_implicit.toml"]  # hosmc.make_gen.SHIPPED
+# The implicit r = 3 chain (24 unrolled Illinois steps) is a spec, not shipped C: clang -O2 takes
+# minutes on its step, so it is proven here with gcc only (test_implicit_chain_r3_bit_exact_gcc).
+IMPLICIT_CHAIN = "chain_r3_implicit.toml"
 DEFAULT = "fowt_r2_implicit.toml"  # codegen.controller.DEFAULT_FOWT_SPEC (a test below says so)
 FORMATS = ["f64", "f32", "q"]
 UNSIGNED = {"double": np.uint64, "int64_t": np.uint64, "float": np.uint32, "int32_t": np.uint32, "uint32_t": np.uint32}
@@ -168,13 +170,11 @@ def first_difference(c, py, fl):
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
-@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml", "chain_r3_implicit.toml", DEFAULT])
+@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml", DEFAULT])
 def test_replay_bit_exact_100k_random_steps(spec, fmt, replay_exes):
     ctrl = spec_of(spec)
     rng = np.random.default_rng(zlib.crc32(f"{spec}:{fmt}".encode()))  # fixed per case, never hash()
-    # 100,000 steps, state carried within each trajectory (the implicit chain, 24 unrolled
-    # Illinois steps, 20,000: its reference is the slow side)
-    n_traj, steps = (100, 200) if spec == "chain_r3_implicit.toml" else (100, 1000)
+    n_traj, steps = 100, 1000  # 100,000 steps, state carried within each trajectory
     traj = np.stack([random_inputs(ctrl, fmt, steps, rng) for _ in range(n_traj)])
     py, fl = run_python_batch(ctrl, fmt, traj)
     mism = 0
@@ -184,6 +184,33 @@ def test_replay_bit_exact_100k_random_steps(spec, fmt, replay_exes):
         mism += msg is not None
         assert msg is None, f"trajectory {t}: {msg}"
     assert mism == 0
+
+
+def test_implicit_chain_r3_compiles_with_gcc_and_is_bit_exact(cc_gcc_only, tmp_path):
+    """The unshipped implicit r = 3 chain: gcc -Werror, no libm, 5,000 random steps (50 x 100,
+    its reference is the slow side) and a converging closed loop equal bit for bit, every format."""
+    ctrl = spec_of(IMPLICIT_CHAIN)
+    d = tmp_path / "src"
+    generate_files(ctrl, FORMATS, d)
+    for fmt in FORMATS:
+        exe = build_c(d, ctrl, fmt, tmp_path)
+        rng = np.random.default_rng(zlib.crc32(f"{IMPLICIT_CHAIN}:{fmt}".encode()))
+        traj = np.stack([random_inputs(ctrl, fmt, 100, rng) for _ in range(50)])
+        py, fl = run_python_batch(ctrl, fmt, traj)
+        for t in range(len(traj)):
+            msg = first_difference(run_c(exe, ctrl, fmt, traj[t]), py[t], fl)
+            assert msg is None, f"{fmt}, trajectory {t}: {msg}"
+        rows, final = chain_closed_loop_inputs(ctrl, fmt, seconds=5.0)
+        assert np.abs(final).max() < 1e-3, f"{fmt}: the implicit chain did not converge ({final})"
+        py, fl = run_python_batch(ctrl, fmt, rows[None, :, :])
+        assert first_difference(run_c(exe, ctrl, fmt, rows), py[0], fl) is None
+
+
+@pytest.fixture
+def cc_gcc_only():
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed (make setup installs it)")
+    return "gcc"
 
 
 def chain_closed_loop_inputs(ctrl, fmt, seconds=20.0):

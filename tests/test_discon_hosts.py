@@ -360,8 +360,11 @@ def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path) 
     expected_pitch("q", sig, law)
     state = law.save_state()
     assert bytes(payload[-len(state):]) == state, "checkpoint does not hold the controller state"
-    w1 = len(payload) - len(state) + law.State.w1.offset
-    payload[w1:w1 + 8] = struct.pack("<q", 2**63 - 1)
+    # a weight (int64) when the law has a network, else the pitch reference (int32): its maximum
+    name = "w1" if hasattr(law.State, "w1") else "beta_ref"
+    fld = getattr(law.State, name)
+    at = len(payload) - len(state) + fld.offset
+    payload[at:at + fld.size] = struct.pack("<q" if fld.size == 8 else "<i", 2 ** (8 * fld.size - 1) - 1)
     data[head:-4] = payload
     # re-sign with the file's own checksum rule (FNV-1a over everything before it)
     h = 2166136261
@@ -370,7 +373,7 @@ def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path) 
     data[-4:] = struct.pack("<I", h)
     chkp.write_bytes(bytes(data))
     fail, msg = Host(load(built, tmp_path, "b"), inf, root).call(-9.0, 30 * TS)
-    assert fail == -1 and "controller state w1 outside its declared range" in msg, msg
+    assert fail == -1 and f"controller state {name} outside its declared range" in msg, msg
 
 
 def test_checkpoint_of_unknown_instance_and_unwritable_place(lib: ctypes.CDLL, tmp_path: Path) -> None:

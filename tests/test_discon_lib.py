@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 
 from codegen import discon
-from codegen.controller import shipped
+from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from codegen.native import GeneratedLaw
 
-CTRL = shipped("fowt_r3.toml")
+CTRL = shipped(DEFAULT_FOWT_SPEC)  # what make gen puts in generated_c/discon
+#: whether the law reads the platform pitch rate at all (the region-3 law only with k_y > 0)
+USES_PITCH_RATE = CTRL.spec.kind == "fowt" or (CTRL.spec.filters is not None and CTRL.spec.filters.k_y > 0)
 
 ROOT = Path(__file__).resolve().parent.parent
 GEN = ROOT / "generated_c" / "discon"
@@ -263,7 +265,9 @@ def test_short_swap_array_falls_back_to_zero_pitch_rate(lib: ctypes.CDLL, tmp_pa
     got = run(Host(lib, write_in(tmp_path, "", "b.in"), "b", n_swap=500), sig)
     zero = run(Host(lib, write_in(tmp_path, "platform_pitch_rate = zero\n", "c.in"), "c"), sig)
     assert got == zero
-    assert got != run(Host(lib, write_in(tmp_path, "", "d.in"), "d"), sig)
+    with_rate = run(Host(lib, write_in(tmp_path, "", "d.in"), "d"), sig)
+    # the rate reaches the command only when the law reads it (k_y = 0: it does not)
+    assert (got != with_rate) == USES_PITCH_RATE
 
 
 def test_final_call_for_unknown_instance_is_only_a_warning(lib: ctypes.CDLL, tmp_path: Path) -> None:
@@ -287,7 +291,7 @@ BAD_FILES = {
     "rate mode": ("platform_pitch_rate = maybe\n", "platform_pitch_rate must be"),
     "speed mode": ("speed_signal = wind\n", "speed_signal must be"),
     "gearbox": ("gearbox_ratio = -97\n", "gearbox_ratio must be"),
-    "nan value": ("l3 = nan\n", "bad value"),
+    "nan value": ("w_rd = nan\n", "bad value"),
     "long line": ("# " + "x" * 400 + "\n", "longer than"),
 }
 

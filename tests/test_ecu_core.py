@@ -26,7 +26,8 @@ import pytest
 
 from can_bridge import codec, prebuild
 from can_bridge.codec import Fault, Mode, Sensors
-from can_bridge.ecu import CMD, HEARTBEAT_MS, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig, passthrough
+from can_bridge.ecu import CMD, HEARTBEAT_MS, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig, layout, passthrough
+from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from codegen.rounding import round_half_up
 
 A_ID = codec.message(codec.SENSORS_A).frame_id
@@ -256,7 +257,10 @@ def test_lockstep(programs: dict[str, Path], binding: str) -> None:
         assert [c.pitch_cmd_deg for _, c in cmds] == [sensor_raws(k)["BLADE_PITCH"] / 4096 for k in range(n)]
     else:
         assert len({c.pitch_cmd_deg for _, c in cmds}) > 50  # the controller moves
-        assert any(st.w_norm > 0 for _, st in run.statuses())
+        if layout(shipped(DEFAULT_FOWT_SPEC)).weights:
+            assert any(st.w_norm > 0 for _, st in run.statuses())
+        else:  # the default law has no network: |w| reads 0
+            assert all(st.w_norm == 0 for _, st in run.statuses()) and run.statuses()
     hb = [s for s in run.sent if s.can_id == HB_ID]
     assert [s.t for s in hb] == list(range(10, n * 10 + 1, HEARTBEAT_MS))  # the first timers call, then every 100 ms
     assert run.summary == {"rx": 2 * n, "tx": 2 * n + len(hb), "samples": n, "bad": 0,
@@ -536,9 +540,7 @@ def test_ecu_program_options_are_one_line_and_exit_2(programs: dict[str, Path], 
 
 def test_watchdog_config_limits_are_the_c_limits() -> None:
     from can_bridge import gen_ecu
-    from codegen.controller import shipped
-
-    h = gen_ecu.render(shipped("fowt_r3.toml"))["ecu_ctrl.h"]
+    h = gen_ecu.render(shipped(DEFAULT_FOWT_SPEC))["ecu_ctrl.h"]
     for key in ("MAX_PERIOD_MS", "MAX_TIME_MS", "MAX_RECOVER_N"):
         assert f"#define ECU_{key} {getattr(WatchdogConfig, key)} " in h
     assert f"#define ECU_HEARTBEAT_MS {HEARTBEAT_MS} " in h

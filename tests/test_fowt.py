@@ -31,9 +31,13 @@ def run(name, paper_inputs):
     return simulate(make_controller(name, ControllerContext(ts=0.01)), inp, D, initial_state(sc, Plant()))
 
 
-def test_op_list_f64_equals_prototype_in_closed_loop(paper_inputs):
-    proto = run("rbfnn-hosmc", paper_inputs)
-    ref = run("rbfnn-hosmc-ref:f64", paper_inputs)
+@pytest.mark.parametrize("proto_name,spec", [("rbfnn-hosmc", "fowt_r3.toml"), ("hosmc-design", "fowt_r2_implicit.toml")],
+                         ids=["paper-law", "default-law"])
+def test_op_list_f64_equals_prototype_in_closed_loop(paper_inputs, proto_name, spec):
+    """The op list in f64 against its float64 twin: the paper's law (sim_python.hosmc_prototype)
+    and the default region-3 law (sim_python.hosmc_design)."""
+    proto = run(proto_name, paper_inputs)
+    ref = run(f"rbfnn-hosmc-ref:f64,spec={shipped_spec(spec)}", paper_inputs)
     for ch in ("pitch_cmd_deg", "rotor_speed_rpm", "platform_pitch_deg"):
         assert np.max(np.abs(ref[ch] - proto[ch])) < 1e-9, ch
     assert np.ptp(proto["pitch_cmd_deg"]) > 1.0  # the law was active

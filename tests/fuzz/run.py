@@ -48,8 +48,8 @@ class Harness:
 
 HARNESSES = (
     Harness("can", ("can/fowt_can.c", "can/fowt_can_e2e.c"), ("can",)),
-    Harness("ecu", ("ecu/ecu_core.c", "ecu/ecu_ctrl_fowt_q.c", "fowt_r3/fowt_hosmc_q.c", "can/fowt_can.c",
-                    "can/fowt_can_e2e.c"), ("ecu", "fowt_r3", "can")),
+    Harness("ecu", ("ecu/ecu_core.c", "ecu/ecu_ctrl_fowt_q.c", "fowt_r2_implicit/fowt_hosmc_q.c", "can/fowt_can.c",
+                    "can/fowt_can_e2e.c"), ("ecu", "fowt_r2_implicit", "can")),
     # later: Harness("discon", ...) for the DISCON entry point, Harness("step_<fmt>", ...) for the
     # controller step fed arbitrary inputs and restored state
 )
