@@ -69,8 +69,9 @@ def controller_spec(name: str) -> str:
 
 def run_case(name: str, case: str, host: str = "plant", seed: int = 1,
              duration: float | None = None, keep: bool = False,
-             plant_params: PlantParams | None = None) -> dict[str, Any]:
-    """Metrics of controller ``name`` on ``case`` in ``host`` (see the module docstring)."""
+             plant_params: PlantParams | None = None, sensors: bool | None = None) -> dict[str, Any]:
+    """Metrics of controller ``name`` on ``case`` in ``host`` (see the module docstring).
+    ``sensors``: the sensor stage on / off; None: on in ``flex-s`` and where the scenario has it."""
     sc, dur, skip = scenario_of(case)
     dur = duration or dur
     pp = plant_params or PlantParams()
@@ -81,7 +82,8 @@ def run_case(name: str, case: str, host: str = "plant", seed: int = 1,
     if host.startswith("flex"):
         pp = replace(pp, drivetrain="two-mass", k_shaft=K_SHAFT_1P6HZ, tower_fa=True,
                      rotor_effective_wind=host == "flex-s")
-    sensors = SensorStage(SensorParams(), seed, TS) if host == "flex-s" else None
+    on = (host == "flex-s" or sc.sensors is not None) if sensors is None else sensors
+    stage = SensorStage(sc.sensors or SensorParams(), seed, TS) if on else None
     sc = with_changes(sc, plant=pp)
     plant = Plant(pp)
     inputs = build_inputs(sc, dur, TS / 2.0, seed)
@@ -89,7 +91,7 @@ def run_case(name: str, case: str, host: str = "plant", seed: int = 1,
     ctx = ControllerContext(ts=TS, out_dir=str(_ROSCO_DIR))
     ctrl = make_controller(controller_spec(name), ctx)
     try:
-        res = simulate(ctrl, inputs, dur, x0, plant=plant, sensors=sensors)
+        res = simulate(ctrl, inputs, dur, x0, plant=plant, sensors=stage)
     finally:
         ctrl.close()
     m = pitch_metrics(res, skip)

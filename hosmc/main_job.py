@@ -3,7 +3,8 @@
 1. derive Hong's HOSMC for r = 3 (exact exponents) and check the chain spec;
 2. generate C for the default FOWT spec in every format, compile it warning-free and replay
    random trajectories through it: C == Python reference, bit for bit;
-3. simulate the paper scenario (600 s) with the baseline PI and the generated C in process;
+3. simulate the paper scenario (600 s) with the baseline PI, the paper's law (fowt_r3.toml) and the
+   default law (fowt_r2_implicit.toml) in generated C in process, the DISCON and ROSCO;
 4. run the generated C controller over SIL: lockstep over real SocketCAN vcan0 with the C
    ECU program (inside user-mode Linux when the kernel has no CAN), else the virtual bus;
 5. write Table I beside the paper's numbers, the figures and a Markdown report into one
@@ -36,6 +37,7 @@ from hosmc.report import table_one
 from sim_python.discon import prepare_rosco_infile, rosco_library
 
 CHAIN_SPEC = "chain_r3_stable.toml"
+PAPER_SPEC = "fowt_r3.toml"  # the paper's law (explicit r = 3, actuator inverse), reproducible beside the default
 DEFAULT_FORMAT = "q"  # what a PLC without an FPU runs; f32/f64 are one option away
 ROOT = Path(__file__).resolve().parents[1]  # the checkout (for .ci/uml-vcan-run)
 
@@ -128,14 +130,16 @@ def main(argv: list[str] | None = None) -> int:
                "- replay, 2000 random steps per format (8 trajectories of 250, the state carried within each), "
                f"records differing C vs Python: {mism}", ""]
 
-    say(f"[3/5] simulate the paper scenario, {args.duration:g} s: baseline, the generated C ({args.format}) in process, "
-        "the generated DISCON library, ROSCO")
+    say(f"[3/5] simulate the paper scenario, {args.duration:g} s: baseline, the paper's law and the default law in "
+        f"generated C ({args.format}) in process, the generated DISCON library, ROSCO")
     discon.generate(ctrl, gen)
     lib = discon.build(ctrl, gen / "discon", build / "discon")
-    controllers = ["baseline", f"rbfnn-hosmc-c:{args.format}",
+    paper = f"rbfnn-hosmc-c:{args.format},spec={shipped_spec(PAPER_SPEC)}"
+    controllers = ["baseline", paper, f"rbfnn-hosmc-c:{args.format}",
                    f"discon:{lib},infile={gen / 'discon' / f'{ctrl.name}_discon.in'}"]
-    names = {"baseline": "baseline", f"rbfnn-hosmc-c:{args.format}": f"generated C ({args.format})",
-             controllers[2]: "generated DISCON (f32)"}
+    names = {"baseline": "baseline", paper: f"paper's law, generated C ({args.format})",
+             f"rbfnn-hosmc-c:{args.format}": f"default law, generated C ({args.format})",
+             controllers[3]: "default law, generated DISCON (f32)"}
     rosco = rosco_library()
     if rosco is not None:
         controllers.append(f"discon:{rosco[0]},infile={prepare_rosco_infile(rosco[1], build / 'rosco')}")

@@ -11,8 +11,8 @@ Deterministic scenarios (still water unless ``waves`` is set): ``constant`` (win
 ``t0`` and ``t1``).
 
 Each scenario carries the plant it runs on (``plant``: PlantParams, whose flexibility switches
-are off by default) and its sensors (``sensors``: SensorParams or None = ideal signals, the
-default). A fixed platform runs in still water whatever ``waves`` says, and turbulent winds
+are off by default) and its sensors (``sensors``: SensorParams or None = ideal signals; the
+``paper`` scenario has them on, the others off). A fixed platform runs in still water whatever ``waves`` says, and turbulent winds
 become rotor-effective when the plant asks for it (rotor_wind.py). ``land-*`` scenarios are
 the land-based NREL 5 MW (platform fixed, tower mode and two-mass drivetrain on) in the winds
 used for the comparison with OpenFAST's land deck.
@@ -80,7 +80,9 @@ LAND_PLANT = PlantParams(platform="fixed", drivetrain="two-mass", tower_fa=True)
 """the land-based NREL 5 MW with the flexibility that OpenFAST's land deck has"""
 
 SCENARIOS: dict[str, Scenario] = {
-    "paper": Scenario("paper", "paper"),
+    # sensors on (issue 11 item 2): no result of the paper scenario depends on perfect signals;
+    # `--sensors off` gives the ideal-signal runs (the paper's explicit law's figures of before)
+    "paper": Scenario("paper", "paper", sensors=SensorParams()),
     "constant": Scenario("constant", "constant", duration=300.0, waves=None),
     "step": Scenario("step", "step", duration=200.0, waves=None),
     "ramp": Scenario("ramp", "ramp", duration=300.0, waves=None),
