@@ -23,7 +23,11 @@ from codegen.spec import shipped_spec
 from codegen.toolchain import C_FLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
-SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "fowt_r3.toml"]
+SPECS = ["chain_r3_stable.toml", "chain_r3_paper.toml", "fowt_r3.toml", "fowt_r2_implicit.toml"]  # hosmc.make_gen.SHIPPED
+# The implicit r = 3 chain (24 unrolled Illinois steps) is a spec, not shipped C: clang -O2 takes
+# minutes on its step, so it is proven here with gcc only (test_implicit_chain_r3_bit_exact_gcc).
+IMPLICIT_CHAIN = "chain_r3_implicit.toml"
+DEFAULT = "fowt_r2_implicit.toml"  # codegen.controller.DEFAULT_FOWT_SPEC (a test below says so)
 FORMATS = ["f64", "f32", "q"]
 UNSIGNED = {"double": np.uint64, "int64_t": np.uint64, "float": np.uint32, "int32_t": np.uint32, "uint32_t": np.uint32}
 
@@ -61,11 +65,21 @@ def test_golden_generated_c_is_current(spec, golden):
     golden(ROOT / "generated_c" / Path(spec).stem, spec_of(spec).texts)
 
 
+def test_default_spec_is_the_implicit_region3_law():
+    from codegen.controller import DEFAULT_FOWT_SPEC
+
+    assert DEFAULT_FOWT_SPEC == DEFAULT
+    c = spec_of(DEFAULT).spec
+    assert c.kind == "region3" and c.controller.scheme == "implicit" and c.order == 2
+    assert c.actuator is not None and c.actuator.stage == "none" and not c.rbfnn.enabled
+    assert spec_of("fowt_r3.toml").spec.controller.scheme == "explicit"  # the paper's law stays shipped
+
+
 def test_generation_is_deterministic_and_dateless(gen_dirs, tmp_path):
-    generate_files(spec_of("fowt_r3.toml"), FORMATS, tmp_path)
+    generate_files(spec_of(DEFAULT), FORMATS, tmp_path)
     for p in tmp_path.iterdir():
         text = p.read_text()
-        assert text == (gen_dirs["fowt_r3.toml"] / p.name).read_text()
+        assert text == (gen_dirs[DEFAULT] / p.name).read_text()
         assert "2026" not in text and "2025" not in text  # no dates in the output
 
 
@@ -87,7 +101,7 @@ def test_compiles_warning_free_and_without_libm(cc, spec, gen_dirs, tmp_path):
 
 
 def test_header_documents_every_member(gen_dirs):
-    h = (gen_dirs["fowt_r3.toml"] / "fowt_hosmc.h").read_text()
+    h = (gen_dirs["fowt_r3.toml"] / "fowt_paper.h").read_text()
     members = [ln for ln in h.splitlines() if ln.startswith("    ") and ln.split()[0] in
                ("double", "float", "int32_t", "int64_t", "uint32_t")]
     assert len(members) > 100
@@ -156,7 +170,7 @@ def first_difference(c, py, fl):
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
-@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml"])
+@pytest.mark.parametrize("spec", ["chain_r3_stable.toml", "fowt_r3.toml", DEFAULT])
 def test_replay_bit_exact_100k_random_steps(spec, fmt, replay_exes):
     ctrl = spec_of(spec)
     rng = np.random.default_rng(zlib.crc32(f"{spec}:{fmt}".encode()))  # fixed per case, never hash()
@@ -170,6 +184,33 @@ def test_replay_bit_exact_100k_random_steps(spec, fmt, replay_exes):
         mism += msg is not None
         assert msg is None, f"trajectory {t}: {msg}"
     assert mism == 0
+
+
+def test_implicit_chain_r3_compiles_with_gcc_and_is_bit_exact(cc_gcc_only, tmp_path):
+    """The unshipped implicit r = 3 chain: gcc -Werror, no libm, 5,000 random steps (50 x 100,
+    its reference is the slow side) and a converging closed loop equal bit for bit, every format."""
+    ctrl = spec_of(IMPLICIT_CHAIN)
+    d = tmp_path / "src"
+    generate_files(ctrl, FORMATS, d)
+    for fmt in FORMATS:
+        exe = build_c(d, ctrl, fmt, tmp_path)
+        rng = np.random.default_rng(zlib.crc32(f"{IMPLICIT_CHAIN}:{fmt}".encode()))
+        traj = np.stack([random_inputs(ctrl, fmt, 100, rng) for _ in range(50)])
+        py, fl = run_python_batch(ctrl, fmt, traj)
+        for t in range(len(traj)):
+            msg = first_difference(run_c(exe, ctrl, fmt, traj[t]), py[t], fl)
+            assert msg is None, f"{fmt}, trajectory {t}: {msg}"
+        rows, final = chain_closed_loop_inputs(ctrl, fmt, seconds=5.0)
+        assert np.abs(final).max() < 1e-3, f"{fmt}: the implicit chain did not converge ({final})"
+        py, fl = run_python_batch(ctrl, fmt, rows[None, :, :])
+        assert first_difference(run_c(exe, ctrl, fmt, rows), py[0], fl) is None
+
+
+@pytest.fixture
+def cc_gcc_only():
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed (make setup installs it)")
+    return "gcc"
 
 
 def chain_closed_loop_inputs(ctrl, fmt, seconds=20.0):
