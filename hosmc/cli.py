@@ -3,7 +3,9 @@
 The application shell: every subcommand parses its options, calls the libraries (codegen,
 sim_python, can_bridge) and prints. A user's mistake (bad spec, bad option, bad record, an
 output folder that cannot be written) is one line on stderr and exit code 2; a controller or
-a bus failing during a run is exit 1; tracebacks are for bugs only.
+a bus failing during a run is exit 1; a simulate run whose rotor speed exceeded the overspeed
+limit is exit 3 (its outputs written, one line per such controller); tracebacks are for bugs
+only.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ from codegen import __version__
 from codegen.spec import SpecError
 
 FORMATS = ("f64", "f32", "q")
+EXIT_OVERSPEED = 3
+"""`hosmc simulate`: the run finished and wrote its outputs, but a controller's rotor speed
+exceeded the overspeed limit (sim_python.metrics.ROTOR_SPEED_LIMIT_RPM) in the metric window"""
 
 
 class UserError(Exception):
@@ -37,14 +42,21 @@ class _Parser(argparse.ArgumentParser):
 
 
 def writable_dir(path: str, option: str = "--out") -> Path:
-    """Create the folder (and its parents) and check it can be written."""
+    """Create the folder (and its parents) and check it can be written: by writing a probe
+    file into it, since permission bits do not tell (root, read-only mounts, /proc)."""
     p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{option} {path}: is a file, not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UserError(f"{option} {path}: cannot create the folder ({e.strerror})") from None
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise UserError(f"{option} {path}: the folder is not writable")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".hosmc-probe-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise UserError(f"{option} {path}: the folder is not writable ({e.strerror})") from None
     return p
 
 
@@ -75,6 +87,29 @@ def cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the wind speed [m/s] of the plant trim at which a FOWT spec's input gain is compared with the
+#: plant's (the paper scenario's mean wind; g_sn keeps its sign over the whole of region 3)
+INPUT_GAIN_CHECK_WIND = 18.0
+
+
+def input_gain_mismatch(spec: Any) -> str | None:
+    """For a FOWT spec: why the sign of ``fowt.input_gain`` makes the loop diverge on the
+    plant (its linearised d(de/dt)/d(pitch), sim_python.hosmc_prototype.input_gain_from_plant,
+    has the other sign), or None. The law inverts the input gain, so a flipped sign turns the
+    pitch loop into positive feedback."""
+    if spec.fowt is None:
+        return None
+    from sim_python.hosmc_prototype import input_gain_from_plant
+
+    f = spec.fowt
+    g_plant = input_gain_from_plant(INPUT_GAIN_CHECK_WIND, k_y=f.k_y, w_rd=f.rated_rotor_speed)[0]
+    if (f.input_gain > 0) == (g_plant > 0):
+        return None
+    return (f"fowt.input_gain: {f.input_gain:+g} rpm/s per deg has the opposite sign of the plant's "
+            f"d(de/dt)/d(pitch) = {g_plant:+.4g} rpm/s per deg (sim_python's linearisation at the "
+            f"{INPUT_GAIN_CHECK_WIND:g} m/s trim): the pitch loop would be positive feedback and diverge")
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from codegen.check import check, format_result
     from codegen.spec import load
@@ -82,6 +117,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     spec = load(args.spec)
     if not args.duration > 0:
         raise UserError(f"--duration: must be > 0 (got {args.duration})")
+    bad_sign = input_gain_mismatch(spec)
+    if bad_sign is not None:
+        raise UserError(bad_sign)
     res = check(spec, duration=args.duration, n_states=args.states)
     print(format_result(spec, res))
     return 0 if res.converged else 1
@@ -93,6 +131,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     ctrl = load_controller(args.spec)
     out = writable_dir(args.out)
+    bad_sign = input_gain_mismatch(ctrl.spec)
+    if bad_sign is not None:  # the C is what was asked for; `hosmc check` refuses such a spec
+        print(f"hosmc generate: warning: {bad_sign}", file=sys.stderr)
     for p in generate_files(ctrl, list(FORMATS) if args.format == "all" else [args.format], out):
         print(p)
     return 0
@@ -242,6 +283,7 @@ def _make(spec: str, ctx: Any) -> Any:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from sim_python.controller import ControllerContext
+    from sim_python.metrics import overspeed_lines
     from sim_python.run import CaseError, ControllerBuildError, ControllerRunError, run_case
 
     case = _case(args, args.ts if args.ts is not None else _default_ts(), args.substeps)
@@ -262,11 +304,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except ControllerRunError as e:
         print(f"hosmc simulate: error: {e}", file=sys.stderr)
         return 1
-    report.write(out, plots=not args.no_plots)
+    try:
+        report.write(out, plots=not args.no_plots)
+    except OSError as e:  # the folder was writable when checked: full disk, quota, removed
+        raise UserError(f"--out {out}: cannot write {e.filename} ({e.strerror})") from None
     print(report.table(), end="")
     print(f"wrote {out}/metrics.json, timeseries.csv, table1.md, *.outb" + ("" if args.no_plots else " and PNGs")
           + f" (wall {report.wall_time_s:.1f} s)")
-    return 0
+    over = overspeed_lines(report.metrics())
+    for line in over:
+        print(f"hosmc simulate: {line}", file=sys.stderr)
+    return EXIT_OVERSPEED if over else 0
 
 
 def cmd_sil(args: argparse.Namespace) -> int:

@@ -32,8 +32,10 @@ from codegen.records import FORMATS
 from codegen.replay import build_c, encode_inputs, parse_inputs, run_c, run_python_lanes
 from codegen.rounding import round_half_up_array
 from codegen.spec import load, shipped_spec
+from hosmc.cli import EXIT_OVERSPEED
 from hosmc.report import table_one
 from sim_python.discon import prepare_rosco_infile, rosco_library
+from sim_python.metrics import overspeed_lines
 
 CHAIN_SPEC = "chain_r3_stable.toml"
 DEFAULT_FORMAT = "q"  # what a PLC without an FPU runs; f32/f64 are one option away
@@ -163,12 +165,15 @@ def main(argv: list[str] | None = None) -> int:
         sil_cmd = [*hosmc, "sil", "--bus", "virtual", "--ecu", "python", *common]
     sil_proc = subprocess.Popen(sil_cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
     r = subprocess.run(sim_cmd, capture_output=True, text=True, cwd=build)  # ROSCO writes its files into cwd
-    if r.returncode != 0:
+    if r.returncode not in (0, EXIT_OVERSPEED):  # an overspeed is a finding to report, not a failed stage
         sil_proc.kill()
         say(r.stdout[-3000:] + r.stderr[-3000:])
         return 1
     sim_metrics = json.loads((sim_dir / "metrics.json").read_text())
     labels = [names[c] for c in controllers]  # metrics.json keeps the --controller order
+    over = overspeed_lines(dict(zip(labels, sim_metrics["controllers"].values())))
+    for line in over:
+        say(f"      {line}")
 
     say("[4/5] SIL: the generated C controller over CAN, lockstep (run beside [3/5])")
     say(f"      bus: {bus_desc}")
@@ -206,7 +211,9 @@ def main(argv: list[str] | None = None) -> int:
                f"{args.seed}; statistics after the first 60 s)", "", table, "",
                "The SIL column runs the same controller with every signal quantised by the DBC, so its trajectory "
                "differs from the in-process column (a switching law amplifies the last bit); the SIL run is compared "
-               "bit for bit with an in-process loop that quantises the same way.", "", "## SIL", "", *sil_lines, ""]
+               "bit for bit with an in-process loop that quantises the same way.", "",
+               *(f"**{line}** (`hosmc simulate` exits {EXIT_OVERSPEED} on such a run)\n" for line in over),
+               "## SIL", "", *sil_lines, ""]
     report += ["## Figures", "", "In process (`simulate/`):", ""]
     report += [f"![{png.stem}](simulate/{png.name})" for png in sorted(sim_dir.glob("*.png"))]
     report += ["", "Over SIL (`sil/`):", ""]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sim_python.metrics import PAPER_TABLE1, TABLE1_KEYS
+from sim_python.metrics import PAPER_TABLE1, ROTOR_SPEED_LIMIT_RPM, TABLE1_KEYS, overspeeds
 
 LABELS = {"rotor_speed_rpm": "rotor speed [rpm]", "platform_pitch_deg": "platform pitch [deg]",
           "platform_pitch_rate_deg_s": "platform pitch rate [deg/s]"}
@@ -23,4 +23,7 @@ def table_one(sim: dict[str, Any], labels: list[str], sil: dict[str, Any], fmt: 
                         + " | " + " | ".join(f"{p[key][stat]:.4g}" for p in paper) + " |")
     rows.append("| blade-pitch travel [deg] | " + " | ".join(f"{m['blade_pitch_travel_deg']:.4g}" for _, m in cols)
                 + " | - | - |")
+    rows.append(f"| rotor speed max [rpm] (overspeed limit {ROTOR_SPEED_LIMIT_RPM:.2f}) | "
+                + " | ".join(f"{m['rotor_speed_rpm']['max']:.4g}" + (" OVERSPEED" if overspeeds(m) else "")
+                             for _, m in cols) + " | - | - |")
     return "\n".join(rows)

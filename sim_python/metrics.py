@@ -178,11 +178,30 @@ def table1_markdown(metrics: dict[str, dict[str, Any]]) -> str:
             row += [f"{PAPER_TABLE1[p][key][stat]:.4g}" for p in PAPER_TABLE1]
             lines.append(f"| {stat} {labels[key]} | " + " | ".join(row) + " |")
     extra = TURBINE_ROWS + [("RBFNN share RMS(uNN)/RMS(u0)",
-                             lambda m: "-" if m.get("rbfnn_share") is None else f"{m['rbfnn_share']:.3g}")]
+                             lambda m: "-" if m.get("rbfnn_share") is None else f"{m['rbfnn_share']:.3g}"),
+                            ("above the overspeed limit", _overspeed_cell)]
     for label, fn in extra:
         row = [fn(metrics[n]) for n in names] + ["-"] * len(PAPER_TABLE1)
         lines.append(f"| {label} | " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
+    notes = overspeed_lines(metrics)
+    return "\n".join(lines) + "\n" + "".join(f"\n**{n}**\n" for n in notes)
+
+
+def overspeeds(m: dict[str, Any]) -> bool:
+    """The rotor speed exceeded the overspeed limit (``rotor_speed_limit_rpm``, by default
+    ROTOR_SPEED_LIMIT_RPM, the one place the limit lives) somewhere in the metric window."""
+    return bool(m["rotor_speed_rpm"]["max"] > m["rotor_speed_limit_rpm"]) or not math.isfinite(m["rotor_speed_rpm"]["max"])
+
+
+def _overspeed_cell(m: dict[str, Any]) -> str:
+    return f"YES: {m['overspeed_ratio']:.2f} x the limit" if overspeeds(m) else "no"
+
+
+def overspeed_lines(metrics: dict[str, dict[str, Any]]) -> list[str]:
+    """One sentence per controller whose rotor speed exceeded the overspeed limit."""
+    return [f"OVERSPEED: {n}: rotor speed up to {m['rotor_speed_rpm']['max']:.2f} rpm, above the overspeed limit "
+            f"{m['rotor_speed_limit_rpm']:.2f} rpm ({OVERSPEED_FACTOR:g} x rated) for {m['overspeed_s']:.2f} s of the "
+            f"metric window" for n, m in metrics.items() if overspeeds(m)]
 
 
 def series_metrics(t: np.ndarray, rotor_speed_rpm: np.ndarray, blade_pitch_deg: np.ndarray,

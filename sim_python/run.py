@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from sim_python.controller import Controller
-from sim_python.metrics import PAPER_TABLE1, compute_metrics, table1_markdown
+from sim_python.metrics import PAPER_TABLE1, compute_metrics, overspeeds, table1_markdown
 from sim_python.outputs import outb_name, write_outb, write_timeseries
 from sim_python.plant import Plant, PlantState
 from sim_python.runner import Inputs, ProgressBar, SimResult, simulate
@@ -33,6 +33,7 @@ from sim_python.sensors import SensorParams, SensorStage
 from sim_python.waves import JonswapParams
 
 DEFAULT_SKIP_S = 60.0
+METRIC_MIN_SAMPLES = 3  #: samples the metric window needs at least (series_metrics)
 
 # Load-case rules (Case.check).
 WIND_RANGE_M_S = (3.0, 25.0)
@@ -106,8 +107,11 @@ class Case:
         if self.skip is not None:
             if not (math.isfinite(self.skip) and self.skip >= 0):
                 raise CaseError("--skip: must be >= 0")
-            if self.skip >= self.total_duration - 2 * self.ts:
-                raise CaseError(f"--skip: {self.skip:g} s leaves no samples in a {self.total_duration:g} s run")
+            if self.skip > self.last_skip:
+                raise CaseError(f"--skip: {self.skip:g} s leaves fewer than {METRIC_MIN_SAMPLES} samples of the "
+                                f"{self.total_duration:g} s run for the metrics; the skip must end "
+                                f"{METRIC_MIN_SAMPLES} controller samples before --duration (at most "
+                                f"{self.last_skip:g} s here)")
 
     def _check_load_case(self, sc: Scenario) -> None:
         """The rules of --wind-speed, --turbulence, --hs, --tp (the load-case constants above)."""
@@ -188,8 +192,16 @@ class Case:
         return self.duration if self.duration is not None else self.scenario_def.duration
 
     @property
+    def last_skip(self) -> float:
+        """The latest metric window start that leaves METRIC_MIN_SAMPLES samples (the last
+        sample is at total_duration - ts; half a sample of margin for the grid's rounding)."""
+        return self.total_duration - (METRIC_MIN_SAMPLES + 0.5) * self.ts
+
+    @property
     def window_start(self) -> float:
-        return self.skip if self.skip is not None else min(DEFAULT_SKIP_S, self.total_duration / 2)
+        if self.skip is not None:
+            return self.skip
+        return max(0.0, min(DEFAULT_SKIP_S, self.total_duration / 2, self.last_skip))
 
     def setup(self) -> Setup:
         self.check()
@@ -253,6 +265,7 @@ class Report:
                 "sensors": None if sc.sensors is None else dataclasses.asdict(sc.sensors),
                 "load_case": c.load_case(),
                 "metrics_window_start_s": c.window_start, "controllers": self.metrics(),
+                "overspeed": [n for n, m in self.metrics().items() if overspeeds(m)],
                 "paper_table1": PAPER_TABLE1, "sim_time_s": c.total_duration * len(self.results),
                 "wall_time_s": self.wall_time_s, **self.extra}
 

@@ -96,8 +96,8 @@ def test_simulate_writes_outb_and_turbine_metrics(tmp_path: Path, capsys: pytest
     out = tmp_path / "sim"
     rc = cli.main(["simulate", "--controller", "baseline", "--duration", "30", "--skip", "10",
                    "--wind-speed", "16", "--out", str(out), "--no-plots", "--no-progress"])
-    assert rc == 0
     doc = json.loads((out / "metrics.json").read_text())
+    assert rc == (cli.EXIT_OVERSPEED if doc["overspeed"] else 0)  # the baseline overspeeds in turbulence
     assert doc["load_case"]["wind_speed_m_s"] == 16.0
     m = doc["controllers"]["baseline"]
     for key in ("blade_pitch_travel_deg", "blade_pitch_rate_rms_deg_s", "actuator_duty_cycle",

@@ -22,8 +22,8 @@ def test_run_simulate_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[s
     rc = run_simulate(["--scenario", "paper", "--controller", "baseline",
                        "--controller", "rbfnn-hosmc", "--duration", "40", "--skip", "10",
                        "--seed", "3", "--out", str(out), "--no-progress"])
-    assert rc == 0
     doc = json.loads((out / "metrics.json").read_text())
+    assert rc == (cli.EXIT_OVERSPEED if doc["overspeed"] else 0)  # the baseline overspeeds in turbulence
     assert set(doc["controllers"]) == {"baseline", "rbfnn-hosmc"}
     for m in doc["controllers"].values():
         assert set(m["rotor_speed_rpm"]) == {"mean", "std", "max"}
@@ -95,7 +95,8 @@ def test_unwritable_out_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixtur
 
 def test_short_run_uses_half_the_run_as_skip(tmp_path: Path) -> None:
     """--duration <= 60 s works with the default metric window (min(60 s, half the run))."""
-    assert run_simulate(["--controller", "baseline", "--duration", "20", "--no-plots", "--no-progress",
-                         "--out", str(tmp_path)]) == 0
+    rc = run_simulate(["--controller", "baseline", "--duration", "20", "--no-plots", "--no-progress",
+                       "--out", str(tmp_path)])
     doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert rc == (cli.EXIT_OVERSPEED if doc["overspeed"] else 0)
     assert doc["metrics_window_start_s"] == 10.0

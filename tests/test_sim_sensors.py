@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from sim_python.baseline import BaselinePI
+from hosmc.cli import EXIT_OVERSPEED
 from hosmc.cli import main as hosmc_main
 from sim_python.controller import Measurement
 from sim_python.plant import Plant
@@ -126,8 +127,8 @@ def test_cli_sensors_and_plant_options(tmp_path, capsys) -> None:
                         "--controller", "baseline", "--sensors", "on", "--plant",
                         "drivetrain=two-mass", "--plant", "tower_fa=on", "--out", str(out),
                         "--no-plots", "--no-progress"])
-    assert rc == 0
     doc = json.loads((out / "metrics.json").read_text())
+    assert rc == (EXIT_OVERSPEED if doc["overspeed"] else 0)  # the baseline overspeeds in turbulence
     assert doc["sensors"]["gen_counts_per_rev"] == 4096
     assert doc["plant"]["drivetrain"] == "two-mass" and doc["plant"]["tower_fa"] is True
     capsys.readouterr()
