@@ -26,11 +26,23 @@ PLANTED = {
     "ramp-overshoots": ("ecu", "ecu/ecu_core.c", "e->cmd_raw += (gap > step) ? step", "e->cmd_raw += (gap >= 0) ? step"),
     # the receiver takes a repeated alive counter as fresh
     "repeat-accepted": ("can", "can/fowt_can_e2e.c", "if (delta == 0u) {", "if (delta == 16u) {"),
+    # a restart file's controller state is no longer range-checked: "the running state stays in
+    # its declared ranges" (the corrupt_restart seed flips z0's top byte and redoes the checksum)
+    "restart-unchecked": ("discon", "discon/fowt_hosmc_discon.c", "field = dw_state_outside(in);", "field = NULL;"),
+    # the differentiator's third estimate loses its upper clamp, per format: "the state stays in
+    # its declared ranges" (the restored seed starts at the projected range ends)
+    "f64-z2-unclamped": ("step_f64", "fowt_r3/fowt_hosmc_f64.c", "else if (t45 > p->z2_max) { t48 = p->z2_max;",
+                         "else if (t45 > p->z2_max) { t48 = t45;"),
+    "f32-z2-unclamped": ("step_f32", "fowt_r3/fowt_hosmc_f32.c", "else if (t45 > p->z2_max) { t48 = p->z2_max;",
+                         "else if (t45 > p->z2_max) { t48 = t45;"),
+    "q-z2-unclamped": ("step_q", "fowt_r3/fowt_hosmc_q.c", "hosmc_q_clamp(t45, t47, p->z2_max,",
+                       "hosmc_q_clamp(t45, t47, INT32_MAX,"),
 }
 
 
-#: inputs per run: the ECU's seeds are whole SIL stretches (about 1.5k inputs/s under the sanitizers)
-RUNS = {"can": 30000, "ecu": 3000}
+#: inputs per run: the ECU's seeds are whole SIL stretches (about 1.5k inputs/s under the sanitizers);
+#: a DISCON input is up to 64 host calls with files (about 100 inputs/s)
+RUNS = {"can": 30000, "ecu": 3000, "discon": 600, "step_f64": 5000, "step_f32": 5000, "step_q": 5000}
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +59,7 @@ def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str, str] | None) -> sub
         exe = fuzz.build(h, fuzz.ROOT / "build" / "fuzz")  # the binary make test-fuzz runs
     else:
         gen = tmp_path / "generated_c"
-        for d in h.include:
+        for d in h.folders:
             shutil.copytree(fuzz.GEN / d, gen / d)
         rel, old, new = mutate
         src = (gen / rel).read_text()
@@ -69,8 +81,39 @@ def test_a_planted_bug_is_a_finding(case: str, clang: str, tmp_path: Path) -> No
     assert list(tmp_path.glob("crash-*")), "no reproducer written"
 
 
-@pytest.mark.parametrize("name", ["can", "ecu"])
+@pytest.mark.parametrize("name", sorted(RUNS))
 def test_the_same_runs_find_nothing_without_the_bug(name: str, clang: str, tmp_path: Path) -> None:
     proc = _fuzz(name, tmp_path, None)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert f"Done {RUNS[name]} runs" in proc.stderr
+
+
+def test_every_harness_has_a_planted_bug_and_a_corpus() -> None:
+    assert {h.name for h in fuzz.HARNESSES} == set(RUNS) == {v[0] for v in PLANTED.values()}
+    for h in fuzz.HARNESSES:
+        assert len(list((fuzz.HERE / "corpus" / h.name).iterdir())) >= 3, h.name
+
+
+def test_the_float_step_harness_finds_the_known_nan_poisoning_once_enabled(clang: str, tmp_path: Path) -> None:
+    """Issue 12: one NaN input poisons today's float step for good. The harness skips that
+    invariant (with its reason) while the header has no FOWT_HOSMC_FLAG_IN_BAD; defining the flag
+    (what the input-validation branch adds) turns it on, and on today's step it then fails."""
+    h = fuzz.harness("step_f64")
+    gen = tmp_path / "generated_c"
+    for d in h.folders:
+        shutil.copytree(fuzz.GEN / d, gen / d)
+    hdr = gen / "fowt_r3" / "fowt_hosmc.h"
+    text = hdr.read_text()
+    if "FOWT_HOSMC_FLAG_IN_BAD" in text:
+        pytest.skip("the generated step validates its inputs now: the check runs in make test-fuzz itself")
+    hdr.write_text(text.replace("/* init() return codes */",
+                                "#define FOWT_HOSMC_FLAG_IN_BAD (1u << 7) /* planted */\n/* init() return codes */"))
+    exe = fuzz.build(h, tmp_path / "bin", gen)
+    proc = subprocess.run([str(exe), "-runs=2000", "-seed=1", f"-artifact_prefix={tmp_path}/",
+                           str(fuzz.HERE / "corpus" / "step_f64" / "special")], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode != 0 and "deadly signal" in proc.stderr, proc.stderr[-2000:]
+    skipped = subprocess.run([str(fuzz.build(h, fuzz.ROOT / "build" / "fuzz")), "-runs=1",
+                              str(fuzz.HERE / "corpus" / "step_f64" / "special")], capture_output=True, text=True,
+                             timeout=300)
+    assert skipped.returncode == 0 and "SKIP: step_f64: after a non-finite" in skipped.stderr, skipped.stderr[-2000:]

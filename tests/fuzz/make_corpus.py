@@ -6,13 +6,19 @@ A 2 s lockstep SIL (paper scenario, Python ECU with the generated q controller o
 bus) is logged; its sensor frames, passed through the project's fault injector
 (:class:`can_bridge.faults.FaultInjector`, seeded) for a few fault cases, become inputs of the
 ``ecu`` harness (encoding in ``fuzz_ecu.c``: a frame op per frame, a 10 ms clock op per sample);
-every message's frames of that run become inputs of the ``can`` harness. Output is a pure
-function of the run, which is deterministic: re-running writes the same files.
+every message's frames of that run become inputs of the ``can`` harness. The ``discon`` and
+``step_<fmt>`` seeds are host call sequences and controller samples around the region-3
+operating point (:func:`discon_inputs`, :func:`step_inputs`; encodings in fuzz_discon.c and
+fuzz_step.c), seeded. Output is a pure function of the run, which is deterministic: re-running
+writes the same files.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import random
+import struct
 import tempfile
 from pathlib import Path
 
@@ -77,6 +83,109 @@ def can_inputs(frames: list[can.Message]) -> dict[str, bytes]:
     return out
 
 
+# ---------------------------------------------------------------- step_<fmt> (fuzz_step.c)
+
+#: bytes of a raw input sample and of the state struct per format (fowt_hosmc.h)
+RAW_SIZE = {"f64": 8, "f32": 4, "q": 4}
+STATE_SIZE = {"f64": 16 * 8, "f32": 16 * 4, "q": 64}
+#: declared input ranges (codegen/specs/fowt_r3.toml's io.input), in fuzz_step.c's order
+INPUT_RANGES = ((0.0, 30.0), (-10.0, 10.0), (-5.0, 95.0))
+
+
+def _u16_in(value: float, lo: float, hi: float) -> bytes:
+    return int(round((value - lo) / (hi - lo) * 65535)).to_bytes(2, "little")
+
+
+def step_trajectory(n: int, t0: int = 0) -> bytes:
+    """n clean steps (encoding 0 for every input): rotor speed 12.1 +- 0.6 rpm, platform pitch
+    rate +- 0.4 deg/s, blade pitch 14 deg: the region-3 operating point."""
+    out = bytearray()
+    for k in range(t0, t0 + n):
+        wr = 12.1 + 0.6 * math.sin(0.05 * k) + 0.1 * math.sin(0.9 * k)
+        rate = 0.4 * math.sin(0.02 * k + 1.0)
+        out += bytes([0]) + _u16_in(wr, *INPUT_RANGES[0]) + _u16_in(rate, *INPUT_RANGES[1]) \
+            + _u16_in(14.0, *INPUT_RANGES[2])
+    return bytes(out)
+
+
+#: a state at the ends of its declared ranges (fowt_hosmc.h's state struct, in order): started,
+#: the differentiator at -40 rpm / 0 / +500 rpm/s^2 (so its next step pushes z2 up against its
+#: bound), the weights at +-1000 (Kahan terms 0 in the float formats), rho 8 deg/s, beta_ref 14 deg
+EDGE_STATE = [("started", 1.0, 30), ("z0", -40.0, 25), ("z1", 0.0, 25), ("z2", 500.0, 22),
+              *((f"w{j}", 1000.0 * (-1) ** j, 52) for j in range(1, 6)), ("rho", 8.0, 27), ("beta_ref", 14.0, 24)]
+
+
+def edge_state(fmt: str) -> bytes:
+    """EDGE_STATE as the bytes of the format's state struct."""
+    out = bytearray()
+    for name, v, frac in EDGE_STATE:
+        if fmt == "q":
+            out += int(v * 2 ** frac).to_bytes(8 if name.startswith("w") else 4, "little", signed=True)
+        else:
+            code = "<d" if fmt == "f64" else "<f"
+            out += struct.pack(code, v) + (struct.pack(code, 0.0) if name.startswith("w") else b"")
+    assert len(out) == STATE_SIZE[fmt]
+    return bytes(out)
+
+
+def step_inputs(fmt: str) -> dict[str, bytes]:
+    """Seeds of the step harness of one format: a clean run, a run from a restored state (seeded
+    pseudo-random bytes, which the harness projects into the ranges), a NaN / special sample in
+    the middle of a clean run, raw samples of the format's type."""
+    rng = random.Random(12)
+    special = bytes([0x02 | 0x08 | 0x20, 0, 1, 2])  # every input special: NaN, +Inf, -Inf
+    raw = bytearray()
+    for _ in range(40):
+        raw += bytes([0x15]) + b"".join(rng.randbytes(RAW_SIZE[fmt]) for _ in range(3))
+    return {"clean": b"\x00" + step_trajectory(300),
+            "restored_edges": b"\x01" + edge_state(fmt) + step_trajectory(100),
+            "restored": b"\x01" + rng.randbytes(STATE_SIZE[fmt]) + step_trajectory(200),
+            "special": b"\x00" + step_trajectory(50) + special + step_trajectory(100, 50),
+            "huge": b"\x00" + step_trajectory(50) + bytes([0x02, 6]) + step_trajectory(100, 50),
+            "raw": b"\x00" + bytes(raw)}
+
+
+# ---------------------------------------------------------------- discon (fuzz_discon.c)
+
+def _call(op: int, dtb: int = 0, msz: int = 255, w: int = 0, pitch: int = 140, rate: int = 128,
+          extra: bytes = b"") -> bytes:
+    """One host call of fuzz_discon.c: op, record 3, record 49, the op's own bytes (a corruption,
+    a raw status), the measurements."""
+    return bytes([op, dtb, msz]) + extra + bytes([w & 0xFF, pitch, rate])
+
+
+def _run(first: int, n: int, dtb: int = 0, arr: int = 0) -> bytes:
+    ops = _call(arr << 4 | 0, dtb)
+    for k in range(n):
+        ops += _call(arr << 4 | 1, dtb, w=int(8 * math.sin(0.1 * k)), rate=128 + int(20 * math.sin(0.05 * k)))
+    return bytes([first]) + ops
+
+
+def discon_inputs() -> dict[str, bytes]:
+    """Seeds of the DISCON harness: runs in each format and array convention, host intervals,
+    checkpoint and restart, a corrupted restart file (re-checksummed, so the state checks see
+    it), the generator speed, an override, a raw input file, a bad status."""
+    chkp = _run(1, 20) + _call(3) + b"".join(_call(1) for _ in range(10)) + _call(2) + _call(4) \
+        + b"".join(_call(1) for _ in range(10))
+    # q: the top byte of z0 (state bytes 4..7) flipped, re-checksummed: a restart must refuse it
+    corrupt = _run(2, 20) + _call(3) + _call(2) + _call(5 | 8, extra=bytes([0x07, 0x80, 0x60])) \
+        + b"".join(_call(1) for _ in range(5))
+    garbled = _run(1, 20) + _call(3) + _call(2) + _call(5, extra=bytes([0x60, 0x00, 0x40])) + _call(1)
+    text = b"format = q\nsample_time = 0.01\npitch_min = 30\npitch_max = 20\n\0junk"
+    return {"f32_rosco_500": _run(1, 60),
+            "f64_openfast_3300": _run(0, 60, arr=7),
+            "q_dt_0.00625": _run(2, 60, dtb=1),
+            "f32_dt_0.1_129": _run(1, 30, dtb=2, arr=4),
+            "checkpoint_restart": chkp,
+            "corrupt_restart": corrupt,
+            "garbled_restart": garbled,
+            "generator_speed": _run(1 | 4, 50) + _call(1, w=-128),
+            "ext_rate_1011": _run(0 | 8, 30, arr=6),
+            "override": bytes([1 | 16, 1 << 2 | 0, 40]) + _run(1, 30)[1:],
+            "raw_infile": bytes([3]) + len(text).to_bytes(2, "little") + text + _run(1, 5)[1:],
+            "bad_status": _run(1, 5) + _call(6, extra=bytes([0, 0, 0xC0, 0x7F]))}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tests.fuzz.make_corpus")
     p.add_argument("--out", default=str(HERE / "corpus"))
@@ -85,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     sensors = [f for f in frames if f.arbitration_id in OP]
     written = []
     for harness, files in (("ecu", {n: ecu_input(sensors, *c) for n, c in CASES.items()}),
-                           ("can", can_inputs(frames))):
+                           ("can", can_inputs(frames)), ("discon", discon_inputs()),
+                           *((f"step_{fmt}", step_inputs(fmt)) for fmt in ("f64", "f32", "q"))):
         d = Path(args.out) / harness
         d.mkdir(parents=True, exist_ok=True)
         for stale in d.iterdir():
