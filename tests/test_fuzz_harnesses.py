@@ -41,8 +41,8 @@ PLANTED = {
 
 
 #: inputs per run: the ECU's seeds are whole SIL stretches (about 1.5k inputs/s under the sanitizers);
-#: a DISCON input is up to 64 host calls with files (about 100 inputs/s)
-RUNS = {"can": 30000, "ecu": 3000, "discon": 600, "step_f64": 5000, "step_f32": 5000, "step_q": 5000}
+#: a DISCON input is up to 64 host calls with files (about 500 inputs/s)
+RUNS = {"can": 30000, "ecu": 3000, "discon": 2000, "step_f64": 5000, "step_f32": 5000, "step_q": 5000}
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,8 @@
  *   - the running instance's controller state stays inside its declared ranges widened by 1 %
  *     (dw_state_outside, what a restart checks) after every successful call;
  *   - no record at or above the array's end is touched (the allocation ends there).
- * Every input starts with an empty instance table; files live in a private temporary folder.
+ * Every input starts with an empty instance table; files live in a private folder in /dev/shm
+ * (or /tmp), removed at exit.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <stddef.h>
@@ -87,12 +88,21 @@ static float raw_float(bytes_t *b)
 int LLVMFuzzerInitialize(int *argc, char ***argv);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
+static void remove_dir(void)
+{
+    char cmd[128];
+    (void)snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
+    (void)system(cmd);
+}
+
 int LLVMFuzzerInitialize(int *argc, char ***argv)
 {
     (void)argc;
     (void)argv;
     trace = getenv("FUZZ_DISCON_TRACE") != NULL;
-    (void)snprintf(dir, sizeof dir, "/tmp/fuzz_discon_%ld", (long)getpid());
+    /* tmpfs when there is one: ext4 flushes a truncated-and-rewritten file on close */
+    (void)snprintf(dir, sizeof dir, "%s/fuzz_discon_%ld", access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp",
+                   (long)getpid());
     (void)snprintf(infile_path, sizeof infile_path, "%s/in.txt", dir);
     (void)snprintf(outname, sizeof outname, "%s/run.out", dir);
     {
@@ -100,6 +110,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
         (void)snprintf(cmd, sizeof cmd, "mkdir -p %s", dir);
         CHECK(system(cmd) == 0);
     }
+    CHECK(atexit(remove_dir) == 0);
     return 0;
 }
 
