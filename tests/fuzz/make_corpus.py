@@ -128,6 +128,20 @@ def edge_state(fmt: str) -> bytes:
     return bytes(out)
 
 
+def poisoned_state(fmt: str) -> bytes:
+    """A restored state check_state must refuse (issue 12 item 2): q w1 = INT64_MAX (signed overflow
+    in the step: UBSan's report when it runs unchecked), float z0 = NaN and w1 = 1e300. Restored raw
+    (mode 3) it reaches check_state once the header declares it; until then the harness projects it."""
+    edge = bytearray(edge_state(fmt))
+    if fmt == "q":
+        edge[16:24] = (2 ** 63 - 1).to_bytes(8, "little", signed=True)
+    else:
+        code, size = ("<d", 8) if fmt == "f64" else ("<f", 4)
+        edge[size:2 * size] = struct.pack(code, math.nan)
+        edge[4 * size:5 * size] = struct.pack(code, 1e300 if fmt == "f64" else math.inf)
+    return bytes(edge)
+
+
 def step_inputs(fmt: str) -> dict[str, bytes]:
     """Seeds of the step harness of one format: a clean run, a run from a restored state (seeded
     pseudo-random bytes, which the harness projects into the ranges), a NaN / special sample in
@@ -139,6 +153,7 @@ def step_inputs(fmt: str) -> dict[str, bytes]:
         raw += bytes([0x15]) + b"".join(rng.randbytes(RAW_SIZE[fmt]) for _ in range(3))
     return {"clean": b"\x00" + step_trajectory(300),
             "restored_edges": b"\x01" + edge_state(fmt) + step_trajectory(100),
+            "restored_poisoned": b"\x03" + poisoned_state(fmt) + step_trajectory(20),
             "restored": b"\x01" + rng.randbytes(STATE_SIZE[fmt]) + step_trajectory(200),
             "special": b"\x00" + step_trajectory(50) + special + step_trajectory(100, 50),
             "huge": b"\x00" + step_trajectory(50) + bytes([0x02, 6]) + step_trajectory(100, 50),
