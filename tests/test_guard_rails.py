@@ -133,7 +133,8 @@ def test_short_runs_work_with_the_default_skip(duration: str, tmp_path: Path) ->
 # ------------------------------------------------------------------ progress
 
 def test_progress_in_a_log_is_a_line_per_10_percent(tmp_path: Path) -> None:
-    proc = hosmc("simulate", "--controller", "baseline", "--duration", "40", "--no-plots", "--out", str(tmp_path))
+    proc = hosmc("simulate", "--scenario", "constant", "--controller", "baseline", "--duration", "40", "--no-plots",
+                 "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "\r" not in proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("baseline: ")]
@@ -143,8 +144,9 @@ def test_progress_in_a_log_is_a_line_per_10_percent(tmp_path: Path) -> None:
 def test_progress_on_a_terminal_is_a_bar(tmp_path: Path) -> None:
     master, slave = pty.openpty()
     try:
-        proc = subprocess.Popen([*HOSMC, "simulate", "--controller", "baseline", "--duration", "40", "--no-plots",
-                                 "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=slave, cwd=ROOT)
+        proc = subprocess.Popen([*HOSMC, "simulate", "--scenario", "constant", "--controller", "baseline",
+                                 "--duration", "40", "--no-plots", "--out", str(tmp_path)],
+                                stdout=subprocess.DEVNULL, stderr=slave, cwd=ROOT)
         os.close(slave)
         err = b""
         while True:
@@ -169,11 +171,11 @@ def test_progress_on_a_terminal_is_a_bar(tmp_path: Path) -> None:
 # ------------------------------------------------------------------ overspeed
 
 def test_a_run_above_the_overspeed_limit_says_so_and_exits_3(tmp_path: Path) -> None:
-    """The float64 prototype with the input gain's sign flipped runs away; the baseline in
-    constant 18 m/s does not: both in one run, so the exit code is the run's, not the last
-    controller's."""
+    """The float64 prototype with the input gain's sign flipped runs away in the paper scenario;
+    with its sign right it does not: both in one run, the sound one last, so the exit code is
+    the run's, not the last controller's."""
     flipped = "rbfnn-hosmc:default,g_sn=0.19935"
-    proc = hosmc("simulate", "--scenario", "constant", "--controller", "baseline", "--controller", flipped,
+    proc = hosmc("simulate", "--controller", flipped, "--controller", "rbfnn-hosmc",
                  "--duration", "40", "--no-plots", "--no-progress", "--out", str(tmp_path))
     assert proc.returncode == EXIT_OVERSPEED == 3, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
@@ -183,11 +185,11 @@ def test_a_run_above_the_overspeed_limit_says_so_and_exits_3(tmp_path: Path) -> 
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["overspeed"] == [flipped]
     assert doc["controllers"][flipped]["rotor_speed_rpm"]["max"] > 13.31
-    assert doc["controllers"]["baseline"]["rotor_speed_rpm"]["max"] < 13.31
+    assert doc["controllers"]["rbfnn-hosmc"]["rotor_speed_rpm"]["max"] < 13.31
     table = (tmp_path / "table1.md").read_text()
     row = next(ln for ln in table.splitlines() if ln.startswith("| above the overspeed limit |"))
-    assert row.split("|")[2].strip() == "no" and row.split("|")[3].strip().startswith("YES"), row
-    assert f"**OVERSPEED: {flipped}:" in table and "OVERSPEED: baseline" not in table
+    assert row.split("|")[2].strip().startswith("YES") and row.split("|")[3].strip() == "no", row
+    assert f"**OVERSPEED: {flipped}:" in table and "OVERSPEED: rbfnn-hosmc: rotor" not in table
     assert "OVERSPEED" in proc.stdout  # the printed table
 
 
