@@ -14,6 +14,7 @@ import io
 import json
 from pathlib import Path
 
+from hosmc.cli import EXIT_OVERSPEED
 from hosmc.cli import main as hosmc_main
 
 
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             cmd += ["--controller", c]
         with contextlib.redirect_stdout(io.StringIO()):
             rc = simulate_main(cmd + opts)
-        if rc != 0:
+        if rc not in (0, EXIT_OVERSPEED):  # an overspeed (the baseline in turbulence) is a row, not a failure
             print(f"{label}: hosmc simulate failed with {rc}")
             return rc
         doc = json.loads((out / "metrics.json").read_text())
