@@ -204,10 +204,10 @@ def test_nan_generator_speed_is_ignored_when_rotor_speed_is_used(lib: ctypes.CDL
     # the signal in use is still checked
     gen = Host(lib, write_in(tmp_path, "format = f64\nspeed_signal = generator\n", "b.in"), "gen")
     fail, msg = gen.call(0.0, 0.0, math.nan, 0.25, 0.0, gen=math.nan)
-    assert fail == -1 and "record 20 is not a finite number (generator speed" in msg, msg
+    assert fail == -1 and "record 20 is not a finite number (nan; generator speed" in msg, msg
     fail, msg = Host(lib, write_in(tmp_path, "format = f64\n", "c.in"), "rot").call(
         0.0, 0.0, math.nan, 0.25, 0.0, gen=122.0)
-    assert fail == -1 and "record 21 is not a finite number (rotor speed" in msg, msg
+    assert fail == -1 and "record 21 is not a finite number (nan; rotor speed" in msg, msg
 
 
 def test_record_129_is_checked_and_named(lib: ctypes.CDLL, tmp_path: Path) -> None:

@@ -323,11 +323,12 @@ BAD_CALLS = {
     "dt 1e-22": (_record(3, 1e-22), 0.0, "communication interval 1e-22 s (record 3) is shorter"),
     "dt 2": (_record(3, 2.0), 0.0, "communication interval 2 s (record 3) is longer"),
     "dt 0": (_record(3, 0.0), 0.0, "communication interval 0 s (record 3) must be positive"),
-    "dt nan": (_record(3, math.nan), 0.0, "record 3 is not a finite"),
-    "rotor speed inf": (_record(21, math.inf), 0.0, "record 21 is not a finite"),
-    "rate nan": (_record(1011, math.nan), 0.0, "record 1011 is not a finite"),
+    # a non-finite record: its number and the value the host sent
+    "dt nan": (_record(3, math.nan), 0.0, "record 3 is not a finite number (nan)"),
+    "rotor speed inf": (_record(21, math.inf), 0.0, "record 21 is not a finite number (inf; rotor speed"),
+    "rate nan": (_record(1011, math.nan), 0.0, "record 1011 is not a finite number (nan; platform pitch rate)"),
     "infile length 0": (_record(50, 0.0), 0.0, "record 50 (accINFILE length) = 0"),
-    "outname length nan": (_record(51, math.nan), 0.0, "record 51 is not a finite"),
+    "outname length nan": (_record(51, math.nan), 0.0, "record 51 is not a finite number (nan)"),
 }
 
 
@@ -387,8 +388,12 @@ def test_message_is_truncated_to_record_49(lib: ctypes.CDLL, tmp_path: Path) -> 
 
 
 def test_too_long_infile_name(lib: ctypes.CDLL, tmp_path: Path) -> None:
-    fail, msg = Host(lib, "/" + "a" * 2000).call(0.0)
-    assert fail == -1 and "longer than" in msg
+    """The message names the string and the length the host gave for it (record 50)."""
+    host = Host(lib, "/" + "a" * 2000)
+    host.sw[49] = 2001.0
+    fail, msg = host.call(0.0)
+    assert fail == -1 and "accINFILE is longer than the 1023 characters" in msg, msg
+    assert "record 50 gives its length as 2001" in msg, msg
 
 
 # ---------------------------------------------------------------------------- simulator loop

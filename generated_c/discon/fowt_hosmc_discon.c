@@ -1272,8 +1272,8 @@ static int dw_run(dw_instance_t *in, float *sw, long size, char *msg, size_t msz
         return -1;
     }
     if (!dw_finite((double)sw[rec - 1])) {
-        dw_msg(msg, msz, "fowt_hosmc DISCON: record %d is not a finite number (%s speed, the speed_signal in use)",
-               rec, rec == 20 ? "generator" : "rotor");
+        dw_msg(msg, msz, "fowt_hosmc DISCON: record %d is not a finite number (%g; %s speed, the speed_signal in use)",
+               rec, (double)sw[rec - 1], rec == 20 ? "generator" : "rotor");
         return -1;
     }
     if (in->rate_available) {
@@ -1283,7 +1283,8 @@ static int dw_run(dw_instance_t *in, float *sw, long size, char *msg, size_t msz
             return -1;
         }
         if (!dw_finite((double)sw[1010])) {
-            dw_msg(msg, msz, "fowt_hosmc DISCON: record 1011 is not a finite number (platform pitch rate)");
+            dw_msg(msg, msz, "fowt_hosmc DISCON: record 1011 is not a finite number (%g; platform pitch rate)",
+                   (double)sw[1010]);
             return -1;
         }
     }
@@ -1362,7 +1363,8 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
     *aviFAIL = 0;
     for (r = 0; r < sizeof header_records / sizeof header_records[0]; r++) {
         if (!dw_finite((double)avrSWAP[header_records[r] - 1])) {
-            dw_msg(avcMSG, msz, "fowt_hosmc DISCON: record %d is not a finite number", header_records[r]);
+            dw_msg(avcMSG, msz, "fowt_hosmc DISCON: record %d is not a finite number (%g)", header_records[r],
+                   (double)avrSWAP[header_records[r] - 1]);
             *aviFAIL = -1;
             return;
         }
@@ -1375,8 +1377,15 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
     }
     if (dw_copy_name(infile, accINFILE, (long)avrSWAP[49]) != 0 ||
         dw_copy_name(outname, avcOUTNAME, (long)avrSWAP[50]) != 0) {
-        dw_msg(avcMSG, msz, "fowt_hosmc DISCON: accINFILE or avcOUTNAME is missing (NULL) or longer than %d "
-               "characters", DW_NAME_MAX - 1);
+        int in_bad = dw_copy_name(infile, accINFILE, (long)avrSWAP[49]) != 0;
+        const char *which = in_bad ? "accINFILE" : "avcOUTNAME";
+        if ((in_bad ? accINFILE : avcOUTNAME) == NULL) {
+            dw_msg(avcMSG, msz, "fowt_hosmc DISCON: %s is missing (NULL)", which);
+        } else {
+            dw_msg(avcMSG, msz, "fowt_hosmc DISCON: %s is longer than the %d characters this DISCON accepts "
+                   "(record %d gives its length as %g)", which, DW_NAME_MAX - 1, in_bad ? 50 : 51,
+                   (double)avrSWAP[in_bad ? 49 : 50]);
+        }
         *aviFAIL = -1;
         return;
     }
