@@ -61,6 +61,7 @@ OUT_COMMANDS = {
     "generate": ["generate", "--spec", "codegen/specs/chain_r3_stable.toml", "--format", "f64"],
     "sil": ["sil", "--duration", "5", "--no-plots"],
     "sweep": ["sweep", "--controller", "baseline", "--wind-speeds", "18", "--duration", "5", "--no-plots"],
+    "discon": ["discon", "--src", "generated_c/discon"],
 }
 
 
