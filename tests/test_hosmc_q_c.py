@@ -75,6 +75,27 @@ def clamp(v: int, lo: int, hi: int, bit: int) -> tuple[int, int]:
     return v, FLAGS_IN
 
 
+def div(num: int, den: int) -> tuple[int, int]:
+    """round(num / den) half up, saturated; den = 0 saturates by the sign of num (0 / 0 = 0)."""
+    if den == 0:
+        return (0, FLAGS_IN) if num == 0 else ((I32_MAX if num > 0 else I32_MIN), FLAGS_IN | SAT)
+    return sat32(rhu(Fraction(num, den)))
+
+
+def ratio(a: int, b: int, sa: int, sb: int) -> int:
+    """a / b in [0, 1] as Q1.30, as documented: 0 for a = 0, b = 0 or opposite signs; 2^30 where
+    |a| 2^sa >= |b| 2^sb; else both shifted right together until the divisor is below 2^32, then
+    (floor(A 2^31 / B) + 1) / 2 (floor)."""
+    if a == 0 or b == 0 or (a < 0) != (b < 0):
+        return 0
+    big_a, big_b = abs(a) << sa, abs(b) << sb
+    if big_a >= big_b:
+        return 1 << 30
+    while big_b >= 1 << 32:
+        big_a, big_b = big_a >> 1, big_b >> 1
+    return ((big_a << 31) // big_b + 1) >> 1
+
+
 def iroot(x: int, n: int) -> int:
     """floor(x^(1/n)) for an integer x >= 0, by bisection on integers."""
     lo, hi = 0, 1 << (x.bit_length() // n + 1)
@@ -194,6 +215,19 @@ def cases() -> list[Case]:
         out.append(Case(f"hosmc_q_acc_add({lit(acc, 'int64_t')}, {lit(g, 'int32_t')}, {lit(h, 'int32_t')}, "
                         f"{sh}, {lit(lim, 'int64_t')}, 1u << 2, &f)",
                         *clamp(acc + scaled(g * h, sh), -lim, lim, 1 << 2)))
+    # division: ties of both signs, the int32 ends by one LSB, the int64 ends, a zero divisor
+    for num, den in [(7, 2), (-7, 2), (5, -2), (-5, -2), (1, 3), (2, 3), (-2, 3), (0, 5), (0, 0), (3, 0),
+                     (-3, 0), (2**31 - 1, 1), (2**31, 1), (-(2**31), 1), (-(2**31) - 1, 1),
+                     (4294967295, 2), (-4294967297, 2), (-4294967295, 2), (2**62, 2**31),
+                     (-(2**62), 2**31), (I64_MAX, 1), (I64_MIN, 1), (I64_MIN, -1), (I64_MAX, I64_MIN)]:
+        out.append(Case(f"hosmc_q_div({lit(num, 'int64_t')}, {lit(den, 'int64_t')}, &f)", *div(num, den)))
+    # ratio: halves and thirds, signs, zeros, equal and larger numerators, the shift ends
+    for a, b, sa, sb in [(1, 2, 0, 0), (1, 3, 0, 0), (2, 3, 0, 0), (-1, -2, 0, 0), (1, -2, 0, 0), (0, 5, 0, 0),
+                         (5, 0, 0, 0), (3, 3, 0, 0), (4, 3, 0, 0), (I32_MIN, I32_MIN, 0, 0), (I32_MAX, I32_MIN, 0, 0),
+                         (1, I32_MIN, 31, 0), (1, I32_MAX, 31, 31), (I32_MAX - 1, I32_MAX, 0, 0),
+                         (12345, I32_MAX, 0, 31), (-7, -(2**20), 20, 3), (I32_MAX, I32_MAX, 30, 31)]:
+        out.append(Case(f"hosmc_q_ratio({lit(a, 'int32_t')}, {lit(b, 'int32_t')}, {sa}, {sb})",
+                        ratio(a, b, sa, sb)))
     return out
 
 

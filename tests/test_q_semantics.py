@@ -10,8 +10,9 @@ each is checked against an independent statement of the rule:
 * every add, sub, mul, neg and abs of the reference, over a random closed-loop-like trajectory,
   equals its exact result rounded half up, floor((2 S + 2^sh) / 2^(sh + 1)) on Python ints,
   saturated to int32 (S the exact sum or product of the operands' raw integers);
-* an input beyond its declared range, in the compiled C and in the reference, sets exactly the
-  bit the header documents as ``<P>_FLAG_Q_SAT`` and no undocumented bit.
+* an input one LSB beyond its declared range, in the compiled C and in the reference, is clamped
+  and sets the bit the header documents as ``<P>_FLAG_IN_CLAMP`` (the step's input check, issue
+  12) and no undocumented bit.
 """
 
 from __future__ import annotations
@@ -143,9 +144,9 @@ def _check_root(spec: str, o: Any, d: dict[str, int], val: list[Any]) -> int:
     return len(np.asarray(got).tolist())
 
 
-def _q_sat_bit(ctrl_name: str, header: str) -> int:
-    m = re.search(rf"#define {ctrl_name.upper()}_FLAG_Q_SAT \(1u << (\d+)\)", header)
-    assert m, "the header no longer documents <P>_FLAG_Q_SAT"
+def _flag_bit(ctrl_name: str, header: str, flag: str) -> int:
+    m = re.search(rf"#define {ctrl_name.upper()}_FLAG_{flag} \(1u << (\d+)\)", header)
+    assert m, f"the header no longer documents <P>_FLAG_{flag}"
     return 1 << int(m.group(1))
 
 
@@ -154,10 +155,10 @@ def _documented_bits(ctrl_name: str, header: str) -> int:
 
 
 @pytest.mark.parametrize("impl", ["c", "python"])
-def test_an_input_beyond_its_range_sets_the_documented_q_sat_bit(impl: str) -> None:
+def test_an_input_beyond_its_range_sets_the_documented_clamp_bit(impl: str) -> None:
     ctrl = shipped("fowt_r3.toml")
     header = ctrl.texts[f"{ctrl.name}.h"]
-    sat_bit, documented = _q_sat_bit(ctrl.name, header), _documented_bits(ctrl.name, header)
+    clamp_bit, documented = _flag_bit(ctrl.name, header, "IN_CLAMP"), _documented_bits(ctrl.name, header)
     q = ctrl.q
     mid = {v.name: (q.input_raw[v.name][0] + q.input_raw[v.name][1]) // 2 for v in ctrl.program.inputs}
     for v in ctrl.program.inputs:
@@ -167,5 +168,5 @@ def test_an_input_beyond_its_range_sets_the_documented_q_sat_bit(impl: str) -> N
                 continue
             law = GeneratedLaw(ctrl, "q", impl=impl)
             flags = int(law.raw_step({**mid, v.name: beyond})["flags"])
-            assert flags & sat_bit, f"{impl}: {v.name} = {beyond} beyond [{lo}, {hi}]: flags {flags:#x} lack Q_SAT {sat_bit:#x}"
+            assert flags & clamp_bit, f"{impl}: {v.name} = {beyond} beyond [{lo}, {hi}]: flags {flags:#x} lack IN_CLAMP {clamp_bit:#x}"
             assert not flags & ~documented, f"{impl}: {v.name}: undocumented flag bits {flags & ~documented:#x}"

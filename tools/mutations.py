@@ -67,7 +67,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "q_sat_flag_bit30", "flag", "the saturation flag written to bit 30 instead of 31 in hosmc_q.h",
         (Edit("codegen/runtime/hosmc_q.h", "#define HOSMC_Q_FLAG_SAT (1u << 31)", "#define HOSMC_Q_FLAG_SAT (1u << 30)"),),
-        (Q_C, f"{Q_SEM}::test_an_input_beyond_its_range_sets_the_documented_q_sat_bit"), regen=True),
+        (Q_C,), regen=True),
     Mutation(
         "ecu_watchdog_2x", "watchdog", "the C ECU's watchdog fires at twice its timeout",
         (Edit("can_bridge/ecu_template/ecu_core.c", "t - e->last_good_ms > cfg->timeout_ms) {",
@@ -86,7 +86,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "q_root_round_floor", "rounding",
         "fixed-point square, cube and n-th roots truncated instead of rounded (C helpers, emitter and twin)",
-        (Edit("codegen/runtime/hosmc_q.h", ") + 1u) >> 1);", ")) >> 1);", count=3),
+        (Edit("codegen/runtime/hosmc_q.h", ")) + 1u) >> 1);", "))) >> 1);", count=2),  # sqrt, cbrt
+         Edit("codegen/runtime/hosmc_q.h", ", n) + 1u) >> 1);", ", n)) >> 1);"),  # n-th root
          Edit("codegen/fixedpoint.py", ", dtype=np.int64) + 1) >> 1", ", dtype=np.int64)) >> 1", count=3),
          Edit("codegen/emit_c.py", 'r = f"(int32_t)(({fn}({arg}{extra}) + 1u) >> 1)"',
               'r = f"(int32_t)(({fn}({arg}{extra})) >> 1)"'),
