@@ -174,9 +174,10 @@ def test_progress_on_a_terminal_is_a_bar(tmp_path: Path) -> None:
 def test_a_run_above_the_overspeed_limit_says_so_and_exits_3(tmp_path: Path) -> None:
     """The float64 prototype with the input gain's sign flipped runs away in the paper scenario;
     with its sign right it does not: both in one run, the sound one last, so the exit code is
-    the run's, not the last controller's."""
+    the run's, not the last controller's. Ideal sensors: with the paper scenario's sensor noise
+    the paper's law touches the limit for a quarter of a second in these 40 s."""
     flipped = "rbfnn-hosmc:default,g_sn=0.19935"
-    proc = hosmc("simulate", "--controller", flipped, "--controller", "rbfnn-hosmc",
+    proc = hosmc("simulate", "--controller", flipped, "--controller", "rbfnn-hosmc", "--sensors", "off",
                  "--duration", "40", "--no-plots", "--no-progress", "--out", str(tmp_path))
     assert proc.returncode == EXIT_OVERSPEED == 3, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
