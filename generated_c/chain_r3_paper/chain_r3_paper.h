@@ -22,9 +22,12 @@ extern "C" {
 #define CHAIN_R3_PAPER_SAMPLE_TIME_S 0.01 /**< controller sample time the parameters assume [s] */
 
 /* Flag bits of the outputs' `flags` field: which limits were hit in the step. */
-#define CHAIN_R3_PAPER_FLAG_ADAPT_CLIP (1u << 0) /**< sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible) */
-#define CHAIN_R3_PAPER_FLAG_PSI_SAT (1u << 1) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
-#define CHAIN_R3_PAPER_FLAG_W_SAT (1u << 2) /**< an RBFNN weight hit +-weight_limit */
+#define CHAIN_R3_PAPER_FLAG_IN_BAD (1u << 0) /**< an input was not finite or beyond its declared range by more than its margin: the last valid sample was used */
+#define CHAIN_R3_PAPER_FLAG_IN_CLAMP (1u << 1) /**< a valid input outside its declared range (within the margin) was clamped to it */
+#define CHAIN_R3_PAPER_FLAG_IN_FAULT (1u << 2) /**< io.fault_after consecutive samples had an invalid input (the host should hold, then go safe) */
+#define CHAIN_R3_PAPER_FLAG_ADAPT_CLIP (1u << 3) /**< sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible) */
+#define CHAIN_R3_PAPER_FLAG_PSI_SAT (1u << 4) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
+#define CHAIN_R3_PAPER_FLAG_W_SAT (1u << 5) /**< an RBFNN weight hit +-weight_limit */
 #define CHAIN_R3_PAPER_FLAG_Q_SAT (1u << 31) /**< fixed point only: an input outside its declared range was clamped, or a narrowing saturated */
 
 /* init() return codes */
@@ -72,6 +75,10 @@ typedef struct {
 
 /** State (f64): carried from step to step; copy it to checkpoint, restore to resume. */
 typedef struct {
+    double sigma1_last; /**< last valid sample of sigma1 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    double sigma2_last; /**< last valid sample of sigma2 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    double sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    double bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10] */
     double w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
     double w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
     double w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
@@ -111,7 +118,7 @@ int chain_r3_paper_init_f64(const chain_r3_paper_params_f64_t *p, chain_r3_paper
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_paper_reset_f64(const chain_r3_paper_params_f64_t *p, chain_r3_paper_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (111 operations); reports
+/** One controller step: never fails; bounded time (145 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_paper_state_f64_t *s,
                       const chain_r3_paper_input_f64_t *in, chain_r3_paper_output_f64_t *out);
@@ -156,6 +163,10 @@ typedef struct {
 
 /** State (f32): carried from step to step; copy it to checkpoint, restore to resume. */
 typedef struct {
+    float sigma1_last; /**< last valid sample of sigma1 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    float sigma2_last; /**< last valid sample of sigma2 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    float sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
+    float bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10] */
     float w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
     float w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
     float w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
@@ -195,7 +206,7 @@ int chain_r3_paper_init_f32(const chain_r3_paper_params_f32_t *p, chain_r3_paper
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_paper_reset_f32(const chain_r3_paper_params_f32_t *p, chain_r3_paper_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (111 operations); reports
+/** One controller step: never fails; bounded time (145 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_paper_state_f32_t *s,
                       const chain_r3_paper_input_f32_t *in, chain_r3_paper_output_f32_t *out);
@@ -240,6 +251,10 @@ typedef struct {
 
 /** State (q): carried from step to step; copy it to checkpoint, restore to resume. */
 typedef struct {
+    int32_t sigma1_last; /**< last valid sample of sigma1 (the value used when a sample is invalid) [sigma units], range [-10, 10], Q4.27 (raw = value * 2^27) */
+    int32_t sigma2_last; /**< last valid sample of sigma2 (the value used when a sample is invalid) [sigma units], range [-10, 10], Q4.27 (raw = value * 2^27) */
+    int32_t sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10], Q4.27 (raw = value * 2^27) */
+    int32_t bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10], Q4.27 (raw = value * 2^27) */
     int64_t w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000], int64 Q11.52 (raw = value * 2^52) */
     int64_t w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000], int64 Q11.52 (raw = value * 2^52) */
     int64_t w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000], int64 Q11.52 (raw = value * 2^52) */
@@ -274,7 +289,7 @@ int chain_r3_paper_init_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_sta
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_paper_reset_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_state_q_t *s);
 
-/** One controller step: never fails; bounded time (111 operations); reports
+/** One controller step: never fails; bounded time (145 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_state_q_t *s,
                       const chain_r3_paper_input_q_t *in, chain_r3_paper_output_q_t *out);

@@ -51,6 +51,10 @@ const chain_r3_paper_params_f64_t chain_r3_paper_default_params_f64 = {
 void chain_r3_paper_reset_f64(const chain_r3_paper_params_f64_t *p, chain_r3_paper_state_f64_t *s)
 {
     (void)p;
+    s->sigma1_last = 0x0p+0;
+    s->sigma2_last = 0x0p+0;
+    s->sigma3_last = 0x0p+0;
+    s->bad_count = 0x0p+0;
     s->w1 = 0x0p+0;
     s->w1_c = 0x0p+0;
     s->w2 = 0x0p+0;
@@ -188,160 +192,199 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
                       const chain_r3_paper_input_f64_t *in, chain_r3_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (111) */
-    const double t4 = in->sigma1 * p->l1_pow_3_2;
-    const double t5 = (in->sigma2 < 0x0p+0) ? -in->sigma2 : in->sigma2;
-    const double t6 = hosmc_rt_sqrt_f64(t5);
-    const double t7 = in->sigma2 * t6;
-    const double t8 = t4 + t7;
-    const double t9 = hosmc_rt_cbrt_f64(t8);
-    const double t11 = t9 * p->l2;
-    const double t12 = in->sigma3 + t11;
-    const double t14 = (double)((t12 > 0x0p+0) - (t12 < 0x0p+0));
-    const double t15 = t14 * p->l3;
-    const double t16 = -t15;
-    const double t18 = in->sigma1 - p->c1_1;
-    const double t19 = t18 * t18;
-    const double t21 = in->sigma2 - p->c1_2;
-    const double t22 = t21 * t21;
-    const double t23 = t19 + t22;
-    const double t25 = in->sigma3 - p->c1_3;
-    const double t26 = t25 * t25;
-    const double t27 = t23 + t26;
-    const double t30 = t27 * p->k1;
-    const double t31 = hosmc_rt_exp_le0_f64(t30);
-    const double t32 = t31 * p->s1;
-    const double t34 = in->sigma1 - p->c2_1;
-    const double t35 = t34 * t34;
-    const double t37 = in->sigma2 - p->c2_2;
-    const double t38 = t37 * t37;
-    const double t39 = t35 + t38;
-    const double t41 = in->sigma3 - p->c2_3;
-    const double t42 = t41 * t41;
-    const double t43 = t39 + t42;
-    const double t46 = t43 * p->k2;
-    const double t47 = hosmc_rt_exp_le0_f64(t46);
-    const double t48 = t47 * p->s2;
-    const double t50 = in->sigma1 - p->c3_1;
-    const double t51 = t50 * t50;
-    const double t53 = in->sigma2 - p->c3_2;
-    const double t54 = t53 * t53;
-    const double t55 = t51 + t54;
-    const double t57 = in->sigma3 - p->c3_3;
-    const double t58 = t57 * t57;
-    const double t59 = t55 + t58;
-    const double t62 = t59 * p->k3;
-    const double t63 = hosmc_rt_exp_le0_f64(t62);
-    const double t64 = t63 * p->s3;
-    const double t66 = in->sigma1 - p->c4_1;
-    const double t67 = t66 * t66;
-    const double t69 = in->sigma2 - p->c4_2;
+    /* Intermediate terms (145) */
+    const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3) && (in->sigma1 <= 0x1.8000000000000p+3);
+    const double t7 = (in->sigma1 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma1 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma1);
+    const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3) && (in->sigma1 <= 0x1.4000000000000p+3);
+    const bool t9 = !t8;
+    const bool t10 = t3 && t9;
+    if (t10) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t12 = t3 ? t7 : s->sigma1_last;
+    const bool t13 = !t3;
+    const bool t15 = (in->sigma2 >= -0x1.8000000000000p+3) && (in->sigma2 <= 0x1.8000000000000p+3);
+    const double t17 = (in->sigma2 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma2 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma2);
+    const bool t18 = (in->sigma2 >= -0x1.4000000000000p+3) && (in->sigma2 <= 0x1.4000000000000p+3);
+    const bool t19 = !t18;
+    const bool t20 = t15 && t19;
+    if (t20) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t22 = t15 ? t17 : s->sigma2_last;
+    const bool t23 = !t15;
+    const bool t24 = t13 || t23;
+    const bool t26 = (in->sigma3 >= -0x1.8000000000000p+3) && (in->sigma3 <= 0x1.8000000000000p+3);
+    const double t28 = (in->sigma3 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma3 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma3);
+    const bool t29 = (in->sigma3 >= -0x1.4000000000000p+3) && (in->sigma3 <= 0x1.4000000000000p+3);
+    const bool t30 = !t29;
+    const bool t31 = t26 && t30;
+    if (t31) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t33 = t26 ? t28 : s->sigma3_last;
+    const bool t34 = !t26;
+    const bool t35 = t24 || t34;
+    if (t35) { flags |= CHAIN_R3_PAPER_FLAG_IN_BAD; }
+    const double t39 = s->bad_count + 0x1.0000000000000p+0;
+    const bool t40 = t39 > 0x1.4000000000000p+3;
+    const double t41 = t40 ? 0x1.4000000000000p+3 : t39;
+    const double t43 = t35 ? t41 : 0x0p+0;
+    const bool t44 = 0x1.4000000000000p+3 > t43;
+    const bool t45 = !t44;
+    if (t45) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
+    const double t48 = t12 * p->l1_pow_3_2;
+    const double t49 = (t22 < 0x0p+0) ? -t22 : t22;
+    const double t50 = hosmc_rt_sqrt_f64(t49);
+    const double t51 = t22 * t50;
+    const double t52 = t48 + t51;
+    const double t53 = hosmc_rt_cbrt_f64(t52);
+    const double t55 = t53 * p->l2;
+    const double t56 = t33 + t55;
+    const double t58 = (double)((t56 > 0x0p+0) - (t56 < 0x0p+0));
+    const double t59 = t58 * p->l3;
+    const double t60 = -t59;
+    const double t62 = t12 - p->c1_1;
+    const double t63 = t62 * t62;
+    const double t65 = t22 - p->c1_2;
+    const double t66 = t65 * t65;
+    const double t67 = t63 + t66;
+    const double t69 = t33 - p->c1_3;
     const double t70 = t69 * t69;
     const double t71 = t67 + t70;
-    const double t73 = in->sigma3 - p->c4_3;
-    const double t74 = t73 * t73;
-    const double t75 = t71 + t74;
-    const double t78 = t75 * p->k4;
-    const double t79 = hosmc_rt_exp_le0_f64(t78);
-    const double t80 = t79 * p->s4;
-    const double t82 = in->sigma1 - p->c5_1;
-    const double t83 = t82 * t82;
-    const double t85 = in->sigma2 - p->c5_2;
+    const double t74 = t71 * p->k1;
+    const double t75 = hosmc_rt_exp_le0_f64(t74);
+    const double t76 = t75 * p->s1;
+    const double t78 = t12 - p->c2_1;
+    const double t79 = t78 * t78;
+    const double t81 = t22 - p->c2_2;
+    const double t82 = t81 * t81;
+    const double t83 = t79 + t82;
+    const double t85 = t33 - p->c2_3;
     const double t86 = t85 * t85;
     const double t87 = t83 + t86;
-    const double t89 = in->sigma3 - p->c5_3;
-    const double t90 = t89 * t89;
-    const double t91 = t87 + t90;
-    const double t94 = t91 * p->k5;
-    const double t95 = hosmc_rt_exp_le0_f64(t94);
-    const double t96 = t95 * p->s5;
-    const double t102 = s->w1 * t32;
-    const double t103 = s->w2 * t48;
-    const double t104 = t102 + t103;
-    const double t105 = s->w3 * t64;
-    const double t106 = t104 + t105;
-    const double t107 = s->w4 * t80;
-    const double t108 = t106 + t107;
-    const double t109 = s->w5 * t96;
-    const double t110 = t108 + t109;
-    const double t111 = t16 - t110;
-    const double t113 = -p->sigma_clip;
-    const double t114 = -t11;
-    const double t115 = in->sigma3 * in->sigma3;
-    const double t116 = t115 * in->sigma3;
-    const double t117 = (in->sigma3 < 0x0p+0) ? -in->sigma3 : in->sigma3;
-    const double t118 = t116 * t117;
-    const double t119 = t114 * t114;
-    const double t120 = t119 * t114;
-    const double t121 = (t114 < 0x0p+0) ? -t114 : t114;
-    const double t122 = t120 * t121;
-    const double t123 = t118 - t122;
-    double t124;
-    if (in->sigma3 < t113) { t124 = t113; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else if (in->sigma3 > p->sigma_clip) { t124 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else { t124 = in->sigma3; }
-    double t125;
-    if (t114 < t113) { t125 = t113; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else if (t114 > p->sigma_clip) { t125 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else { t125 = t114; }
-    const double t126 = t124 * t124;
-    const double t127 = t126 * t124;
-    const double t128 = (t124 < 0x0p+0) ? -t124 : t124;
-    const double t129 = t127 * t128;
-    const double t130 = t125 * t125;
-    const double t131 = t130 * t125;
-    const double t132 = (t125 < 0x0p+0) ? -t125 : t125;
-    const double t133 = t131 * t132;
-    const double t134 = t129 - t133;
-    const double t136 = -p->psi_limit;
-    double t137;
-    if (t134 < t136) { t137 = t136; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else if (t134 > p->psi_limit) { t137 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else { t137 = t134; }
-    const double t139 = p->eta_ts * t137;
-    const double t141_y = t139 * t32 - s->w1_c;
-    double t141 = s->w1 + t141_y;
-    double t141_c = (t141 - s->w1) - t141_y;
-    if (t141 > p->weight_limit) { t141 = p->weight_limit; t141_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t141 < -p->weight_limit) { t141 = -p->weight_limit; t141_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t142_y = t139 * t48 - s->w2_c;
-    double t142 = s->w2 + t142_y;
-    double t142_c = (t142 - s->w2) - t142_y;
-    if (t142 > p->weight_limit) { t142 = p->weight_limit; t142_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t142 < -p->weight_limit) { t142 = -p->weight_limit; t142_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t143_y = t139 * t64 - s->w3_c;
-    double t143 = s->w3 + t143_y;
-    double t143_c = (t143 - s->w3) - t143_y;
-    if (t143 > p->weight_limit) { t143 = p->weight_limit; t143_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t143 < -p->weight_limit) { t143 = -p->weight_limit; t143_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t144_y = t139 * t80 - s->w4_c;
-    double t144 = s->w4 + t144_y;
-    double t144_c = (t144 - s->w4) - t144_y;
-    if (t144 > p->weight_limit) { t144 = p->weight_limit; t144_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t144 < -p->weight_limit) { t144 = -p->weight_limit; t144_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t145_y = t139 * t96 - s->w5_c;
-    double t145 = s->w5 + t145_y;
-    double t145_c = (t145 - s->w5) - t145_y;
-    if (t145 > p->weight_limit) { t145 = p->weight_limit; t145_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t145 < -p->weight_limit) { t145 = -p->weight_limit; t145_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t90 = t87 * p->k2;
+    const double t91 = hosmc_rt_exp_le0_f64(t90);
+    const double t92 = t91 * p->s2;
+    const double t94 = t12 - p->c3_1;
+    const double t95 = t94 * t94;
+    const double t97 = t22 - p->c3_2;
+    const double t98 = t97 * t97;
+    const double t99 = t95 + t98;
+    const double t101 = t33 - p->c3_3;
+    const double t102 = t101 * t101;
+    const double t103 = t99 + t102;
+    const double t106 = t103 * p->k3;
+    const double t107 = hosmc_rt_exp_le0_f64(t106);
+    const double t108 = t107 * p->s3;
+    const double t110 = t12 - p->c4_1;
+    const double t111 = t110 * t110;
+    const double t113 = t22 - p->c4_2;
+    const double t114 = t113 * t113;
+    const double t115 = t111 + t114;
+    const double t117 = t33 - p->c4_3;
+    const double t118 = t117 * t117;
+    const double t119 = t115 + t118;
+    const double t122 = t119 * p->k4;
+    const double t123 = hosmc_rt_exp_le0_f64(t122);
+    const double t124 = t123 * p->s4;
+    const double t126 = t12 - p->c5_1;
+    const double t127 = t126 * t126;
+    const double t129 = t22 - p->c5_2;
+    const double t130 = t129 * t129;
+    const double t131 = t127 + t130;
+    const double t133 = t33 - p->c5_3;
+    const double t134 = t133 * t133;
+    const double t135 = t131 + t134;
+    const double t138 = t135 * p->k5;
+    const double t139 = hosmc_rt_exp_le0_f64(t138);
+    const double t140 = t139 * p->s5;
+    const double t146 = s->w1 * t76;
+    const double t147 = s->w2 * t92;
+    const double t148 = t146 + t147;
+    const double t149 = s->w3 * t108;
+    const double t150 = t148 + t149;
+    const double t151 = s->w4 * t124;
+    const double t152 = t150 + t151;
+    const double t153 = s->w5 * t140;
+    const double t154 = t152 + t153;
+    const double t155 = t60 - t154;
+    const double t157 = -p->sigma_clip;
+    const double t158 = -t55;
+    const double t159 = t33 * t33;
+    const double t160 = t159 * t33;
+    const double t161 = (t33 < 0x0p+0) ? -t33 : t33;
+    const double t162 = t160 * t161;
+    const double t163 = t158 * t158;
+    const double t164 = t163 * t158;
+    const double t165 = (t158 < 0x0p+0) ? -t158 : t158;
+    const double t166 = t164 * t165;
+    const double t167 = t162 - t166;
+    double t168;
+    if (t33 < t157) { t168 = t157; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
+    else if (t33 > p->sigma_clip) { t168 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
+    else { t168 = t33; }
+    double t169;
+    if (t158 < t157) { t169 = t157; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
+    else if (t158 > p->sigma_clip) { t169 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
+    else { t169 = t158; }
+    const double t170 = t168 * t168;
+    const double t171 = t170 * t168;
+    const double t172 = (t168 < 0x0p+0) ? -t168 : t168;
+    const double t173 = t171 * t172;
+    const double t174 = t169 * t169;
+    const double t175 = t174 * t169;
+    const double t176 = (t169 < 0x0p+0) ? -t169 : t169;
+    const double t177 = t175 * t176;
+    const double t178 = t173 - t177;
+    const double t180 = -p->psi_limit;
+    double t181;
+    if (t178 < t180) { t181 = t180; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else { t181 = t178; }
+    const double t183 = p->eta_ts * t181;
+    const double t185_y = t183 * t76 - s->w1_c;
+    double t185 = s->w1 + t185_y;
+    double t185_c = (t185 - s->w1) - t185_y;
+    if (t185 > p->weight_limit) { t185 = p->weight_limit; t185_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t185 < -p->weight_limit) { t185 = -p->weight_limit; t185_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t186_y = t183 * t92 - s->w2_c;
+    double t186 = s->w2 + t186_y;
+    double t186_c = (t186 - s->w2) - t186_y;
+    if (t186 > p->weight_limit) { t186 = p->weight_limit; t186_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t186 < -p->weight_limit) { t186 = -p->weight_limit; t186_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t187_y = t183 * t108 - s->w3_c;
+    double t187 = s->w3 + t187_y;
+    double t187_c = (t187 - s->w3) - t187_y;
+    if (t187 > p->weight_limit) { t187 = p->weight_limit; t187_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t187 < -p->weight_limit) { t187 = -p->weight_limit; t187_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t188_y = t183 * t124 - s->w4_c;
+    double t188 = s->w4 + t188_y;
+    double t188_c = (t188 - s->w4) - t188_y;
+    if (t188 > p->weight_limit) { t188 = p->weight_limit; t188_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t188 < -p->weight_limit) { t188 = -p->weight_limit; t188_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t189_y = t183 * t140 - s->w5_c;
+    double t189 = s->w5 + t189_y;
+    double t189_c = (t189 - s->w5) - t189_y;
+    if (t189 > p->weight_limit) { t189 = p->weight_limit; t189_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t189 < -p->weight_limit) { t189 = -p->weight_limit; t189_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t111;
-    out->u0 = t16;
-    out->unn = t110;
-    out->psi_r = t123;
-    out->sw = t12;
+    out->u = t155;
+    out->u0 = t60;
+    out->unn = t154;
+    out->psi_r = t167;
+    out->sw = t56;
     /* State update */
-    s->w1 = t141;
-    s->w1_c = t141_c;
-    s->w2 = t142;
-    s->w2_c = t142_c;
-    s->w3 = t143;
-    s->w3_c = t143_c;
-    s->w4 = t144;
-    s->w4_c = t144_c;
-    s->w5 = t145;
-    s->w5_c = t145_c;
+    s->sigma1_last = t12;
+    s->sigma2_last = t22;
+    s->sigma3_last = t33;
+    s->bad_count = t43;
+    s->w1 = t185;
+    s->w1_c = t185_c;
+    s->w2 = t186;
+    s->w2_c = t186_c;
+    s->w3 = t187;
+    s->w3_c = t187_c;
+    s->w4 = t188;
+    s->w4_c = t188_c;
+    s->w5 = t189;
+    s->w5_c = t189_c;
     out->flags = flags;
     (void)p;
+    (void)s;
     (void)in;
 }

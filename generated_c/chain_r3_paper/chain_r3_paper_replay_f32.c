@@ -91,6 +91,10 @@ int main(void)
         put_float(out.psi_r, 0);
         put_float(out.sw, 0);
         put_uint32_t(out.flags, 0);
+        put_float(s.sigma1_last, 0);
+        put_float(s.sigma2_last, 0);
+        put_float(s.sigma3_last, 0);
+        put_float(s.bad_count, 0);
         put_float(s.w1, 0);
         put_float(s.w1_c, 0);
         put_float(s.w2, 0);

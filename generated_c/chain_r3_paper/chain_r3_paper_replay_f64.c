@@ -91,6 +91,10 @@ int main(void)
         put_double(out.psi_r, 0);
         put_double(out.sw, 0);
         put_uint32_t(out.flags, 0);
+        put_double(s.sigma1_last, 0);
+        put_double(s.sigma2_last, 0);
+        put_double(s.sigma3_last, 0);
+        put_double(s.bad_count, 0);
         put_double(s.w1, 0);
         put_double(s.w1_c, 0);
         put_double(s.w2, 0);

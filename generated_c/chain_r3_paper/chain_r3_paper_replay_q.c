@@ -91,6 +91,10 @@ int main(void)
         put_int32_t(out.psi_r, 0);
         put_int32_t(out.sw, 0);
         put_uint32_t(out.flags, 0);
+        put_int32_t(s.sigma1_last, 0);
+        put_int32_t(s.sigma2_last, 0);
+        put_int32_t(s.sigma3_last, 0);
+        put_int32_t(s.bad_count, 0);
         put_int64_t(s.w1, 0);
         put_int64_t(s.w2, 0);
         put_int64_t(s.w3, 0);

@@ -51,6 +51,10 @@ const chain_r3_stable_params_f32_t chain_r3_stable_default_params_f32 = {
 void chain_r3_stable_reset_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s)
 {
     (void)p;
+    s->sigma1_last = 0x0p+0f;
+    s->sigma2_last = 0x0p+0f;
+    s->sigma3_last = 0x0p+0f;
+    s->bad_count = 0x0p+0f;
     s->w1 = 0x0p+0f;
     s->w1_c = 0x0p+0f;
     s->w2 = 0x0p+0f;
@@ -188,160 +192,199 @@ void chain_r3_stable_step_f32(const chain_r3_stable_params_f32_t *p, chain_r3_st
                       const chain_r3_stable_input_f32_t *in, chain_r3_stable_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (111) */
-    const float t4 = in->sigma1 * p->l1_pow_3_2;
-    const float t5 = (in->sigma2 < 0x0p+0f) ? -in->sigma2 : in->sigma2;
-    const float t6 = hosmc_rt_sqrt_f32(t5);
-    const float t7 = in->sigma2 * t6;
-    const float t8 = t4 + t7;
-    const float t9 = hosmc_rt_cbrt_f32(t8);
-    const float t11 = t9 * p->l2;
-    const float t12 = in->sigma3 + t11;
-    const float t14 = (float)((t12 > 0x0p+0f) - (t12 < 0x0p+0f));
-    const float t15 = t14 * p->l3;
-    const float t16 = -t15;
-    const float t18 = in->sigma1 - p->c1_1;
-    const float t19 = t18 * t18;
-    const float t21 = in->sigma2 - p->c1_2;
-    const float t22 = t21 * t21;
-    const float t23 = t19 + t22;
-    const float t25 = in->sigma3 - p->c1_3;
-    const float t26 = t25 * t25;
-    const float t27 = t23 + t26;
-    const float t30 = t27 * p->k1;
-    const float t31 = hosmc_rt_exp_le0_f32(t30);
-    const float t32 = t31 * p->s1;
-    const float t34 = in->sigma1 - p->c2_1;
-    const float t35 = t34 * t34;
-    const float t37 = in->sigma2 - p->c2_2;
-    const float t38 = t37 * t37;
-    const float t39 = t35 + t38;
-    const float t41 = in->sigma3 - p->c2_3;
-    const float t42 = t41 * t41;
-    const float t43 = t39 + t42;
-    const float t46 = t43 * p->k2;
-    const float t47 = hosmc_rt_exp_le0_f32(t46);
-    const float t48 = t47 * p->s2;
-    const float t50 = in->sigma1 - p->c3_1;
-    const float t51 = t50 * t50;
-    const float t53 = in->sigma2 - p->c3_2;
-    const float t54 = t53 * t53;
-    const float t55 = t51 + t54;
-    const float t57 = in->sigma3 - p->c3_3;
-    const float t58 = t57 * t57;
-    const float t59 = t55 + t58;
-    const float t62 = t59 * p->k3;
-    const float t63 = hosmc_rt_exp_le0_f32(t62);
-    const float t64 = t63 * p->s3;
-    const float t66 = in->sigma1 - p->c4_1;
-    const float t67 = t66 * t66;
-    const float t69 = in->sigma2 - p->c4_2;
+    /* Intermediate terms (145) */
+    const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3f) && (in->sigma1 <= 0x1.8000000000000p+3f);
+    const float t7 = (in->sigma1 < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->sigma1 > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->sigma1);
+    const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3f) && (in->sigma1 <= 0x1.4000000000000p+3f);
+    const bool t9 = !t8;
+    const bool t10 = t3 && t9;
+    if (t10) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }
+    const float t12 = t3 ? t7 : s->sigma1_last;
+    const bool t13 = !t3;
+    const bool t15 = (in->sigma2 >= -0x1.8000000000000p+3f) && (in->sigma2 <= 0x1.8000000000000p+3f);
+    const float t17 = (in->sigma2 < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->sigma2 > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->sigma2);
+    const bool t18 = (in->sigma2 >= -0x1.4000000000000p+3f) && (in->sigma2 <= 0x1.4000000000000p+3f);
+    const bool t19 = !t18;
+    const bool t20 = t15 && t19;
+    if (t20) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }
+    const float t22 = t15 ? t17 : s->sigma2_last;
+    const bool t23 = !t15;
+    const bool t24 = t13 || t23;
+    const bool t26 = (in->sigma3 >= -0x1.8000000000000p+3f) && (in->sigma3 <= 0x1.8000000000000p+3f);
+    const float t28 = (in->sigma3 < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->sigma3 > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->sigma3);
+    const bool t29 = (in->sigma3 >= -0x1.4000000000000p+3f) && (in->sigma3 <= 0x1.4000000000000p+3f);
+    const bool t30 = !t29;
+    const bool t31 = t26 && t30;
+    if (t31) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }
+    const float t33 = t26 ? t28 : s->sigma3_last;
+    const bool t34 = !t26;
+    const bool t35 = t24 || t34;
+    if (t35) { flags |= CHAIN_R3_STABLE_FLAG_IN_BAD; }
+    const float t39 = s->bad_count + 0x1.0000000000000p+0f;
+    const bool t40 = t39 > 0x1.4000000000000p+3f;
+    const float t41 = t40 ? 0x1.4000000000000p+3f : t39;
+    const float t43 = t35 ? t41 : 0x0p+0f;
+    const bool t44 = 0x1.4000000000000p+3f > t43;
+    const bool t45 = !t44;
+    if (t45) { flags |= CHAIN_R3_STABLE_FLAG_IN_FAULT; }
+    const float t48 = t12 * p->l1_pow_3_2;
+    const float t49 = (t22 < 0x0p+0f) ? -t22 : t22;
+    const float t50 = hosmc_rt_sqrt_f32(t49);
+    const float t51 = t22 * t50;
+    const float t52 = t48 + t51;
+    const float t53 = hosmc_rt_cbrt_f32(t52);
+    const float t55 = t53 * p->l2;
+    const float t56 = t33 + t55;
+    const float t58 = (float)((t56 > 0x0p+0f) - (t56 < 0x0p+0f));
+    const float t59 = t58 * p->l3;
+    const float t60 = -t59;
+    const float t62 = t12 - p->c1_1;
+    const float t63 = t62 * t62;
+    const float t65 = t22 - p->c1_2;
+    const float t66 = t65 * t65;
+    const float t67 = t63 + t66;
+    const float t69 = t33 - p->c1_3;
     const float t70 = t69 * t69;
     const float t71 = t67 + t70;
-    const float t73 = in->sigma3 - p->c4_3;
-    const float t74 = t73 * t73;
-    const float t75 = t71 + t74;
-    const float t78 = t75 * p->k4;
-    const float t79 = hosmc_rt_exp_le0_f32(t78);
-    const float t80 = t79 * p->s4;
-    const float t82 = in->sigma1 - p->c5_1;
-    const float t83 = t82 * t82;
-    const float t85 = in->sigma2 - p->c5_2;
+    const float t74 = t71 * p->k1;
+    const float t75 = hosmc_rt_exp_le0_f32(t74);
+    const float t76 = t75 * p->s1;
+    const float t78 = t12 - p->c2_1;
+    const float t79 = t78 * t78;
+    const float t81 = t22 - p->c2_2;
+    const float t82 = t81 * t81;
+    const float t83 = t79 + t82;
+    const float t85 = t33 - p->c2_3;
     const float t86 = t85 * t85;
     const float t87 = t83 + t86;
-    const float t89 = in->sigma3 - p->c5_3;
-    const float t90 = t89 * t89;
-    const float t91 = t87 + t90;
-    const float t94 = t91 * p->k5;
-    const float t95 = hosmc_rt_exp_le0_f32(t94);
-    const float t96 = t95 * p->s5;
-    const float t102 = s->w1 * t32;
-    const float t103 = s->w2 * t48;
-    const float t104 = t102 + t103;
-    const float t105 = s->w3 * t64;
-    const float t106 = t104 + t105;
-    const float t107 = s->w4 * t80;
-    const float t108 = t106 + t107;
-    const float t109 = s->w5 * t96;
-    const float t110 = t108 + t109;
-    const float t111 = t16 - t110;
-    const float t113 = -p->sigma_clip;
-    const float t114 = -t11;
-    const float t115 = in->sigma3 * in->sigma3;
-    const float t116 = t115 * in->sigma3;
-    const float t117 = (in->sigma3 < 0x0p+0f) ? -in->sigma3 : in->sigma3;
-    const float t118 = t116 * t117;
-    const float t119 = t114 * t114;
-    const float t120 = t119 * t114;
-    const float t121 = (t114 < 0x0p+0f) ? -t114 : t114;
-    const float t122 = t120 * t121;
-    const float t123 = t118 - t122;
-    float t124;
-    if (in->sigma3 < t113) { t124 = t113; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
-    else if (in->sigma3 > p->sigma_clip) { t124 = p->sigma_clip; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
-    else { t124 = in->sigma3; }
-    float t125;
-    if (t114 < t113) { t125 = t113; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
-    else if (t114 > p->sigma_clip) { t125 = p->sigma_clip; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
-    else { t125 = t114; }
-    const float t126 = t124 * t124;
-    const float t127 = t126 * t124;
-    const float t128 = (t124 < 0x0p+0f) ? -t124 : t124;
-    const float t129 = t127 * t128;
-    const float t130 = t125 * t125;
-    const float t131 = t130 * t125;
-    const float t132 = (t125 < 0x0p+0f) ? -t125 : t125;
-    const float t133 = t131 * t132;
-    const float t134 = t129 - t133;
-    const float t136 = -p->psi_limit;
-    float t137;
-    if (t134 < t136) { t137 = t136; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else if (t134 > p->psi_limit) { t137 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else { t137 = t134; }
-    const float t139 = p->eta_ts * t137;
-    const float t141_y = t139 * t32 - s->w1_c;
-    float t141 = s->w1 + t141_y;
-    float t141_c = (t141 - s->w1) - t141_y;
-    if (t141 > p->weight_limit) { t141 = p->weight_limit; t141_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t141 < -p->weight_limit) { t141 = -p->weight_limit; t141_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t142_y = t139 * t48 - s->w2_c;
-    float t142 = s->w2 + t142_y;
-    float t142_c = (t142 - s->w2) - t142_y;
-    if (t142 > p->weight_limit) { t142 = p->weight_limit; t142_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t142 < -p->weight_limit) { t142 = -p->weight_limit; t142_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t143_y = t139 * t64 - s->w3_c;
-    float t143 = s->w3 + t143_y;
-    float t143_c = (t143 - s->w3) - t143_y;
-    if (t143 > p->weight_limit) { t143 = p->weight_limit; t143_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t143 < -p->weight_limit) { t143 = -p->weight_limit; t143_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t144_y = t139 * t80 - s->w4_c;
-    float t144 = s->w4 + t144_y;
-    float t144_c = (t144 - s->w4) - t144_y;
-    if (t144 > p->weight_limit) { t144 = p->weight_limit; t144_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t144 < -p->weight_limit) { t144 = -p->weight_limit; t144_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t145_y = t139 * t96 - s->w5_c;
-    float t145 = s->w5 + t145_y;
-    float t145_c = (t145 - s->w5) - t145_y;
-    if (t145 > p->weight_limit) { t145 = p->weight_limit; t145_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t145 < -p->weight_limit) { t145 = -p->weight_limit; t145_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t90 = t87 * p->k2;
+    const float t91 = hosmc_rt_exp_le0_f32(t90);
+    const float t92 = t91 * p->s2;
+    const float t94 = t12 - p->c3_1;
+    const float t95 = t94 * t94;
+    const float t97 = t22 - p->c3_2;
+    const float t98 = t97 * t97;
+    const float t99 = t95 + t98;
+    const float t101 = t33 - p->c3_3;
+    const float t102 = t101 * t101;
+    const float t103 = t99 + t102;
+    const float t106 = t103 * p->k3;
+    const float t107 = hosmc_rt_exp_le0_f32(t106);
+    const float t108 = t107 * p->s3;
+    const float t110 = t12 - p->c4_1;
+    const float t111 = t110 * t110;
+    const float t113 = t22 - p->c4_2;
+    const float t114 = t113 * t113;
+    const float t115 = t111 + t114;
+    const float t117 = t33 - p->c4_3;
+    const float t118 = t117 * t117;
+    const float t119 = t115 + t118;
+    const float t122 = t119 * p->k4;
+    const float t123 = hosmc_rt_exp_le0_f32(t122);
+    const float t124 = t123 * p->s4;
+    const float t126 = t12 - p->c5_1;
+    const float t127 = t126 * t126;
+    const float t129 = t22 - p->c5_2;
+    const float t130 = t129 * t129;
+    const float t131 = t127 + t130;
+    const float t133 = t33 - p->c5_3;
+    const float t134 = t133 * t133;
+    const float t135 = t131 + t134;
+    const float t138 = t135 * p->k5;
+    const float t139 = hosmc_rt_exp_le0_f32(t138);
+    const float t140 = t139 * p->s5;
+    const float t146 = s->w1 * t76;
+    const float t147 = s->w2 * t92;
+    const float t148 = t146 + t147;
+    const float t149 = s->w3 * t108;
+    const float t150 = t148 + t149;
+    const float t151 = s->w4 * t124;
+    const float t152 = t150 + t151;
+    const float t153 = s->w5 * t140;
+    const float t154 = t152 + t153;
+    const float t155 = t60 - t154;
+    const float t157 = -p->sigma_clip;
+    const float t158 = -t55;
+    const float t159 = t33 * t33;
+    const float t160 = t159 * t33;
+    const float t161 = (t33 < 0x0p+0f) ? -t33 : t33;
+    const float t162 = t160 * t161;
+    const float t163 = t158 * t158;
+    const float t164 = t163 * t158;
+    const float t165 = (t158 < 0x0p+0f) ? -t158 : t158;
+    const float t166 = t164 * t165;
+    const float t167 = t162 - t166;
+    float t168;
+    if (t33 < t157) { t168 = t157; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
+    else if (t33 > p->sigma_clip) { t168 = p->sigma_clip; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
+    else { t168 = t33; }
+    float t169;
+    if (t158 < t157) { t169 = t157; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
+    else if (t158 > p->sigma_clip) { t169 = p->sigma_clip; flags |= CHAIN_R3_STABLE_FLAG_ADAPT_CLIP; }
+    else { t169 = t158; }
+    const float t170 = t168 * t168;
+    const float t171 = t170 * t168;
+    const float t172 = (t168 < 0x0p+0f) ? -t168 : t168;
+    const float t173 = t171 * t172;
+    const float t174 = t169 * t169;
+    const float t175 = t174 * t169;
+    const float t176 = (t169 < 0x0p+0f) ? -t169 : t169;
+    const float t177 = t175 * t176;
+    const float t178 = t173 - t177;
+    const float t180 = -p->psi_limit;
+    float t181;
+    if (t178 < t180) { t181 = t180; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else { t181 = t178; }
+    const float t183 = p->eta_ts * t181;
+    const float t185_y = t183 * t76 - s->w1_c;
+    float t185 = s->w1 + t185_y;
+    float t185_c = (t185 - s->w1) - t185_y;
+    if (t185 > p->weight_limit) { t185 = p->weight_limit; t185_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t185 < -p->weight_limit) { t185 = -p->weight_limit; t185_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t186_y = t183 * t92 - s->w2_c;
+    float t186 = s->w2 + t186_y;
+    float t186_c = (t186 - s->w2) - t186_y;
+    if (t186 > p->weight_limit) { t186 = p->weight_limit; t186_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t186 < -p->weight_limit) { t186 = -p->weight_limit; t186_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t187_y = t183 * t108 - s->w3_c;
+    float t187 = s->w3 + t187_y;
+    float t187_c = (t187 - s->w3) - t187_y;
+    if (t187 > p->weight_limit) { t187 = p->weight_limit; t187_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t187 < -p->weight_limit) { t187 = -p->weight_limit; t187_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t188_y = t183 * t124 - s->w4_c;
+    float t188 = s->w4 + t188_y;
+    float t188_c = (t188 - s->w4) - t188_y;
+    if (t188 > p->weight_limit) { t188 = p->weight_limit; t188_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t188 < -p->weight_limit) { t188 = -p->weight_limit; t188_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t189_y = t183 * t140 - s->w5_c;
+    float t189 = s->w5 + t189_y;
+    float t189_c = (t189 - s->w5) - t189_y;
+    if (t189 > p->weight_limit) { t189 = p->weight_limit; t189_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t189 < -p->weight_limit) { t189 = -p->weight_limit; t189_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t111;
-    out->u0 = t16;
-    out->unn = t110;
-    out->psi_r = t123;
-    out->sw = t12;
+    out->u = t155;
+    out->u0 = t60;
+    out->unn = t154;
+    out->psi_r = t167;
+    out->sw = t56;
     /* State update */
-    s->w1 = t141;
-    s->w1_c = t141_c;
-    s->w2 = t142;
-    s->w2_c = t142_c;
-    s->w3 = t143;
-    s->w3_c = t143_c;
-    s->w4 = t144;
-    s->w4_c = t144_c;
-    s->w5 = t145;
-    s->w5_c = t145_c;
+    s->sigma1_last = t12;
+    s->sigma2_last = t22;
+    s->sigma3_last = t33;
+    s->bad_count = t43;
+    s->w1 = t185;
+    s->w1_c = t185_c;
+    s->w2 = t186;
+    s->w2_c = t186_c;
+    s->w3 = t187;
+    s->w3_c = t187_c;
+    s->w4 = t188;
+    s->w4_c = t188_c;
+    s->w5 = t189;
+    s->w5_c = t189_c;
     out->flags = flags;
     (void)p;
+    (void)s;
     (void)in;
 }

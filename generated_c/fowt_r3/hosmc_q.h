@@ -152,6 +152,52 @@ static inline int32_t hosmc_q_clamp(int32_t a, int32_t lo, int32_t hi, uint32_t 
     return a;
 }
 
+/** round(num / den), half up, saturated to int32 (HOSMC_Q_FLAG_SAT); defined for every
+ *  int64 pair: den == 0 saturates by the sign of num (0 / 0 = 0). The generated step passes
+ *  num = a 2^s or den = b 2^-s with |s| <= 30 (codegen.ranges.DIV_SHIFT). One 64-bit
+ *  unsigned division (and its remainder). */
+static inline int32_t hosmc_q_div(int64_t num, int64_t den, uint32_t *flags)
+{
+    uint64_t n, d, q, rem;
+    int neg, up;
+    if (den == 0) {
+        if (num == 0) { return 0; }
+        *flags |= HOSMC_Q_FLAG_SAT;
+        return num > 0 ? INT32_MAX : INT32_MIN;
+    }
+    neg = (num < 0) != (den < 0);
+    n = num < 0 ? 0u - (uint64_t)num : (uint64_t)num;
+    d = den < 0 ? 0u - (uint64_t)den : (uint64_t)den;
+    q = n / d;
+    rem = n - q * d;
+    up = neg ? (rem > d - rem) : (rem >= d - rem);
+    q += (uint64_t)up;
+    if (neg) {
+        if (q > 2147483648u) { *flags |= HOSMC_Q_FLAG_SAT; return INT32_MIN; }
+        return (int32_t)(-(int64_t)q);
+    }
+    if (q > 2147483647u) { *flags |= HOSMC_Q_FLAG_SAT; return INT32_MAX; }
+    return (int32_t)q;
+}
+
+/** a / b clamped to [0, 1], in Q1.30: 0 where a == 0, b == 0 or the signs differ, 2^30 where
+ *  |a| 2^sa >= |b| 2^sb; else both magnitudes (aligned by the left shifts sa, sb <= 31) are
+ *  shifted right together until the divisor is below 2^32, and the result is
+ *  (floor(A 2^31 / B) + 1) / 2 (round half up). Defined for every int32 pair. */
+static inline int32_t hosmc_q_ratio(int32_t a, int32_t b, int sa, int sb)
+{
+    uint64_t A, B;
+    int i;
+    if (a == 0 || b == 0 || ((a < 0) != (b < 0))) { return 0; }
+    A = (uint64_t)(a < 0 ? -(int64_t)a : (int64_t)a) << sa;
+    B = (uint64_t)(b < 0 ? -(int64_t)b : (int64_t)b) << sb;
+    if (A >= B) { return (int32_t)1 << 30; }
+    for (i = 0; i < 31; i++) {
+        if ((B >> 32) != 0u) { A >>= 1; B >>= 1; }
+    }
+    return (int32_t)((((A << 31) / B) + 1u) >> 1);
+}
+
 /** Accumulator step: acc + round(g h 2^-sh), clamped to [-lim, lim] (int64, one format). */
 static inline int64_t hosmc_q_acc_add(int64_t acc, int32_t g, int32_t h, int sh, int64_t lim, uint32_t bit, uint32_t *flags)
 {
