@@ -1,0 +1,363 @@
+"""Error bounds of every value of the op list against the exact law, per numeric format.
+
+`codegen.ranges` bounds the exact values (intervals) and chooses the Q formats; this module
+bounds, op by op, the absolute difference between what a format computes and the exact law
+(real arithmetic, exact parameters, exact kernels) evaluated on the same inputs and state,
+by forward error propagation over those intervals:
+
+* loads: inputs and states carry no error (the law is evaluated on the values the step
+  reads); parameters and constants carry the rounding of their literal;
+* arithmetic: |a'b' - ab| <= |a| e_b + |b| e_a + e_a e_b with |a|, |b| from the intervals;
+  sums add their errors; every rounding adds its own bound: half an LSB of the result's Q
+  format where a shift rounds (add half, arithmetic shift), half an ulp of the largest value
+  (plus half the smallest subnormal) in float;
+* kernels: the roots by their Hölder bounds (|sqrt x' - sqrt x| <= sqrt|x' - x|,
+  |cbrt x' - cbrt x| <= 2^(2/3) cbrt|x' - x|) or their derivative where the interval keeps
+  away from zero, plus the kernel's own error (`KERNEL_ULP`: proved for the integer roots and
+  the divisions, measured in docs/kernels.md for exp and the float kernels);
+* decisions (sgn, comparisons, the input check) are discontinuous: a value downstream of one
+  is bounded *given that the decision is taken as in the exact law*, which holds wherever the
+  decided quantity lies farther from its threshold than its own error bound (`margin`). Each
+  value lists the decisions it depends on; clamps are 1-Lipschitz and decide nothing.
+
+What the bounds assume: no narrowing saturates (the internal saturation flag Q_SAT is clear;
+codegen.qbounds proves it for every narrowing it does not check) and the exact values lie in
+the intervals of codegen.ranges (inputs in their declared ranges, states in their bounds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import mpmath
+
+from .formats import QLayout, float_literal, q_literal
+from .ir import Program
+from .ranges import analyse
+
+#: unit roundoff (half an ulp, relative) and half the smallest subnormal, per float format
+UNIT = {"f64": (2.0**-53, 2.0**-1075), "f32": (2.0**-24, 2.0**-150)}
+#: kernel accuracy in ulp of the result (docs/kernels.md: sqrt f32 correctly rounded, sqrt f64,
+#: cbrt and exp <= 0.94 ulp, n-th root <= 1.02 ulp), rounded up
+KERNEL_ULP = {"f32": {"sqrt": 0.5, "cbrt": 1.0, "exp": 1.0, "root": 1.1},
+              "f64": {"sqrt": 1.0, "cbrt": 1.0, "exp": 1.0, "root": 1.1}}
+#: Q exp kernel: <= 0.94 LSB measured (fy = 30), stated as 1 LSB; below -22 it returns 0
+Q_EXP_LSB = 1.0
+Q_EXP_CUTOFF = math.exp(-22.0)
+DECISIONS = ("sgn", "gt", "inrange")
+
+
+@dataclass(frozen=True)
+class ErrorPlan:
+    """Per op: `err` (bound on |computed - exact|, given every decision in `deps` is taken as
+    in the exact law), `deps` (the decision ops it depends on) and, for a decision op,
+    `margin` (it is taken as in the exact law where the decided quantity lies farther than
+    this from its threshold)."""
+
+    fmt: str
+    err: list[float]
+    deps: list[frozenset[int]]
+    margin: dict[int, float]
+
+    def output(self, p: Program, name: str) -> tuple[float, frozenset[int]]:
+        i = dict((v.name, j) for v, j in p.outputs)[name]
+        return self.err[i], self.deps[i]
+
+
+def _at_defaults(p: Program) -> Program:
+    """The program with every parameter's range collapsed to its default value."""
+    params = [replace(v, lo=float(v.default), hi=float(v.default)) for v in p.params]
+    return Program(p.name, p.inputs, params, p.states, p.outputs, p.updates, p.ops, p.flags, p.effects)
+
+
+def _lsb(f: int) -> float:
+    return 2.0 ** -f
+
+
+def _half(sh: int, f: int) -> float:
+    """Rounding of hosmc_q_shift64 by sh into format f: half an LSB where it shifts right."""
+    return 0.5 * _lsb(f) if sh > 0 else 0.0
+
+
+def _sqrt_prop(lo: float, e: float) -> float:
+    if e <= 0:
+        return 0.0
+    h = math.sqrt(e)
+    if lo > e:
+        h = min(h, e / (math.sqrt(lo) + math.sqrt(lo - e)))
+    return h
+
+
+def _root_prop(lo: float, e: float, n: int) -> float:
+    if e <= 0:
+        return 0.0
+    h = e ** (1.0 / n)
+    if lo > e:
+        h = min(h, e / (n * (lo - e) ** ((n - 1) / n)))
+    return h
+
+
+def _cbrt_prop(iv_lo: float, iv_hi: float, e: float) -> float:
+    if e <= 0:
+        return 0.0
+    h = 2.0 ** (2.0 / 3.0) * e ** (1.0 / 3.0)
+    m = iv_lo if iv_lo > 0 else -iv_hi if iv_hi < 0 else 0.0  # min |x| over the interval
+    if m > e:
+        h = min(h, e / (3.0 * (m - e) ** (2.0 / 3.0)))
+    return h
+
+
+def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
+    """Forward error propagation through the op list in format `fmt` (f64, f32 or q), at the
+    default parameters (the magnitudes come from the range analysis with every parameter at
+    its default; the formats from the one with the validated parameter ranges)."""
+    iv = analyse(_at_defaults(p))
+    f = q.plan.op_frac
+    var = {v.name: v for v in p.inputs + p.params + p.states}
+    isq = fmt == "q"
+    u, tiny = UNIT.get(fmt, (0.0, 0.0))
+    err: list[float] = []
+    deps: list[frozenset[int]] = []
+    margin: dict[int, float] = {}
+    kern: dict[int, float] = {}  # root ops: the kernel's own rounding
+    arg_err: dict[int, float] = {}  # root ops: the error of the argument the kernel reads
+    absr: dict[int, float] = {}  # abs ops: their own rounding
+
+    def frnd(mag: float) -> float:  # one float rounding of a value of magnitude <= mag
+        return u * mag + tiny
+
+    def moved(i: int, s: int, fto: int) -> float:
+        """Error of op i after hosmc_q_shift64 by s into format fto: a literal (constant or
+        parameter) by its actual rounded value, anything else its error plus the rounding."""
+        o = p.ops[i]
+        if o.kind in ("const", "param"):
+            value = mpmath.mpf(o.attr[0]) if o.kind == "const" else mpmath.mpf(var[o.attr[0]].default)
+            fo = f[i] if o.kind == "const" else q.plan.var_frac[o.attr[0]]
+            raw = q_literal(value, fo)
+            raw = (raw + (1 << (s - 1))) >> s if s > 0 else raw << -s
+            return float(abs(mpmath.mpf(raw) / mpmath.mpf(2) ** fto - value))
+        return err[i] + _half(s, fto)
+
+    def literal_err(value: mpmath.mpf, frac: int) -> float:
+        if isq:
+            return float(abs(mpmath.mpf(q_literal(value, frac)) / mpmath.mpf(2) ** frac - value))
+        return float(abs(mpmath.mpf(float_literal(value, fmt)) - value))
+
+    for o, d in zip(p.ops, q.op):
+        k = o.kind
+        A = [err[i] for i in o.args]
+        M = [iv[i].mag for i in o.args]
+        dep: frozenset[int] = frozenset().union(*(deps[i] for i in o.args)) if o.args else frozenset()
+        fy = f[o.id]
+        mag = iv[o.id].mag
+        e = 0.0
+        if k in ("input", "state"):
+            e = 0.0
+        elif k == "param":
+            v = var[o.attr[0]]
+            e = literal_err(mpmath.mpf(v.default), q.plan.var_frac[v.name])
+        elif k == "const":
+            e = literal_err(mpmath.mpf(o.attr[0]), fy)
+        elif k in ("add", "sub"):
+            if isq:
+                F = f[o.args[0]] - d["sa"]
+                e = moved(o.args[0], d["sa"], F) + moved(o.args[1], d["sb"], F) + _half(d["sh"], fy)
+            else:
+                e = A[0] + A[1]
+                e += frnd(mag + e)
+        elif k == "mul" and _power(p, o.args) is not None:
+            e = _power_err(p, o.args, err, kern, arg_err, iv)
+            e += _half(d["sh"], fy) if isq else frnd(mag + e)
+        elif k in ("mul", "mulclamp"):
+            if o.args[0] == o.args[1] and k == "mul":
+                e = 2 * M[0] * A[0] + A[0] ** 2
+            else:
+                e = M[0] * A[1] + M[1] * A[0] + A[0] * A[1]
+            if k == "mulclamp":  # the bounds aligned to the product's format, then one rounding
+                fp = f[o.args[0]] + f[o.args[1]]
+                if isq:
+                    e = max(e, moved(o.args[2], d["slo"], fp), moved(o.args[3], d["shi"], fp)) + _half(d["sh"], fy)
+                else:
+                    e = max(e + frnd(max(M[0] * M[1], mag) + e), A[2], A[3])
+            else:
+                e += _half(d["sh"], fy) if isq else frnd(mag + e)
+        elif k in ("neg", "abs"):
+            absr[o.id] = _half(d["sh"], fy) if isq else 0.0
+            e = A[0] + absr[o.id]
+        elif k == "sgn":
+            margin[o.id] = A[0]
+            dep = dep | {o.id}
+            e = 0.0
+        elif k in ("sqrt", "cbrt", "root"):
+            n = {"sqrt": 2, "cbrt": 3}.get(k) or o.attr[0]
+            ea = A[0]
+            if isq and d["s"] + n < 0:  # the pre-shifted argument is truncated
+                ea += _lsb(n * fy + n)
+            lo = iv[o.args[0]].lo
+            if k == "sqrt":
+                e = _sqrt_prop(max(lo, 0.0), ea)
+            elif k == "cbrt":
+                e = _cbrt_prop(iv[o.args[0]].lo, iv[o.args[0]].hi, ea)
+            else:
+                e = _root_prop(max(lo, 0.0), ea, n)
+            arg_err[o.id] = ea
+            kern[o.id] = 0.5 * _lsb(fy) if isq else KERNEL_ULP[fmt][k] * 2 * frnd(mag + e)
+            e += kern[o.id]
+        elif k == "exp":
+            ea = A[0]
+            if isq and d["pre"]:
+                ea += 0.5 * _lsb(d["fx"])
+            top = math.exp(min(iv[o.args[0]].hi + ea, 700.0))
+            e = top * ea
+            g = _gaussian(p, o.args[0], var)
+            if g is not None:  # exp(-k sum x_i^2): by its gradient, not by the argument's worst error
+                kv, xs = g
+                lin = kv * sum(2 * iv[x].mag * err[x] + err[x] ** 2 for x in xs)
+                rho = max(err[o.args[0]] - lin, 0.0)  # the roundings of the argument itself
+                gmax = 1.0 / math.sqrt(2.0 * math.e * kv)  # max of t exp(-k t^2)
+                e = min(e, 2 * kv * gmax * sum(err[x] for x in xs) + math.exp(min(rho, 700.0)) * rho)
+            e += Q_EXP_LSB * _lsb(fy) + Q_EXP_CUTOFF if isq else KERNEL_ULP[fmt]["exp"] * 2 * frnd(mag + e)
+        elif k == "clamp":  # 1-Lipschitz in each argument; the bounds rounded into the format
+            if isq:
+                e = max(A[0], moved(o.args[1], d["slo"], fy), moved(o.args[2], d["shi"], fy))
+            else:
+                e = max(A)
+        elif k == "div":
+            b = iv[o.args[1]]
+            bmin = min(abs(b.lo), abs(b.hi))
+            if bmin <= A[1]:
+                e = math.inf
+            else:
+                e = (A[0] + mag * A[1]) / (bmin - A[1])
+            e += 0.5 * _lsb(fy) if isq else frnd(mag + e)
+        elif k == "ratio":
+            b = iv[o.args[1]]
+            bmin = 0.0 if b.lo <= 0 <= b.hi else min(abs(b.lo), abs(b.hi))
+            e = 1.0 if bmin <= A[1] else min(1.0, (A[0] + A[1]) / (bmin - A[1]))
+            e += 3 * 2.0**-31 if isq else 2 * frnd(1.0)
+        elif k == "interp":
+            x0, step = mpmath.mpf(o.attr[0]), mpmath.mpf(o.attr[1])
+            tab = [mpmath.mpf(var[p.ops[i].attr[0]].default) for i in o.args[1:]]
+            slope = float(max(abs(tab[j + 1] - tab[j]) for j in range(len(tab) - 1)) / step)
+            et = max(A[1:])
+            ex = A[0]
+            if isq:
+                ex += _lsb(f[o.args[0]] - (d["k"] - d["kk"])) if d["kk"] < d["k"] else 0.0
+                e = slope * ex + et + 0.5 * _lsb(fy)
+            else:
+                nt = len(tab)
+                e = slope * (ex + float(step) * (nt - 1) * 4 * u) + et + 3 * frnd(mag + et)
+            del x0
+        elif k == "gt":
+            m = A[0] + A[1]
+            if isq:
+                F = f[o.args[0]] - d["sa"]
+                m = moved(o.args[0], d["sa"], F) + moved(o.args[1], d["sb"], F)
+            margin[o.id] = m
+            dep = dep | {o.id}
+        elif k == "inrange":
+            m = A[0] + max(A[1], A[2])
+            if isq:
+                m += 2 * _lsb(min(f[o.args[0]], f[o.args[1]], f[o.args[2]]))
+            margin[o.id] = m
+            dep = dep | {o.id}
+        elif k in ("or", "and", "not", "setflag"):
+            e = 0.0
+        elif k == "select":
+            if isq:
+                e = max(moved(o.args[1], d["sa"], fy), moved(o.args[2], d["sb"], fy))
+            else:
+                e = max(A[1], A[2])
+        elif k == "acc_read":
+            e = _half(d["sh"], fy) if isq else 0.0
+        elif k == "acc_add":
+            st = var[o.attr[0]]
+            e = M[0] * A[1] + M[1] * A[0] + A[0] * A[1]
+            if isq:
+                e += _half(d["sh"], q.acc_frac[o.attr[0]])
+            else:
+                e += 2 * frnd(max(abs(st.lo), abs(st.hi)) + M[0] * M[1])
+            e = max(e, A[2])
+        else:
+            raise ValueError(f"no error rule for op kind {k}")
+        err.append(e)
+        deps.append(dep)
+    return ErrorPlan(fmt, err, deps, margin)
+
+
+def _squares(p: Program, i: int) -> list[int] | None:
+    """The x_j of a sum of squares sum x_j x_j (as the lowering builds |sigma - c_j|^2)."""
+    o = p.ops[i]
+    if o.kind == "mul" and o.args[0] == o.args[1]:
+        return [o.args[0]]
+    if o.kind == "add":
+        a, b = _squares(p, o.args[0]), _squares(p, o.args[1])
+        return a + b if a is not None and b is not None else None
+    return None
+
+
+def _gaussian(p: Program, i: int, var: dict[str, Any]) -> tuple[float, list[int]] | None:
+    """(k, x) where op i is -k sum x_j^2 (k > 0, a parameter or constant), else None."""
+    o = p.ops[i]
+    if o.kind != "mul":
+        return None
+    for a, b in ((o.args[0], o.args[1]), (o.args[1], o.args[0])):
+        kb = p.ops[b]
+        if kb.kind in ("param", "const"):
+            k = float(mpmath.mpf(kb.attr[0]) if kb.kind == "const" else var[kb.attr[0]].default)
+            xs = _squares(p, a)
+            if xs is not None and k < 0:
+                return -k, xs
+    return None
+
+
+def _power(p: Program, args: tuple[int, ...]) -> str | None:
+    """The signed powers the lowering builds as a product of an operand and a root of it
+    (codegen.ir.Builder.spow): [x]^(2/3) = c |c| (c = cbrt x), [x]^(3/2) = x sqrt|x|,
+    [x]^(4/3) = x cbrt|x|. Bounded as one function (its Hölder or Lipschitz constant), not as
+    the product of two errors taken at their worst independently."""
+    a, b = (p.ops[i] for i in args)
+    for u, v in ((a, b), (b, a)):
+        if u.kind == "cbrt" and v.kind == "abs" and v.args[0] == u.id:
+            return "2/3"
+        if v.kind in ("sqrt", "cbrt") and p.ops[v.args[0]].kind == "abs" and p.ops[v.args[0]].args[0] == u.id:
+            return "3/2" if v.kind == "sqrt" else "4/3"
+    return None
+
+
+def _power_err(p: Program, args: tuple[int, ...], err: list[float], kern: dict[int, float],
+               arg_err: dict[int, float], iv: list[Any]) -> float:
+    kind = _power(p, args)
+    a, b = (p.ops[i] for i in args)
+    if kind == "2/3":
+        c = a if a.kind == "cbrt" else b
+        x = c.args[0]
+        ex, r = arg_err[c.id], kern[c.id] + (err[(b if c is a else a).id] - err[c.id])  # + the abs rounding
+        m = iv[x].mag
+        lo = iv[x].lo if iv[x].lo > 0 else -iv[x].hi if iv[x].hi < 0 else 0.0
+        hold = 2.0 ** (1.0 / 3.0) * ex ** (2.0 / 3.0) if ex > 0 else 0.0
+        if lo > ex > 0:
+            hold = min(hold, 2.0 / 3.0 * ex / (lo - ex) ** (1.0 / 3.0))
+        mc = (m + ex) ** (1.0 / 3.0)
+        return hold + 2 * (mc + r) * r
+    u, v = (a, b) if b.kind in ("sqrt", "cbrt") else (b, a)
+    ex = err[u.id]
+    m = iv[u.id].mag + ex
+    rho = arg_err[v.id] - err[v.args[0]] + (err[v.args[0]] - ex)  # truncation and abs rounding
+    if kind == "3/2":
+        return 1.5 * math.sqrt(m) * ex + m * (kern[v.id] + (math.sqrt(rho) if rho > 0 else 0.0))
+    return 4.0 / 3.0 * m ** (1.0 / 3.0) * ex + m * (kern[v.id] + (2.0 ** (2.0 / 3.0) * rho ** (1.0 / 3.0) if rho > 0 else 0.0))
+
+
+def error_line(p: Program, ep: ErrorPlan, name: str) -> str:
+    """The bound of an output as one line (the header and `--describe` print it)."""
+    e, dep = ep.output(p, name)
+    line = f"|error| vs the exact law <= {e:.3g} at the default parameters"
+    if dep:
+        sw = [ep.margin[i] for i in dep if p.ops[i].kind == "sgn"]
+        line += (f", where its {len(dep)} decisions go as in the law (each where its argument is farther "
+                 f"from the threshold than its own bound{f'; sgn: |argument| > {max(sw):.3g}' if sw else ''})")
+    return line
+
