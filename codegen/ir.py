@@ -133,6 +133,15 @@ class Builder:
         return self.op("abs", a)
 
     def sgn(self, a: int) -> int:
+        """Three-way sign. sgn(cbrt x) is sgn x, and sgn(x - y) comes from comparing x and y:
+        exact in every format, where the rounded difference can be 0 in fixed point (issue 12:
+        the differentiator's z0 - e, two Q25 values differenced into Q24)."""
+        o = self.p.ops[a]
+        if o.kind == "cbrt":
+            return self.sgn(o.args[0])
+        if o.kind == "sub":
+            x, y = o.args
+            return self.select(self.gt(x, y), self.const(1), self.select(self.gt(y, x), self.const(-1), self.const(0)))
         return self.op("sgn", a)
 
     def sqrt(self, a: int) -> int:
