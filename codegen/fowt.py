@@ -114,9 +114,13 @@ def fowt_program(spec: Spec) -> Program:
     rho1 = b.add(rho_old, b.mul(tsp, a))
     nrmax = b.neg(rmax)
     rho2 = b.clamp(rho1, nrmax, rmax, "RATE_SAT")
-    beta1 = b.add(beta_old, b.mul(tsp, rho2))
+    dbeta = b.mul(tsp, rho2)
+    beta1 = b.add(beta_old, dbeta)
     beta2 = b.clamp(beta1, pmin, pmax, "PITCH_SAT")
-    above, below = b.gt(beta1, pmax), b.gt(pmin, beta1)
+    # the stops compared as Ts rho against the room left, not as the rounded beta1 against the
+    # stop: fixed point rounds beta1 to its format, and a beta1 just below pitch_min rounded to
+    # exactly pitch_min missed the stop (issue 12: a 0.63 deg spike of the q command)
+    above, below = b.gt(dbeta, b.sub(pmax, beta_old)), b.gt(b.sub(pmin, beta_old), dbeta)
     rho3 = b.select(above, b.select(b.gt(rho2, zero), zero, rho2),
                     b.select(below, b.select(b.gt(zero, rho2), zero, rho2), rho2))
     sat = b.or_(b.or_(b.gt(rho1, rmax), b.gt(nrmax, rho1)), b.or_(above, below))
@@ -137,7 +141,8 @@ def fowt_program(spec: Spec) -> Program:
     b.output("e", e, "rpm", "composite error e = w_r - w_rd (1 - k_y w_y)")
     for i in range(3):
         b.output(f"sigma{i + 1}", sig[i], "chain units", f"sigma_{i + 1}")
-    b.output("psi_r", law.psi, "psi units", "psi_3 = dV0/dsigma_3")
+    b.output("psi_r", law.psi, "psi units", "psi_3 = dV0/dsigma_3 as the adaptation uses it (sigma_3 and v_2 clipped "
+             "to +-sigma_clip, then +-psi_limit)")
     b.output("beta_ref", beta2, "deg", "pitch reference after the limits")
     b.update("started", b.const(1))
     for i in range(3):

@@ -189,11 +189,17 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
     lr = low.param(d.gains[-1])
     if u0 is None:  # the paper's explicit relay (the implicit law comes in from codegen.implicit)
         u0 = b.neg(b.mul(b.sgn(sw), lr))
-    # Gaussian basis, paper eq. (6): h_j = exp(-|sigma - c_j|^2 / (2 r_j^2)) / (sqrt(2 pi) r_j)
+    # Gaussian basis, paper eq. (6): h_j = exp(-|sigma - c_j|^2 / (2 r_j^2)) / (sqrt(2 pi) r_j),
+    # on sigma clipped to +-sigma_clip: beyond it every Gaussian is negligible (spec
+    # rbfnn.sigma_clip), and the clip bounds |sigma - c_j|^2, so that its Q format resolves the
+    # Gaussians (issue 12: unclipped, the FOWT's squared distance was held in Q6)
+    clip = spec_param(b, spec, "sigma_clip", "rbfnn.sigma_clip", lo=0.0, hi=rb.sigma_clip)
+    nclip = b.neg(clip)
+    sig_nn = [b.clamp(s, nclip, clip, "") for s in sigma]
     h = []
     for j, (cen, rj) in enumerate(zip(rb.centers, rb.widths), 1):
         d2: int | None = None
-        for i, (s, ci) in enumerate(zip(sigma, cen), 1):
+        for i, (s, ci) in enumerate(zip(sig_nn, cen), 1):
             cp = b.param(f"c{j}_{i}", ci, ci - abs(ci) - 1.0, ci + abs(ci) + 1.0, spec.doc("rbfnn.centers")[0],
                          f"centre c_{j}, component {i} (spec rbfnn.centers[{j - 1}][{i - 1}])")
             diff = b.sub(s, cp)
@@ -219,24 +225,21 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
     # [sigma_r]^beta - [v_(r-1)]^beta, beta = 2r - 2: integer powers of two degree-1 terms
     # that the switching argument already computed, so no root is evaluated twice. The
     # adaptation clamps both terms to +-sigma_clip: beyond, every Gaussian is negligible, and
-    # the clamp bounds psi_r's range so that its Q format resolves it.
-    b.flag("ADAPT_CLIP", "sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible)")
-    clip = spec_param(b, spec, "sigma_clip", "rbfnn.sigma_clip", lo=0.0, hi=rb.sigma_clip)
-    nclip = b.neg(clip)
+    # the clamp bounds psi_r's range so that its Q format resolves it. The clip is silent: it
+    # is where the network is inert, not a limit the loop runs into (the FOWT's sigma_3 leaves
+    # +-sigma_clip in about half the samples of the paper scenario).
     r = spec.order
     if r == 1:
-        psi_out = b.sgn(sigma[0])
-        dv = psi_out
+        dv = b.sgn(sigma[0])
     else:
         beta = int(d.ex.beta[r - 1])
         v_prev = low(d.v[r - 2])
-        psi_out = b.sub(b.spow(sigma[-1], beta, 1), b.spow(v_prev, beta, 1))
-        sc, vc = b.clamp(sigma[-1], nclip, clip, "ADAPT_CLIP"), b.clamp(v_prev, nclip, clip, "ADAPT_CLIP")
-        dv = b.sub(b.spow(sc, beta, 1), b.spow(vc, beta, 1))
+        dv = b.sub(b.spow(sig_nn[-1], beta, 1), b.spow(b.clamp(v_prev, nclip, clip, ""), beta, 1))
     pl = spec_param(b, spec, "psi_limit", "rbfnn.psi_limit", lo=0.0, hi=2.0 * rb.psi_limit)
     b.flag("PSI_SAT", "dV0/dsigma_r clamped to +-psi_limit in the adaptation")
     b.flag("W_SAT", "an RBFNN weight hit +-weight_limit")
     dvc = b.clamp(dv, b.neg(pl), pl, "PSI_SAT")
+    psi_out = dvc  # the output a host reads: the psi_r the adaptation uses (its range resolves it)
     eta_ts = b.param("eta_ts", mpmath.mpf(rb.eta) * mpmath.mpf(c.sample_time), 0.0,
                      max(2.0 * rb.eta * c.sample_time, 1e-3 * c.sample_time), "-", "eta * Ts (forward Euler)")
     g = b.mul(eta_ts, dvc)
@@ -271,7 +274,8 @@ def chain_program(spec: Spec) -> Program:
     b.output("u0", r["u0"], "control units", "u0 = -l_r sgn(psi_r), Hong's HOSMC" if c.scheme == "explicit"
              else "u0: Hong's HOSMC, the implicit (backward-Euler) inclusion solved")
     b.output("unn", r["unn"], "control units", "uNN = w^T h(sigma), the RBFNN term")
-    b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r (before the adaptation clamp)")
+    b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) "
+             "clipped to +-sigma_clip, then +-psi_limit)")
     b.output("sw", r["sw"], "sigma units", "degree-1 switching argument sigma_r - v_(r-1), sign of psi_r")
     for j in range(1, spec.m + 1):
         b.update(f"w{j}", r[f"upd_w{j}"])
