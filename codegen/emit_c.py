@@ -7,6 +7,7 @@ same op list and the same fixed-point layout the Python reference executes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from importlib.resources import files
 from typing import Any
 
@@ -17,6 +18,7 @@ from . import __version__
 from .formats import QLayout, c_float, float_literal, q_layout, q_literal
 from .ir import Program, Var
 from .qbounds import fits32, shift
+from .qerror import ErrorPlan, error_line, error_plan
 from .ranges import signs
 from .records import C_TYPE, companion, state_members
 from .spec import Spec
@@ -98,9 +100,15 @@ class FormatEmitter:
             if self.q is not None:
                 f = self.q.plan.op_frac[i]
                 d += f", {_qfmt(f)} (raw = value * 2^{f})"
+            d += f"; {error_line(self.p, self.errors, v.name)}"
             out.append(Member(self.T, v.name, d))
         out.append(Member("uint32_t", "flags", f"limits hit in this step [bits]: {self.P.upper()}_FLAG_*"))
         return out
+
+    @cached_property
+    def errors(self) -> ErrorPlan:
+        """This format's error bounds against the exact law (codegen.qerror)."""
+        return error_plan(self.p, self.layout, self.fmt)
 
     def output_frac(self) -> dict[str, int]:
         assert self.q is not None
