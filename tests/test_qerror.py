@@ -1,0 +1,159 @@
+"""Fixed point chosen by error (issue 12 item 3): every output within its stated bound against
+the exact law (tests/exact_law.py, mpmath) in every format; the paper scenario open loop (q and
+f32 against f64, same inputs); no numeric or fault flag in normal operation; outputs cannot
+saturate; the bounds are in the header and in `--describe`.
+
+Quick versions run in `make test` (3000 random and 1000 near-manifold points per spec); the
+`slow` ones use 10^5 and 10^4 (`pytest -m slow tests/test_qerror.py`)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+
+from codegen.controller import shipped
+from codegen.derive import SignedPow, derive
+from codegen.qbounds import saturation_sites
+from codegen.qerror import error_line, error_plan
+from exact_law import evaluate
+from qerror_check import differentiator_manifold_points, measure, near_manifold_points, random_points, table
+
+CHAIN = ("chain_r3_stable.toml", "chain_r3_paper.toml")
+FOWT = ("fowt_r3.toml",)
+NUMERIC_FLAGS = ("Q_SAT", "IN_BAD", "IN_CLAMP", "IN_FAULT", "EST_SAT", "PSI_SAT", "W_SAT")
+
+
+def _check(spec: str, n: int, seed: int, near: bool) -> None:
+    ctrl = shipped(spec)
+    if near:
+        pts = near_manifold_points(ctrl, n, seed) if ctrl.spec.kind == "chain" else \
+            differentiator_manifold_points(ctrl, n, seed)
+    else:
+        pts = random_points(ctrl, n, seed)
+    rows = measure(ctrl, *pts)
+    bad = [r for r in rows if r.measured > r.stated]
+    assert not bad, f"{spec}: outputs beyond their stated bound\n" + table(bad)
+    assert all(r.flagged == 0 for r in rows), f"{spec}: an internal narrowing saturated\n" + table(rows)
+    # an output without decisions is checked everywhere; one with decisions where they go as in
+    # the law: near the manifold that may be nowhere (the decision is the point), at random
+    # points most of them (the chain's f32 u0: 99 %)
+    ep = {fmt: error_plan(ctrl.program, ctrl.q, fmt) for fmt in ("f64", "f32", "q")}
+    for r in rows:
+        free = not ep[r.fmt].output(ctrl.program, r.output)[1]
+        need = r.total if free else 0 if near else r.total // 10
+        assert r.checked >= need, f"{spec}: {r.output} {r.fmt} checked at {r.checked} of {r.total} points"
+
+
+@pytest.mark.parametrize("spec", CHAIN + FOWT)
+def test_outputs_within_their_bounds_random(spec):
+    _check(spec, 3_000, 1, near=False)
+
+
+@pytest.mark.parametrize("spec", CHAIN + FOWT)
+def test_outputs_within_their_bounds_near_manifold(spec):
+    _check(spec, 1_000, 2, near=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", CHAIN + FOWT)
+def test_outputs_within_their_bounds_1e5(spec):
+    _check(spec, 100_000, 3, near=False)
+    _check(spec, 10_000, 4, near=True)
+
+
+def test_the_exact_law_is_the_derivation():
+    """The oracle executes the op list; at the issue's near-manifold point its sw equals SymPy's
+    switching argument evaluated at 30 digits (an independent path)."""
+    ctrl = shipped("chain_r3_stable.toml")
+    d = derive(3)
+    s = (-2.23e-6, 2.57e-4, -6.2e-4)
+    ins = {f"sigma{i + 1}": np.array([x]) for i, x in enumerate(s)}
+    st = {v.name: np.zeros(1) for v in ctrl.program.states}
+    val, _ = evaluate(ctrl.program, ins, st)
+    sw = val[dict((v.name, i) for v, i in ctrl.program.outputs)["sw"]][0]
+    expr = d.switching_argument.replace(SignedPow, lambda x, a: sp.sign(x) * sp.Abs(x) ** a)
+    sub = {**{g: sp.Float(v, 30) for g, v in zip(d.gains, ctrl.spec.controller.gains)},
+           **{sym: sp.Float(x, 30) for sym, x in zip(d.sigma, s)}}
+    ref = mpmath.mpf(str(sp.N(expr.subs(sub), 30)))
+    assert abs(sw - ref) < 1e-25 * max(1, abs(ref))
+
+
+def test_the_cube_root_weak_spot_is_bounded():
+    """The issue's point: q's sw is off by about 2e-3 there; the stated bound covers it, and the
+    sign decision (u0) is stated as exact only farther from the surface than that bound."""
+    ctrl = shipped("chain_r3_stable.toml")
+    p, q = ctrl.program, ctrl.q
+    ep = error_plan(p, q, "q")
+    e_sw, _ = ep.output(p, "sw")
+    raw = {f"sigma{i + 1}": np.array([round(x * 2.0 ** q.plan.var_frac[f"sigma{i + 1}"])])
+           for i, x in enumerate((-2.23e-6, 2.57e-4, -6.2e-4))}
+    ref = ctrl.reference("q")
+    out, _ = ref.step(ref.default_params(), ref.init_state(1), raw)
+    sw = out["sw"][0] * 2.0 ** -ctrl.output_frac("sw")
+    val, _ = evaluate(p, {k: v * 2.0 ** -q.plan.var_frac[k] for k, v in raw.items()},
+                      {v.name: np.zeros(1) for v in p.states})
+    exact = float(val[dict((v.name, i) for v, i in p.outputs)["sw"]][0])
+    assert abs(sw - exact) > 1e-3  # the weak spot is real
+    assert abs(sw - exact) <= e_sw
+    _, dep = ep.output(p, "u0")
+    assert max(ep.margin[i] for i in dep if p.ops[i].kind == "sgn") >= abs(sw - exact)
+
+
+@pytest.mark.parametrize("spec", CHAIN + FOWT + ("chain_r3_implicit.toml", "fowt_r2_implicit.toml"))
+def test_no_output_can_saturate(spec):
+    """Q_SAT means an internal narrowing: no output's narrowing keeps a range check."""
+    ctrl = shipped(spec)
+    outs = {i for _, i in ctrl.program.outputs}
+    checked = [o.id for o, b in zip(ctrl.program.ops, ctrl.q.bounds) if o.id in outs
+               and any(b[k].sat for k in ("n", "na", "nb") if k in b)]
+    assert checked == []
+    assert saturation_sites(ctrl.program, ctrl.q.bounds)["checked_narrowings"] <= 2
+
+
+@pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
+def test_bounds_in_the_header_and_describe(fmt):
+    ctrl = shipped("fowt_r3.toml")
+    p = ctrl.program
+    ep = error_plan(p, ctrl.q, fmt)
+    members = {m.name: m.doc for m in ctrl.emitter(fmt).output_members()}
+    header = ctrl.texts[f"{ctrl.name}.h"]
+    for v, i in p.outputs:
+        line = error_line(p, ep, v.name)
+        assert line in members[v.name] and line in header
+    res = subprocess.run([sys.executable, "-m", "hosmc.cli", "replay", "--spec", "codegen/specs/fowt_r3.toml",
+                          "--format", fmt, "--describe"], capture_output=True, text=True, check=True)
+    fields = {f["name"]: f for f in json.loads(res.stdout)["fields"] if f["role"] == "output" and f["name"] != "flags"}
+    for v, i in p.outputs:
+        assert fields[v.name]["error_bound"] == ep.err[i]
+
+
+@pytest.mark.slow
+def test_paper_scenario_open_loop_f32_within_0p01_deg_and_no_numeric_flag():
+    from paper_open_loop import flag_counts, open_loop
+
+    ol = open_loop("fowt_r3.toml")
+    ctrl = shipped("fowt_r3.toml")
+    ref = ol.outputs["f64"]["pitch_cmd"]
+    assert len(ref) == 60_000
+    assert np.max(np.abs(ol.outputs["f32"]["pitch_cmd"] - ref)) <= 0.01
+    for fmt in ("f64", "f32", "q"):
+        counts = flag_counts(ctrl, ol.outputs[fmt]["flags"])
+        assert not set(counts) & set(NUMERIC_FLAGS), (fmt, counts)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="q's differentiator states (int32, z0 in Q25) drift from f64's by ~1e-6 "
+                   "near z0 = e, where [z0 - e]^(1/3) amplifies it; one flipped step at t = 575.6 s is "
+                   "integrated by the open-loop pitch reference (0.09 deg; 1.1e-4 deg before it)")
+def test_paper_scenario_open_loop_q_within_0p01_deg():
+    from paper_open_loop import open_loop
+
+    ol = open_loop("fowt_r3.toml")
+    ref = ol.outputs["f64"]["pitch_cmd"]
+    assert np.max(np.abs(ol.outputs["q"]["pitch_cmd"] - ref)) <= 0.01
