@@ -17,6 +17,7 @@ const chain_r3_paper_params_f32_t chain_r3_paper_default_params_f32 = {
     .l1_pow_3_2 = 0x1.d64d520000000p+0f,
     .l2 = 0x1.8000000000000p+0f,
     .l3 = 0x1.0000000000000p-1f,
+    .sigma_clip = 0x1.0000000000000p+3f,
     .c1_1 = -0x1.0000000000000p+0f,
     .c1_2 = -0x1.0000000000000p+0f,
     .c1_3 = -0x1.0000000000000p+0f,
@@ -42,7 +43,6 @@ const chain_r3_paper_params_f32_t chain_r3_paper_default_params_f32 = {
     .c5_3 = 0x1.0000000000000p+0f,
     .k5 = -0x1.0000000000000p-1f,
     .s5 = 0x1.9884540000000p-2f,
-    .sigma_clip = 0x1.0000000000000p+3f,
     .psi_limit = 0x1.e848000000000p+19f,
     .eta_ts = 0x1.a36e2e0000000p-14f,
     .weight_limit = 0x1.f400000000000p+9f,
@@ -72,6 +72,7 @@ static const size_t chain_r3_paper_param_offset_f32[32] = {
     offsetof(chain_r3_paper_params_f32_t, l1_pow_3_2),
     offsetof(chain_r3_paper_params_f32_t, l2),
     offsetof(chain_r3_paper_params_f32_t, l3),
+    offsetof(chain_r3_paper_params_f32_t, sigma_clip),
     offsetof(chain_r3_paper_params_f32_t, c1_1),
     offsetof(chain_r3_paper_params_f32_t, c1_2),
     offsetof(chain_r3_paper_params_f32_t, c1_3),
@@ -97,7 +98,6 @@ static const size_t chain_r3_paper_param_offset_f32[32] = {
     offsetof(chain_r3_paper_params_f32_t, c5_3),
     offsetof(chain_r3_paper_params_f32_t, k5),
     offsetof(chain_r3_paper_params_f32_t, s5),
-    offsetof(chain_r3_paper_params_f32_t, sigma_clip),
     offsetof(chain_r3_paper_params_f32_t, psi_limit),
     offsetof(chain_r3_paper_params_f32_t, eta_ts),
     offsetof(chain_r3_paper_params_f32_t, weight_limit),
@@ -106,6 +106,7 @@ static const float chain_r3_paper_param_lo_f32[32] = {
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
+    0x0p+0f,
     -0x1.8000000000000p+1f,
     -0x1.8000000000000p+1f,
     -0x1.8000000000000p+1f,
@@ -130,7 +131,6 @@ static const float chain_r3_paper_param_lo_f32[32] = {
     -0x1.0000000000000p+0f,
     -0x1.0000000000000p+0f,
     -0x1.0000000000000p+0f,
-    0x0p+0f,
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
@@ -140,32 +140,32 @@ static const float chain_r3_paper_param_hi_f32[32] = {
     0x1.d64d520000000p+1f,
     0x1.8000000000000p+1f,
     0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
     0x1.0000000000000p+3f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x1.0000000000000p+0f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x1.0000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x1.8000000000000p+1f,
+    0x0p+0f,
+    0x1.9884540000000p-1f,
     0x1.e848000000000p+20f,
     0x1.a36e2e0000000p-13f,
     0x1.f400000000000p+9f,
@@ -192,7 +192,7 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
                       const chain_r3_paper_input_f32_t *in, chain_r3_paper_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (145) */
+    /* Intermediate terms (138) */
     const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3f) && (in->sigma1 <= 0x1.8000000000000p+3f);
     const float t7 = (in->sigma1 < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->sigma1 > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->sigma1);
     const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3f) && (in->sigma1 <= 0x1.4000000000000p+3f);
@@ -238,151 +238,138 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     const float t58 = (float)((t56 > 0x0p+0f) - (t56 < 0x0p+0f));
     const float t59 = t58 * p->l3;
     const float t60 = -t59;
-    const float t62 = t12 - p->c1_1;
-    const float t63 = t62 * t62;
-    const float t65 = t22 - p->c1_2;
-    const float t66 = t65 * t65;
-    const float t67 = t63 + t66;
-    const float t69 = t33 - p->c1_3;
-    const float t70 = t69 * t69;
-    const float t71 = t67 + t70;
-    const float t74 = t71 * p->k1;
-    const float t75 = hosmc_rt_exp_le0_f32(t74);
-    const float t76 = t75 * p->s1;
-    const float t78 = t12 - p->c2_1;
-    const float t79 = t78 * t78;
-    const float t81 = t22 - p->c2_2;
-    const float t82 = t81 * t81;
-    const float t83 = t79 + t82;
-    const float t85 = t33 - p->c2_3;
-    const float t86 = t85 * t85;
-    const float t87 = t83 + t86;
-    const float t90 = t87 * p->k2;
-    const float t91 = hosmc_rt_exp_le0_f32(t90);
-    const float t92 = t91 * p->s2;
-    const float t94 = t12 - p->c3_1;
-    const float t95 = t94 * t94;
-    const float t97 = t22 - p->c3_2;
-    const float t98 = t97 * t97;
-    const float t99 = t95 + t98;
-    const float t101 = t33 - p->c3_3;
-    const float t102 = t101 * t101;
-    const float t103 = t99 + t102;
-    const float t106 = t103 * p->k3;
-    const float t107 = hosmc_rt_exp_le0_f32(t106);
-    const float t108 = t107 * p->s3;
-    const float t110 = t12 - p->c4_1;
-    const float t111 = t110 * t110;
-    const float t113 = t22 - p->c4_2;
-    const float t114 = t113 * t113;
-    const float t115 = t111 + t114;
-    const float t117 = t33 - p->c4_3;
-    const float t118 = t117 * t117;
-    const float t119 = t115 + t118;
-    const float t122 = t119 * p->k4;
-    const float t123 = hosmc_rt_exp_le0_f32(t122);
-    const float t124 = t123 * p->s4;
-    const float t126 = t12 - p->c5_1;
-    const float t127 = t126 * t126;
-    const float t129 = t22 - p->c5_2;
-    const float t130 = t129 * t129;
-    const float t131 = t127 + t130;
-    const float t133 = t33 - p->c5_3;
-    const float t134 = t133 * t133;
-    const float t135 = t131 + t134;
-    const float t138 = t135 * p->k5;
-    const float t139 = hosmc_rt_exp_le0_f32(t138);
-    const float t140 = t139 * p->s5;
-    const float t146 = s->w1 * t76;
-    const float t147 = s->w2 * t92;
-    const float t148 = t146 + t147;
-    const float t149 = s->w3 * t108;
-    const float t150 = t148 + t149;
-    const float t151 = s->w4 * t124;
-    const float t152 = t150 + t151;
-    const float t153 = s->w5 * t140;
-    const float t154 = t152 + t153;
-    const float t155 = t60 - t154;
-    const float t157 = -p->sigma_clip;
-    const float t158 = -t55;
-    const float t159 = t33 * t33;
-    const float t160 = t159 * t33;
-    const float t161 = (t33 < 0x0p+0f) ? -t33 : t33;
-    const float t162 = t160 * t161;
-    const float t163 = t158 * t158;
-    const float t164 = t163 * t158;
-    const float t165 = (t158 < 0x0p+0f) ? -t158 : t158;
-    const float t166 = t164 * t165;
-    const float t167 = t162 - t166;
-    float t168;
-    if (t33 < t157) { t168 = t157; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else if (t33 > p->sigma_clip) { t168 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else { t168 = t33; }
-    float t169;
-    if (t158 < t157) { t169 = t157; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else if (t158 > p->sigma_clip) { t169 = p->sigma_clip; flags |= CHAIN_R3_PAPER_FLAG_ADAPT_CLIP; }
-    else { t169 = t158; }
-    const float t170 = t168 * t168;
-    const float t171 = t170 * t168;
-    const float t172 = (t168 < 0x0p+0f) ? -t168 : t168;
-    const float t173 = t171 * t172;
-    const float t174 = t169 * t169;
-    const float t175 = t174 * t169;
-    const float t176 = (t169 < 0x0p+0f) ? -t169 : t169;
-    const float t177 = t175 * t176;
-    const float t178 = t173 - t177;
-    const float t180 = -p->psi_limit;
-    float t181;
-    if (t178 < t180) { t181 = t180; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else { t181 = t178; }
-    const float t183 = p->eta_ts * t181;
-    const float t185_y = t183 * t76 - s->w1_c;
-    float t185 = s->w1 + t185_y;
-    float t185_c = (t185 - s->w1) - t185_y;
-    if (t185 > p->weight_limit) { t185 = p->weight_limit; t185_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t185 < -p->weight_limit) { t185 = -p->weight_limit; t185_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const float t186_y = t183 * t92 - s->w2_c;
-    float t186 = s->w2 + t186_y;
-    float t186_c = (t186 - s->w2) - t186_y;
-    if (t186 > p->weight_limit) { t186 = p->weight_limit; t186_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t186 < -p->weight_limit) { t186 = -p->weight_limit; t186_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const float t187_y = t183 * t108 - s->w3_c;
-    float t187 = s->w3 + t187_y;
-    float t187_c = (t187 - s->w3) - t187_y;
-    if (t187 > p->weight_limit) { t187 = p->weight_limit; t187_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t187 < -p->weight_limit) { t187 = -p->weight_limit; t187_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const float t188_y = t183 * t124 - s->w4_c;
-    float t188 = s->w4 + t188_y;
-    float t188_c = (t188 - s->w4) - t188_y;
-    if (t188 > p->weight_limit) { t188 = p->weight_limit; t188_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t188 < -p->weight_limit) { t188 = -p->weight_limit; t188_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const float t189_y = t183 * t140 - s->w5_c;
-    float t189 = s->w5 + t189_y;
-    float t189_c = (t189 - s->w5) - t189_y;
-    if (t189 > p->weight_limit) { t189 = p->weight_limit; t189_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t189 < -p->weight_limit) { t189 = -p->weight_limit; t189_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t62 = -p->sigma_clip;
+    const float t63 = (t12 < t62) ? t62 : ((t12 > p->sigma_clip) ? p->sigma_clip : t12);
+    const float t64 = (t22 < t62) ? t62 : ((t22 > p->sigma_clip) ? p->sigma_clip : t22);
+    const float t65 = (t33 < t62) ? t62 : ((t33 > p->sigma_clip) ? p->sigma_clip : t33);
+    const float t67 = t63 - p->c1_1;
+    const float t68 = t67 * t67;
+    const float t70 = t64 - p->c1_2;
+    const float t71 = t70 * t70;
+    const float t72 = t68 + t71;
+    const float t74 = t65 - p->c1_3;
+    const float t75 = t74 * t74;
+    const float t76 = t72 + t75;
+    const float t79 = t76 * p->k1;
+    const float t80 = hosmc_rt_exp_le0_f32(t79);
+    const float t81 = t80 * p->s1;
+    const float t83 = t63 - p->c2_1;
+    const float t84 = t83 * t83;
+    const float t86 = t64 - p->c2_2;
+    const float t87 = t86 * t86;
+    const float t88 = t84 + t87;
+    const float t90 = t65 - p->c2_3;
+    const float t91 = t90 * t90;
+    const float t92 = t88 + t91;
+    const float t95 = t92 * p->k2;
+    const float t96 = hosmc_rt_exp_le0_f32(t95);
+    const float t97 = t96 * p->s2;
+    const float t99 = t63 - p->c3_1;
+    const float t100 = t99 * t99;
+    const float t102 = t64 - p->c3_2;
+    const float t103 = t102 * t102;
+    const float t104 = t100 + t103;
+    const float t106 = t65 - p->c3_3;
+    const float t107 = t106 * t106;
+    const float t108 = t104 + t107;
+    const float t111 = t108 * p->k3;
+    const float t112 = hosmc_rt_exp_le0_f32(t111);
+    const float t113 = t112 * p->s3;
+    const float t115 = t63 - p->c4_1;
+    const float t116 = t115 * t115;
+    const float t118 = t64 - p->c4_2;
+    const float t119 = t118 * t118;
+    const float t120 = t116 + t119;
+    const float t122 = t65 - p->c4_3;
+    const float t123 = t122 * t122;
+    const float t124 = t120 + t123;
+    const float t127 = t124 * p->k4;
+    const float t128 = hosmc_rt_exp_le0_f32(t127);
+    const float t129 = t128 * p->s4;
+    const float t131 = t63 - p->c5_1;
+    const float t132 = t131 * t131;
+    const float t134 = t64 - p->c5_2;
+    const float t135 = t134 * t134;
+    const float t136 = t132 + t135;
+    const float t138 = t65 - p->c5_3;
+    const float t139 = t138 * t138;
+    const float t140 = t136 + t139;
+    const float t143 = t140 * p->k5;
+    const float t144 = hosmc_rt_exp_le0_f32(t143);
+    const float t145 = t144 * p->s5;
+    const float t151 = s->w1 * t81;
+    const float t152 = s->w2 * t97;
+    const float t153 = t151 + t152;
+    const float t154 = s->w3 * t113;
+    const float t155 = t153 + t154;
+    const float t156 = s->w4 * t129;
+    const float t157 = t155 + t156;
+    const float t158 = s->w5 * t145;
+    const float t159 = t157 + t158;
+    const float t160 = t60 - t159;
+    const float t161 = -t55;
+    const float t162 = t65 * t65;
+    const float t163 = t162 * t65;
+    const float t164 = (t65 < 0x0p+0f) ? -t65 : t65;
+    const float t165 = t163 * t164;
+    const float t166 = (t161 < t62) ? t62 : ((t161 > p->sigma_clip) ? p->sigma_clip : t161);
+    const float t167 = t166 * t166;
+    const float t168 = t167 * t166;
+    const float t169 = (t166 < 0x0p+0f) ? -t166 : t166;
+    const float t170 = t168 * t169;
+    const float t171 = t165 - t170;
+    const float t173 = -p->psi_limit;
+    float t174;
+    if (t171 < t173) { t174 = t173; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else if (t171 > p->psi_limit) { t174 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else { t174 = t171; }
+    const float t176 = p->eta_ts * t174;
+    const float t178_y = t176 * t81 - s->w1_c;
+    float t178 = s->w1 + t178_y;
+    float t178_c = (t178 - s->w1) - t178_y;
+    if (t178 > p->weight_limit) { t178 = p->weight_limit; t178_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t178 < -p->weight_limit) { t178 = -p->weight_limit; t178_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t179_y = t176 * t97 - s->w2_c;
+    float t179 = s->w2 + t179_y;
+    float t179_c = (t179 - s->w2) - t179_y;
+    if (t179 > p->weight_limit) { t179 = p->weight_limit; t179_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t179 < -p->weight_limit) { t179 = -p->weight_limit; t179_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t180_y = t176 * t113 - s->w3_c;
+    float t180 = s->w3 + t180_y;
+    float t180_c = (t180 - s->w3) - t180_y;
+    if (t180 > p->weight_limit) { t180 = p->weight_limit; t180_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t180 < -p->weight_limit) { t180 = -p->weight_limit; t180_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t181_y = t176 * t129 - s->w4_c;
+    float t181 = s->w4 + t181_y;
+    float t181_c = (t181 - s->w4) - t181_y;
+    if (t181 > p->weight_limit) { t181 = p->weight_limit; t181_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t181 < -p->weight_limit) { t181 = -p->weight_limit; t181_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t182_y = t176 * t145 - s->w5_c;
+    float t182 = s->w5 + t182_y;
+    float t182_c = (t182 - s->w5) - t182_y;
+    if (t182 > p->weight_limit) { t182 = p->weight_limit; t182_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t182 < -p->weight_limit) { t182 = -p->weight_limit; t182_c = 0x0p+0f; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t155;
+    out->u = t160;
     out->u0 = t60;
-    out->unn = t154;
-    out->psi_r = t167;
+    out->unn = t159;
+    out->psi_r = t174;
     out->sw = t56;
     /* State update */
     s->sigma1_last = t12;
     s->sigma2_last = t22;
     s->sigma3_last = t33;
     s->bad_count = t43;
-    s->w1 = t185;
-    s->w1_c = t185_c;
-    s->w2 = t186;
-    s->w2_c = t186_c;
-    s->w3 = t187;
-    s->w3_c = t187_c;
-    s->w4 = t188;
-    s->w4_c = t188_c;
-    s->w5 = t189;
-    s->w5_c = t189_c;
+    s->w1 = t178;
+    s->w1_c = t178_c;
+    s->w2 = t179;
+    s->w2_c = t179_c;
+    s->w3 = t180;
+    s->w3_c = t180_c;
+    s->w4 = t181;
+    s->w4_c = t181_c;
+    s->w5 = t182;
+    s->w5_c = t182_c;
     out->flags = flags;
     (void)p;
     (void)s;

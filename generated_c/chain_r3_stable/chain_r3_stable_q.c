@@ -17,6 +17,7 @@ const chain_r3_stable_params_q_t chain_r3_stable_default_params_q = {
     .l1_pow_3_2 = 986294844,
     .l2 = 805306368,
     .l3 = 671088640,
+    .sigma_clip = 1073741824,
     .c1_1 = -536870912,
     .c1_2 = -536870912,
     .c1_3 = -536870912,
@@ -42,7 +43,6 @@ const chain_r3_stable_params_q_t chain_r3_stable_default_params_q = {
     .c5_3 = 536870912,
     .k5 = -536870912,
     .s5 = 856722024,
-    .sigma_clip = 1073741824,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -67,6 +67,7 @@ static const size_t chain_r3_stable_param_offset_q[32] = {
     offsetof(chain_r3_stable_params_q_t, l1_pow_3_2),
     offsetof(chain_r3_stable_params_q_t, l2),
     offsetof(chain_r3_stable_params_q_t, l3),
+    offsetof(chain_r3_stable_params_q_t, sigma_clip),
     offsetof(chain_r3_stable_params_q_t, c1_1),
     offsetof(chain_r3_stable_params_q_t, c1_2),
     offsetof(chain_r3_stable_params_q_t, c1_3),
@@ -92,7 +93,6 @@ static const size_t chain_r3_stable_param_offset_q[32] = {
     offsetof(chain_r3_stable_params_q_t, c5_3),
     offsetof(chain_r3_stable_params_q_t, k5),
     offsetof(chain_r3_stable_params_q_t, s5),
-    offsetof(chain_r3_stable_params_q_t, sigma_clip),
     offsetof(chain_r3_stable_params_q_t, psi_limit),
     offsetof(chain_r3_stable_params_q_t, eta_ts),
     offsetof(chain_r3_stable_params_q_t, weight_limit),
@@ -101,6 +101,7 @@ static const int32_t chain_r3_stable_param_lo_q[32] = {
     0,
     0,
     0,
+    0,
     -1610612736,
     -1610612736,
     -1610612736,
@@ -125,7 +126,6 @@ static const int32_t chain_r3_stable_param_lo_q[32] = {
     -536870912,
     -536870912,
     -1073741824,
-    0,
     0,
     0,
     0,
@@ -135,6 +135,7 @@ static const int32_t chain_r3_stable_param_hi_q[32] = {
     1972589688,
     1610612736,
     1342177280,
+    1073741824,
     536870912,
     536870912,
     536870912,
@@ -160,7 +161,6 @@ static const int32_t chain_r3_stable_param_hi_q[32] = {
     1610612736,
     0,
     1713444047,
-    1073741824,
     2048000000,
     1759218604,
     2097152000,
@@ -187,7 +187,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
                       const chain_r3_stable_input_q_t *in, chain_r3_stable_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (145) */
+    /* Intermediate terms (138) */
     const int32_t i_sigma1 = in->sigma1;
     const int32_t i_sigma2 = in->sigma2;
     const int32_t i_sigma3 = in->sigma3;
@@ -243,152 +243,153 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t58 = hosmc_q_sgn(t56, 1073741824);
     const int32_t t59 = (t58 > 0 ? p->l3 : (t58 < 0 ? -p->l3 : 0));
     const int32_t t60 = (-t59);
-    const int32_t t62 = (t12 + ((-p->c1_1 + 2) >> 2));
-    const int32_t t63 = (int32_t)((((int64_t)t62 * t62) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t65 = (t22 + ((-p->c1_2 + 2) >> 2));
-    const int32_t t66 = (int32_t)((((int64_t)t65 * t65) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t67 = ((t63 >> 1) + (t66 >> 1) + ((t63 | t66) & 1));
-    const int32_t t69 = (t33 + ((-p->c1_3 + 2) >> 2));
-    const int32_t t70 = (int32_t)((((int64_t)t69 * t69) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t71 = (t67 + ((t70 + 1) >> 1));
-    const int32_t t74 = (int32_t)((((int64_t)t71 * p->k1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t75_x = t74;
-    int32_t t75 = 0;
-    if (t75_x >= -92274688) {
-        int32_t t75_k;
-        const uint32_t t75_e = hosmc_rt_exp_q_m31(-(int64_t)t75_x * ((int64_t)1 << 34), &t75_k);
-        t75 = hosmc_rt_exp_q_round(t75_e, t75_k + 1);
+    const int32_t t62 = (-p->sigma_clip);
+    const int32_t t63_lo = t62;
+    const int32_t t63_hi = p->sigma_clip;
+    const int32_t t63 = (t12 < t63_lo) ? t63_lo : ((t12 > t63_hi) ? t63_hi : t12);
+    const int32_t t64_lo = t62;
+    const int32_t t64_hi = p->sigma_clip;
+    const int32_t t64 = (t22 < t64_lo) ? t64_lo : ((t22 > t64_hi) ? t64_hi : t22);
+    const int32_t t65_lo = t62;
+    const int32_t t65_hi = p->sigma_clip;
+    const int32_t t65 = (t33 < t65_lo) ? t65_lo : ((t33 > t65_hi) ? t65_hi : t33);
+    const int32_t t67 = (t63 + ((-p->c1_1 + 2) >> 2));
+    const int32_t t68 = (int32_t)((((int64_t)t67 * t67) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t70 = (t64 + ((-p->c1_2 + 2) >> 2));
+    const int32_t t71 = (int32_t)((((int64_t)t70 * t70) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t72 = ((t68 >> 1) + (t71 >> 1) + ((t68 | t71) & 1));
+    const int32_t t74 = (t65 + ((-p->c1_3 + 2) >> 2));
+    const int32_t t75 = (int32_t)((((int64_t)t74 * t74) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t76 = (int32_t)(((((int64_t)t72 * ((int64_t)1 << 1)) + t75) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t79 = (int32_t)((((int64_t)t76 * p->k1) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t80_x = t79;
+    int32_t t80 = 0;
+    if (t80_x >= -92274688) {
+        int32_t t80_k;
+        const uint32_t t80_e = hosmc_rt_exp_q_m31(-(int64_t)t80_x * ((int64_t)1 << 34), &t80_k);
+        t80 = hosmc_rt_exp_q_round(t80_e, t80_k + 1);
     }
-    const int32_t t76 = (int32_t)((((int64_t)t75 * p->s1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t78 = (t12 + ((-p->c2_1 + 2) >> 2));
-    const int32_t t79 = (int32_t)((((int64_t)t78 * t78) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t81 = (t22 + ((-p->c2_2 + 2) >> 2));
-    const int32_t t82 = (int32_t)((((int64_t)t81 * t81) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t83 = ((t79 >> 1) + (t82 >> 1) + ((t79 | t82) & 1));
-    const int32_t t85 = (t33 + ((-p->c2_3 + 2) >> 2));
-    const int32_t t86 = (int32_t)((((int64_t)t85 * t85) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t87 = (t83 + ((t86 + 1) >> 1));
-    const int32_t t90 = (int32_t)((((int64_t)t87 * p->k2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t91_x = t90;
-    int32_t t91 = 0;
-    if (t91_x >= -92274688) {
-        int32_t t91_k;
-        const uint32_t t91_e = hosmc_rt_exp_q_m31(-(int64_t)t91_x * ((int64_t)1 << 34), &t91_k);
-        t91 = hosmc_rt_exp_q_round(t91_e, t91_k + 1);
+    const int32_t t81 = (int32_t)((((int64_t)t80 * p->s1) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t83 = (t63 + ((-p->c2_1 + 2) >> 2));
+    const int32_t t84 = (int32_t)((((int64_t)t83 * t83) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t86 = (t64 + ((-p->c2_2 + 2) >> 2));
+    const int32_t t87 = (int32_t)((((int64_t)t86 * t86) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t88 = ((t84 >> 1) + (t87 >> 1) + ((t84 | t87) & 1));
+    const int32_t t90 = (t65 + ((-p->c2_3 + 2) >> 2));
+    const int32_t t91 = (int32_t)((((int64_t)t90 * t90) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t92 = (int32_t)(((((int64_t)t88 * ((int64_t)1 << 1)) + t91) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t95 = (int32_t)((((int64_t)t92 * p->k2) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t96_x = t95;
+    int32_t t96 = 0;
+    if (t96_x >= -92274688) {
+        int32_t t96_k;
+        const uint32_t t96_e = hosmc_rt_exp_q_m31(-(int64_t)t96_x * ((int64_t)1 << 34), &t96_k);
+        t96 = hosmc_rt_exp_q_round(t96_e, t96_k + 1);
     }
-    const int32_t t92 = (int32_t)((((int64_t)t91 * p->s2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t94 = (t12 + ((-p->c3_1 + 4) >> 3));
-    const int32_t t95 = (int32_t)((((int64_t)t94 * t94) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t97 = (t22 + ((-p->c3_2 + 4) >> 3));
-    const int32_t t98 = (int32_t)((((int64_t)t97 * t97) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t99 = ((t95 >> 1) + (t98 >> 1) + ((t95 | t98) & 1));
-    const int32_t t101 = (t33 + ((-p->c3_3 + 4) >> 3));
-    const int32_t t102 = (int32_t)((((int64_t)t101 * t101) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t103 = (int32_t)(((((int64_t)t99 * ((int64_t)1 << 1)) + t102) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t106 = (int32_t)((((int64_t)t103 * p->k3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t107_x = t106;
-    int32_t t107 = 0;
-    if (t107_x >= -92274688) {
-        int32_t t107_k;
-        const uint32_t t107_e = hosmc_rt_exp_q_m31(-(int64_t)t107_x * ((int64_t)1 << 34), &t107_k);
-        t107 = hosmc_rt_exp_q_round(t107_e, t107_k + 1);
+    const int32_t t97 = (int32_t)((((int64_t)t96 * p->s2) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t99 = (t63 + ((-p->c3_1 + 4) >> 3));
+    const int32_t t100 = (int32_t)((((int64_t)t99 * t99) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t102 = (t64 + ((-p->c3_2 + 4) >> 3));
+    const int32_t t103 = (int32_t)((((int64_t)t102 * t102) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t104 = ((t100 >> 1) + (t103 >> 1) + ((t100 | t103) & 1));
+    const int32_t t106 = (t65 + ((-p->c3_3 + 4) >> 3));
+    const int32_t t107 = (int32_t)((((int64_t)t106 * t106) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t108 = (t104 + ((t107 + 1) >> 1));
+    const int32_t t111 = (int32_t)((((int64_t)t108 * p->k3) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t112_x = t111;
+    int32_t t112 = 0;
+    if (t112_x >= -184549376) {
+        int32_t t112_k;
+        const uint32_t t112_e = hosmc_rt_exp_q_m31(-(int64_t)t112_x * ((int64_t)1 << 33), &t112_k);
+        t112 = hosmc_rt_exp_q_round(t112_e, t112_k + 1);
     }
-    const int32_t t108 = (int32_t)((((int64_t)t107 * p->s3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t110 = (t12 + ((-p->c4_1 + 2) >> 2));
-    const int32_t t111 = (int32_t)((((int64_t)t110 * t110) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t113 = (t22 + ((-p->c4_2 + 2) >> 2));
-    const int32_t t114 = (int32_t)((((int64_t)t113 * t113) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t115 = ((t111 >> 1) + (t114 >> 1) + ((t111 | t114) & 1));
-    const int32_t t117 = (t33 + ((-p->c4_3 + 2) >> 2));
-    const int32_t t118 = (int32_t)((((int64_t)t117 * t117) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t119 = (t115 + ((t118 + 1) >> 1));
-    const int32_t t122 = (int32_t)((((int64_t)t119 * p->k4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t123_x = t122;
-    int32_t t123 = 0;
-    if (t123_x >= -92274688) {
-        int32_t t123_k;
-        const uint32_t t123_e = hosmc_rt_exp_q_m31(-(int64_t)t123_x * ((int64_t)1 << 34), &t123_k);
-        t123 = hosmc_rt_exp_q_round(t123_e, t123_k + 1);
+    const int32_t t113 = (int32_t)((((int64_t)t112 * p->s3) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t115 = (t63 + ((-p->c4_1 + 2) >> 2));
+    const int32_t t116 = (int32_t)((((int64_t)t115 * t115) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t118 = (t64 + ((-p->c4_2 + 2) >> 2));
+    const int32_t t119 = (int32_t)((((int64_t)t118 * t118) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t120 = ((t116 >> 1) + (t119 >> 1) + ((t116 | t119) & 1));
+    const int32_t t122 = (t65 + ((-p->c4_3 + 2) >> 2));
+    const int32_t t123 = (int32_t)((((int64_t)t122 * t122) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t124 = (int32_t)(((((int64_t)t120 * ((int64_t)1 << 1)) + t123) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t127 = (int32_t)((((int64_t)t124 * p->k4) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t128_x = t127;
+    int32_t t128 = 0;
+    if (t128_x >= -92274688) {
+        int32_t t128_k;
+        const uint32_t t128_e = hosmc_rt_exp_q_m31(-(int64_t)t128_x * ((int64_t)1 << 34), &t128_k);
+        t128 = hosmc_rt_exp_q_round(t128_e, t128_k + 1);
     }
-    const int32_t t124 = (int32_t)((((int64_t)t123 * p->s4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t126 = (t12 + ((-p->c5_1 + 2) >> 2));
-    const int32_t t127 = (int32_t)((((int64_t)t126 * t126) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t129 = (t22 + ((-p->c5_2 + 2) >> 2));
-    const int32_t t130 = (int32_t)((((int64_t)t129 * t129) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t131 = ((t127 >> 1) + (t130 >> 1) + ((t127 | t130) & 1));
-    const int32_t t133 = (t33 + ((-p->c5_3 + 2) >> 2));
-    const int32_t t134 = (int32_t)((((int64_t)t133 * t133) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t135 = (t131 + ((t134 + 1) >> 1));
-    const int32_t t138 = (int32_t)((((int64_t)t135 * p->k5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t139_x = t138;
-    int32_t t139 = 0;
-    if (t139_x >= -92274688) {
-        int32_t t139_k;
-        const uint32_t t139_e = hosmc_rt_exp_q_m31(-(int64_t)t139_x * ((int64_t)1 << 34), &t139_k);
-        t139 = hosmc_rt_exp_q_round(t139_e, t139_k + 1);
+    const int32_t t129 = (int32_t)((((int64_t)t128 * p->s4) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t131 = (t63 + ((-p->c5_1 + 2) >> 2));
+    const int32_t t132 = (int32_t)((((int64_t)t131 * t131) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t134 = (t64 + ((-p->c5_2 + 2) >> 2));
+    const int32_t t135 = (int32_t)((((int64_t)t134 * t134) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t136 = ((t132 >> 1) + (t135 >> 1) + ((t132 | t135) & 1));
+    const int32_t t138 = (t65 + ((-p->c5_3 + 2) >> 2));
+    const int32_t t139 = (int32_t)((((int64_t)t138 * t138) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t140 = (int32_t)(((((int64_t)t136 * ((int64_t)1 << 1)) + t139) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t143 = (int32_t)((((int64_t)t140 * p->k5) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t144_x = t143;
+    int32_t t144 = 0;
+    if (t144_x >= -92274688) {
+        int32_t t144_k;
+        const uint32_t t144_e = hosmc_rt_exp_q_m31(-(int64_t)t144_x * ((int64_t)1 << 34), &t144_k);
+        t144 = hosmc_rt_exp_q_round(t144_e, t144_k + 1);
     }
-    const int32_t t140 = (int32_t)((((int64_t)t139 * p->s5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t141 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t142 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t143 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t144 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t145 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t146 = (int32_t)((((int64_t)t141 * t76) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t147 = (int32_t)((((int64_t)t142 * t92) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t148 = ((t146 >> 1) + (t147 >> 1) + ((t146 | t147) & 1));
-    const int32_t t149 = (int32_t)((((int64_t)t143 * t108) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t150 = (int32_t)(((((int64_t)t148 * ((int64_t)1 << 1)) + t149) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t151 = (int32_t)((((int64_t)t144 * t124) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t152 = (t150 + ((t151 + 2) >> 2));
-    const int32_t t153 = (int32_t)((((int64_t)t145 * t140) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t154 = (t152 + ((t153 + 2) >> 2));
-    const int32_t t155 = (-t154 + ((t60 + 128) >> 8));
-    const int32_t t157 = (-p->sigma_clip);
-    const int32_t t158 = (-t55);
-    const int32_t t159 = (int32_t)((((int64_t)t33 * t33) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t160 = (int32_t)((((int64_t)t159 * t33) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t161 = (t33 < 0 ? -t33 : t33);
-    const int32_t t162 = (int32_t)((((int64_t)t160 * t161) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t163 = (int32_t)((((int64_t)t158 * t158) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t164 = (int32_t)((((int64_t)t163 * t158) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t165 = (t158 < 0 ? -t158 : t158);
-    const int32_t t166 = (int32_t)((((int64_t)t164 * t165) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t167 = (-t166 + ((t162 + 1) >> 1));
-    const int32_t t168 = hosmc_q_clamp(t33, t157, p->sigma_clip, CHAIN_R3_STABLE_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t169 = hosmc_q_clamp(t158, t157, p->sigma_clip, CHAIN_R3_STABLE_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t170 = (int32_t)((((int64_t)t168 * t168) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t171 = (int32_t)((((int64_t)t170 * t168) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t172 = (t168 < 0 ? -t168 : t168);
-    const int32_t t173 = (int32_t)((((int64_t)t171 * t172) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t174 = (int32_t)((((int64_t)t169 * t169) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t175 = (int32_t)((((int64_t)t174 * t169) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t176 = (t169 < 0 ? -t169 : t169);
-    const int32_t t177 = (int32_t)((((int64_t)t175 * t176) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t178 = ((t173 >> 1) - (t177 >> 1) + (t173 & ~t177 & 1));
-    const int32_t t180 = (-p->psi_limit);
-    const int32_t t181 = hosmc_q_clamp(t178, hosmc_q_bound(t180, -7), hosmc_q_bound(p->psi_limit, -7), CHAIN_R3_STABLE_FLAG_PSI_SAT, &flags);
-    const int32_t t183 = hosmc_q_sat(((((int64_t)p->eta_ts * t181) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int64_t t185 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t183 * t76 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
-    const int64_t t186 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t183 * t92 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
-    const int64_t t187 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t183 * t108 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
-    const int64_t t188 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t183 * t124 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
-    const int64_t t189 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t183 * t140 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
+    const int32_t t145 = (int32_t)((((int64_t)t144 * p->s5) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t146 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t147 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t148 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t149 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t150 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t151 = (int32_t)((((int64_t)t146 * t81) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t152 = (int32_t)((((int64_t)t147 * t97) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t153 = ((t151 >> 1) + (t152 >> 1) + ((t151 | t152) & 1));
+    const int32_t t154 = (int32_t)((((int64_t)t148 * t113) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t155 = (int32_t)(((((int64_t)t153 * ((int64_t)1 << 1)) + t154) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t156 = (int32_t)((((int64_t)t149 * t129) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t157 = (t155 + ((t156 + 2) >> 2));
+    const int32_t t158 = (int32_t)((((int64_t)t150 * t145) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t159 = (t157 + ((t158 + 2) >> 2));
+    const int32_t t160 = (-t159 + ((t60 + 128) >> 8));
+    const int32_t t161 = (-t55);
+    const int32_t t162 = (int32_t)((((int64_t)t65 * t65) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t163 = (int32_t)((((int64_t)t162 * t65) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t164 = (t65 < 0 ? -t65 : t65);
+    const int32_t t165 = (int32_t)((((int64_t)t163 * t164) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t166_lo = t62;
+    const int32_t t166_hi = p->sigma_clip;
+    const int32_t t166 = (t161 < t166_lo) ? t166_lo : ((t161 > t166_hi) ? t166_hi : t161);
+    const int32_t t167 = (int32_t)((((int64_t)t166 * t166) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t168 = (int32_t)((((int64_t)t167 * t166) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t169 = (t166 < 0 ? -t166 : t166);
+    const int32_t t170 = (int32_t)((((int64_t)t168 * t169) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t171 = ((t165 >> 1) - (t170 >> 1) + (t165 & ~t170 & 1));
+    const int32_t t173 = (-p->psi_limit);
+    const int32_t t174 = hosmc_q_clamp(t171, hosmc_q_bound(t173, -7), hosmc_q_bound(p->psi_limit, -7), CHAIN_R3_STABLE_FLAG_PSI_SAT, &flags);
+    const int32_t t176 = hosmc_q_sat(((((int64_t)p->eta_ts * t174) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int64_t t178 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t176 * t81 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
+    const int64_t t179 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t176 * t97 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
+    const int64_t t180 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t176 * t113 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
+    const int64_t t181 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t176 * t129 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
+    const int64_t t182 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t176 * t145 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->u = t155;
+    out->u = t160;
     out->u0 = t60;
-    out->unn = t154;
-    out->psi_r = t167;
+    out->unn = t159;
+    out->psi_r = t174;
     out->sw = t56;
     /* State update */
     s->sigma1_last = t12;
     s->sigma2_last = t22;
     s->sigma3_last = t33;
     s->bad_count = t43;
-    s->w1 = t185;
-    s->w2 = t186;
-    s->w3 = t187;
-    s->w4 = t188;
-    s->w5 = t189;
+    s->w1 = t178;
+    s->w2 = t179;
+    s->w3 = t180;
+    s->w4 = t181;
+    s->w5 = t182;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -184,6 +184,7 @@ static const char *const dw_param_names[DW_N_PARAMS] = {
     "l1_pow_3_2",
     "l2",
     "l3",
+    "sigma_clip",
     "c1_1",
     "c1_2",
     "c1_3",
@@ -209,7 +210,6 @@ static const char *const dw_param_names[DW_N_PARAMS] = {
     "c5_3",
     "k5",
     "s5",
-    "sigma_clip",
     "psi_limit",
     "eta_ts",
     "weight_limit",
@@ -400,109 +400,109 @@ static int dw_set_param(dw_instance_t *in, int i, double v)
         in->p32.l3 = (float)v;
         return dw_to_q(v, 25, &in->pq.l3);
     case 15:
-        in->p64.c1_1 = v;
-        in->p32.c1_1 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c1_1);
-    case 16:
-        in->p64.c1_2 = v;
-        in->p32.c1_2 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c1_2);
-    case 17:
-        in->p64.c1_3 = v;
-        in->p32.c1_3 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c1_3);
-    case 18:
-        in->p64.k1 = v;
-        in->p32.k1 = (float)v;
-        return dw_to_q(v, 30, &in->pq.k1);
-    case 19:
-        in->p64.s1 = v;
-        in->p32.s1 = (float)v;
-        return dw_to_q(v, 31, &in->pq.s1);
-    case 20:
-        in->p64.c2_1 = v;
-        in->p32.c2_1 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c2_1);
-    case 21:
-        in->p64.c2_2 = v;
-        in->p32.c2_2 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c2_2);
-    case 22:
-        in->p64.c2_3 = v;
-        in->p32.c2_3 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c2_3);
-    case 23:
-        in->p64.k2 = v;
-        in->p32.k2 = (float)v;
-        return dw_to_q(v, 30, &in->pq.k2);
-    case 24:
-        in->p64.s2 = v;
-        in->p32.s2 = (float)v;
-        return dw_to_q(v, 31, &in->pq.s2);
-    case 25:
-        in->p64.c3_1 = v;
-        in->p32.c3_1 = (float)v;
-        return dw_to_q(v, 30, &in->pq.c3_1);
-    case 26:
-        in->p64.c3_2 = v;
-        in->p32.c3_2 = (float)v;
-        return dw_to_q(v, 30, &in->pq.c3_2);
-    case 27:
-        in->p64.c3_3 = v;
-        in->p32.c3_3 = (float)v;
-        return dw_to_q(v, 30, &in->pq.c3_3);
-    case 28:
-        in->p64.k3 = v;
-        in->p32.k3 = (float)v;
-        return dw_to_q(v, 30, &in->pq.k3);
-    case 29:
-        in->p64.s3 = v;
-        in->p32.s3 = (float)v;
-        return dw_to_q(v, 31, &in->pq.s3);
-    case 30:
-        in->p64.c4_1 = v;
-        in->p32.c4_1 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c4_1);
-    case 31:
-        in->p64.c4_2 = v;
-        in->p32.c4_2 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c4_2);
-    case 32:
-        in->p64.c4_3 = v;
-        in->p32.c4_3 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c4_3);
-    case 33:
-        in->p64.k4 = v;
-        in->p32.k4 = (float)v;
-        return dw_to_q(v, 30, &in->pq.k4);
-    case 34:
-        in->p64.s4 = v;
-        in->p32.s4 = (float)v;
-        return dw_to_q(v, 31, &in->pq.s4);
-    case 35:
-        in->p64.c5_1 = v;
-        in->p32.c5_1 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c5_1);
-    case 36:
-        in->p64.c5_2 = v;
-        in->p32.c5_2 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c5_2);
-    case 37:
-        in->p64.c5_3 = v;
-        in->p32.c5_3 = (float)v;
-        return dw_to_q(v, 29, &in->pq.c5_3);
-    case 38:
-        in->p64.k5 = v;
-        in->p32.k5 = (float)v;
-        return dw_to_q(v, 30, &in->pq.k5);
-    case 39:
-        in->p64.s5 = v;
-        in->p32.s5 = (float)v;
-        return dw_to_q(v, 31, &in->pq.s5);
-    case 40:
         in->p64.sigma_clip = v;
         in->p32.sigma_clip = (float)v;
         return dw_to_q(v, 27, &in->pq.sigma_clip);
+    case 16:
+        in->p64.c1_1 = v;
+        in->p32.c1_1 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c1_1);
+    case 17:
+        in->p64.c1_2 = v;
+        in->p32.c1_2 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c1_2);
+    case 18:
+        in->p64.c1_3 = v;
+        in->p32.c1_3 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c1_3);
+    case 19:
+        in->p64.k1 = v;
+        in->p32.k1 = (float)v;
+        return dw_to_q(v, 30, &in->pq.k1);
+    case 20:
+        in->p64.s1 = v;
+        in->p32.s1 = (float)v;
+        return dw_to_q(v, 31, &in->pq.s1);
+    case 21:
+        in->p64.c2_1 = v;
+        in->p32.c2_1 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c2_1);
+    case 22:
+        in->p64.c2_2 = v;
+        in->p32.c2_2 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c2_2);
+    case 23:
+        in->p64.c2_3 = v;
+        in->p32.c2_3 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c2_3);
+    case 24:
+        in->p64.k2 = v;
+        in->p32.k2 = (float)v;
+        return dw_to_q(v, 30, &in->pq.k2);
+    case 25:
+        in->p64.s2 = v;
+        in->p32.s2 = (float)v;
+        return dw_to_q(v, 31, &in->pq.s2);
+    case 26:
+        in->p64.c3_1 = v;
+        in->p32.c3_1 = (float)v;
+        return dw_to_q(v, 30, &in->pq.c3_1);
+    case 27:
+        in->p64.c3_2 = v;
+        in->p32.c3_2 = (float)v;
+        return dw_to_q(v, 30, &in->pq.c3_2);
+    case 28:
+        in->p64.c3_3 = v;
+        in->p32.c3_3 = (float)v;
+        return dw_to_q(v, 30, &in->pq.c3_3);
+    case 29:
+        in->p64.k3 = v;
+        in->p32.k3 = (float)v;
+        return dw_to_q(v, 30, &in->pq.k3);
+    case 30:
+        in->p64.s3 = v;
+        in->p32.s3 = (float)v;
+        return dw_to_q(v, 31, &in->pq.s3);
+    case 31:
+        in->p64.c4_1 = v;
+        in->p32.c4_1 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c4_1);
+    case 32:
+        in->p64.c4_2 = v;
+        in->p32.c4_2 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c4_2);
+    case 33:
+        in->p64.c4_3 = v;
+        in->p32.c4_3 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c4_3);
+    case 34:
+        in->p64.k4 = v;
+        in->p32.k4 = (float)v;
+        return dw_to_q(v, 30, &in->pq.k4);
+    case 35:
+        in->p64.s4 = v;
+        in->p32.s4 = (float)v;
+        return dw_to_q(v, 31, &in->pq.s4);
+    case 36:
+        in->p64.c5_1 = v;
+        in->p32.c5_1 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c5_1);
+    case 37:
+        in->p64.c5_2 = v;
+        in->p32.c5_2 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c5_2);
+    case 38:
+        in->p64.c5_3 = v;
+        in->p32.c5_3 = (float)v;
+        return dw_to_q(v, 29, &in->pq.c5_3);
+    case 39:
+        in->p64.k5 = v;
+        in->p32.k5 = (float)v;
+        return dw_to_q(v, 30, &in->pq.k5);
+    case 40:
+        in->p64.s5 = v;
+        in->p32.s5 = (float)v;
+        return dw_to_q(v, 31, &in->pq.s5);
     case 41:
         in->p64.psi_limit = v;
         in->p32.psi_limit = (float)v;

@@ -29,6 +29,7 @@ const fowt_paper_params_f64_t fowt_paper_default_params_f64 = {
     .l1_pow_3_2 = 0x1.4c8dc2e423980p-1,
     .l2 = 0x1.8000000000000p+1,
     .l3 = 0x1.8a8f5c28f5c29p+4,
+    .sigma_clip = 0x1.0000000000000p+3,
     .c1_1 = -0x1.0000000000000p+0,
     .c1_2 = -0x1.0000000000000p+0,
     .c1_3 = -0x1.0000000000000p+0,
@@ -54,7 +55,6 @@ const fowt_paper_params_f64_t fowt_paper_default_params_f64 = {
     .c5_3 = 0x1.0000000000000p+0,
     .k5 = -0x1.0000000000000p-1,
     .s5 = 0x1.9884533d43651p-2,
-    .sigma_clip = 0x1.0000000000000p+3,
     .psi_limit = 0x1.e848000000000p+19,
     .eta_ts = 0x1.a36e2eb1c432dp-14,
     .weight_limit = 0x1.f400000000000p+9,
@@ -109,6 +109,7 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, l1_pow_3_2),
     offsetof(fowt_paper_params_f64_t, l2),
     offsetof(fowt_paper_params_f64_t, l3),
+    offsetof(fowt_paper_params_f64_t, sigma_clip),
     offsetof(fowt_paper_params_f64_t, c1_1),
     offsetof(fowt_paper_params_f64_t, c1_2),
     offsetof(fowt_paper_params_f64_t, c1_3),
@@ -134,7 +135,6 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, c5_3),
     offsetof(fowt_paper_params_f64_t, k5),
     offsetof(fowt_paper_params_f64_t, s5),
-    offsetof(fowt_paper_params_f64_t, sigma_clip),
     offsetof(fowt_paper_params_f64_t, psi_limit),
     offsetof(fowt_paper_params_f64_t, eta_ts),
     offsetof(fowt_paper_params_f64_t, weight_limit),
@@ -162,6 +162,7 @@ static const double fowt_paper_param_lo_f64[51] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
+    0x0p+0,
     -0x1.8000000000000p+1,
     -0x1.8000000000000p+1,
     -0x1.8000000000000p+1,
@@ -186,7 +187,6 @@ static const double fowt_paper_param_lo_f64[51] = {
     -0x1.0000000000000p+0,
     -0x1.0000000000000p+0,
     -0x1.0000000000000p+0,
-    0x0p+0,
     0x0p+0,
     0x0p+0,
     0x0p+0,
@@ -215,32 +215,32 @@ static const double fowt_paper_param_hi_f64[51] = {
     0x1.4c8dc2e423980p+0,
     0x1.8000000000000p+2,
     0x1.8a8f5c28f5c29p+5,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
     0x1.0000000000000p+3,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x0p+0,
+    0x1.9884533d43651p-1,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x0p+0,
+    0x1.9884533d43651p-1,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x1.0000000000000p+0,
+    0x0p+0,
+    0x1.9884533d43651p-1,
+    0x1.0000000000000p+1,
+    0x1.0000000000000p+1,
+    0x1.0000000000000p+1,
+    0x0p+0,
+    0x1.9884533d43651p-1,
+    0x1.8000000000000p+1,
+    0x1.8000000000000p+1,
+    0x1.8000000000000p+1,
+    0x0p+0,
+    0x1.9884533d43651p-1,
     0x1.e848000000000p+20,
     0x1.a36e2eb1c432dp-13,
     0x1.f400000000000p+9,
@@ -274,7 +274,7 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (212) */
+    /* Intermediate terms (210) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
     const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
@@ -323,247 +323,239 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const double t75 = p->diff_k1 * t74;
     const double t76 = t75 * t69;
     const double t77 = s->z2 - t76;
-    const double t78 = (double)((t69 > 0x0p+0) - (t69 < 0x0p+0));
-    const double t79 = p->diff_k2 * t78;
-    const double t80 = -t79;
-    const double t82 = p->ts * t73;
-    const double t83 = s->z0 + t82;
-    const double t85 = -p->z0_max;
-    double t86;
-    if (t83 < t85) { t86 = t85; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t83 > p->z0_max) { t86 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t86 = t83; }
-    const double t87 = t61 ? t86 : t58;
-    const double t88 = p->ts * t77;
-    const double t89 = s->z1 + t88;
-    const double t91 = -p->z1_max;
-    double t92;
-    if (t89 < t91) { t92 = t91; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t89 > p->z1_max) { t92 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t92 = t89; }
-    const double t93 = t61 ? t92 : 0x0p+0;
-    const double t94 = p->ts * t80;
-    const double t95 = s->z2 + t94;
-    const double t97 = -p->z2_max;
-    double t98;
-    if (t95 < t97) { t98 = t97; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t95 > p->z2_max) { t98 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t98 = t95; }
-    const double t99 = t61 ? t98 : 0x0p+0;
-    const double t101 = p->sigma_gain1 * t87;
-    const double t103 = p->sigma_gain2 * t93;
-    const double t105 = p->sigma_gain3 * t99;
-    const double t107 = t101 * p->l1_pow_3_2;
-    const double t108 = (t103 < 0x0p+0) ? -t103 : t103;
-    const double t109 = hosmc_rt_sqrt_f64(t108);
-    const double t110 = t103 * t109;
-    const double t111 = t107 + t110;
-    const double t112 = hosmc_rt_cbrt_f64(t111);
-    const double t114 = t112 * p->l2;
-    const double t115 = t105 + t114;
-    const double t117 = (double)((t115 > 0x0p+0) - (t115 < 0x0p+0));
-    const double t118 = t117 * p->l3;
-    const double t119 = -t118;
-    const double t121 = t101 - p->c1_1;
-    const double t122 = t121 * t121;
-    const double t124 = t103 - p->c1_2;
-    const double t125 = t124 * t124;
-    const double t126 = t122 + t125;
-    const double t128 = t105 - p->c1_3;
-    const double t129 = t128 * t128;
-    const double t130 = t126 + t129;
-    const double t133 = t130 * p->k1;
-    const double t134 = hosmc_rt_exp_le0_f64(t133);
-    const double t135 = t134 * p->s1;
-    const double t137 = t101 - p->c2_1;
+    const bool t78 = s->z0 > t58;
+    const bool t79 = t58 > s->z0;
+    const double t81 = t79 ? -0x1.0000000000000p+0 : 0x0p+0;
+    const double t82 = t78 ? 0x1.0000000000000p+0 : t81;
+    const double t83 = p->diff_k2 * t82;
+    const double t84 = -t83;
+    const double t86 = p->ts * t73;
+    const double t87 = s->z0 + t86;
+    const double t89 = -p->z0_max;
+    double t90;
+    if (t87 < t89) { t90 = t89; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t87 > p->z0_max) { t90 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t90 = t87; }
+    const double t91 = t61 ? t90 : t58;
+    const double t92 = p->ts * t77;
+    const double t93 = s->z1 + t92;
+    const double t95 = -p->z1_max;
+    double t96;
+    if (t93 < t95) { t96 = t95; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t93 > p->z1_max) { t96 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t96 = t93; }
+    const double t97 = t61 ? t96 : 0x0p+0;
+    const double t98 = p->ts * t84;
+    const double t99 = s->z2 + t98;
+    const double t101 = -p->z2_max;
+    double t102;
+    if (t99 < t101) { t102 = t101; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t99 > p->z2_max) { t102 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t102 = t99; }
+    const double t103 = t61 ? t102 : 0x0p+0;
+    const double t105 = p->sigma_gain1 * t91;
+    const double t107 = p->sigma_gain2 * t97;
+    const double t109 = p->sigma_gain3 * t103;
+    const double t111 = t105 * p->l1_pow_3_2;
+    const double t112 = (t107 < 0x0p+0) ? -t107 : t107;
+    const double t113 = hosmc_rt_sqrt_f64(t112);
+    const double t114 = t107 * t113;
+    const double t115 = t111 + t114;
+    const double t116 = hosmc_rt_cbrt_f64(t115);
+    const double t118 = t116 * p->l2;
+    const double t119 = t109 + t118;
+    const double t121 = (double)((t119 > 0x0p+0) - (t119 < 0x0p+0));
+    const double t122 = t121 * p->l3;
+    const double t123 = -t122;
+    const double t125 = -p->sigma_clip;
+    const double t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
+    const double t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
+    const double t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
+    const double t130 = t126 - p->c1_1;
+    const double t131 = t130 * t130;
+    const double t133 = t127 - p->c1_2;
+    const double t134 = t133 * t133;
+    const double t135 = t131 + t134;
+    const double t137 = t128 - p->c1_3;
     const double t138 = t137 * t137;
-    const double t140 = t103 - p->c2_2;
-    const double t141 = t140 * t140;
-    const double t142 = t138 + t141;
-    const double t144 = t105 - p->c2_3;
-    const double t145 = t144 * t144;
-    const double t146 = t142 + t145;
-    const double t149 = t146 * p->k2;
-    const double t150 = hosmc_rt_exp_le0_f64(t149);
-    const double t151 = t150 * p->s2;
-    const double t153 = t101 - p->c3_1;
+    const double t139 = t135 + t138;
+    const double t142 = t139 * p->k1;
+    const double t143 = hosmc_rt_exp_le0_f64(t142);
+    const double t144 = t143 * p->s1;
+    const double t146 = t126 - p->c2_1;
+    const double t147 = t146 * t146;
+    const double t149 = t127 - p->c2_2;
+    const double t150 = t149 * t149;
+    const double t151 = t147 + t150;
+    const double t153 = t128 - p->c2_3;
     const double t154 = t153 * t153;
-    const double t156 = t103 - p->c3_2;
-    const double t157 = t156 * t156;
-    const double t158 = t154 + t157;
-    const double t160 = t105 - p->c3_3;
-    const double t161 = t160 * t160;
-    const double t162 = t158 + t161;
-    const double t165 = t162 * p->k3;
-    const double t166 = hosmc_rt_exp_le0_f64(t165);
-    const double t167 = t166 * p->s3;
-    const double t169 = t101 - p->c4_1;
+    const double t155 = t151 + t154;
+    const double t158 = t155 * p->k2;
+    const double t159 = hosmc_rt_exp_le0_f64(t158);
+    const double t160 = t159 * p->s2;
+    const double t162 = t126 - p->c3_1;
+    const double t163 = t162 * t162;
+    const double t165 = t127 - p->c3_2;
+    const double t166 = t165 * t165;
+    const double t167 = t163 + t166;
+    const double t169 = t128 - p->c3_3;
     const double t170 = t169 * t169;
-    const double t172 = t103 - p->c4_2;
-    const double t173 = t172 * t172;
-    const double t174 = t170 + t173;
-    const double t176 = t105 - p->c4_3;
-    const double t177 = t176 * t176;
-    const double t178 = t174 + t177;
-    const double t181 = t178 * p->k4;
-    const double t182 = hosmc_rt_exp_le0_f64(t181);
-    const double t183 = t182 * p->s4;
-    const double t185 = t101 - p->c5_1;
+    const double t171 = t167 + t170;
+    const double t174 = t171 * p->k3;
+    const double t175 = hosmc_rt_exp_le0_f64(t174);
+    const double t176 = t175 * p->s3;
+    const double t178 = t126 - p->c4_1;
+    const double t179 = t178 * t178;
+    const double t181 = t127 - p->c4_2;
+    const double t182 = t181 * t181;
+    const double t183 = t179 + t182;
+    const double t185 = t128 - p->c4_3;
     const double t186 = t185 * t185;
-    const double t188 = t103 - p->c5_2;
-    const double t189 = t188 * t188;
-    const double t190 = t186 + t189;
-    const double t192 = t105 - p->c5_3;
-    const double t193 = t192 * t192;
-    const double t194 = t190 + t193;
-    const double t197 = t194 * p->k5;
-    const double t198 = hosmc_rt_exp_le0_f64(t197);
-    const double t199 = t198 * p->s5;
-    const double t205 = s->w1 * t135;
-    const double t206 = s->w2 * t151;
-    const double t207 = t205 + t206;
-    const double t208 = s->w3 * t167;
-    const double t209 = t207 + t208;
-    const double t210 = s->w4 * t183;
-    const double t211 = t209 + t210;
-    const double t212 = s->w5 * t199;
-    const double t213 = t211 + t212;
-    const double t214 = t119 - t213;
-    const double t216 = -p->sigma_clip;
-    const double t217 = -t114;
-    const double t218 = t105 * t105;
-    const double t219 = t218 * t105;
-    const double t220 = (t105 < 0x0p+0) ? -t105 : t105;
-    const double t221 = t219 * t220;
-    const double t222 = t217 * t217;
-    const double t223 = t222 * t217;
-    const double t224 = (t217 < 0x0p+0) ? -t217 : t217;
-    const double t225 = t223 * t224;
-    const double t226 = t221 - t225;
-    double t227;
-    if (t105 < t216) { t227 = t216; flags |= FOWT_PAPER_FLAG_ADAPT_CLIP; }
-    else if (t105 > p->sigma_clip) { t227 = p->sigma_clip; flags |= FOWT_PAPER_FLAG_ADAPT_CLIP; }
-    else { t227 = t105; }
-    double t228;
-    if (t217 < t216) { t228 = t216; flags |= FOWT_PAPER_FLAG_ADAPT_CLIP; }
-    else if (t217 > p->sigma_clip) { t228 = p->sigma_clip; flags |= FOWT_PAPER_FLAG_ADAPT_CLIP; }
-    else { t228 = t217; }
-    const double t229 = t227 * t227;
-    const double t230 = t229 * t227;
-    const double t231 = (t227 < 0x0p+0) ? -t227 : t227;
-    const double t232 = t230 * t231;
-    const double t233 = t228 * t228;
-    const double t234 = t233 * t228;
-    const double t235 = (t228 < 0x0p+0) ? -t228 : t228;
-    const double t236 = t234 * t235;
-    const double t237 = t232 - t236;
-    const double t239 = -p->psi_limit;
-    double t240;
-    if (t237 < t239) { t240 = t239; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t237 > p->psi_limit) { t240 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t240 = t237; }
-    const double t242 = p->eta_ts * t240;
-    const double t245 = t214 * p->a_per_u;
-    const double t248 = t61 ? s->rho : 0x0p+0;
-    double t251;
-    if (t41 < p->pitch_min) { t251 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t251 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t251 = t41; }
-    const double t252 = t61 ? s->beta_ref : t251;
-    const double t254 = p->ts * t245;
-    const double t255 = t248 + t254;
-    const double t256 = -p->rate_max;
+    const double t187 = t183 + t186;
+    const double t190 = t187 * p->k4;
+    const double t191 = hosmc_rt_exp_le0_f64(t190);
+    const double t192 = t191 * p->s4;
+    const double t194 = t126 - p->c5_1;
+    const double t195 = t194 * t194;
+    const double t197 = t127 - p->c5_2;
+    const double t198 = t197 * t197;
+    const double t199 = t195 + t198;
+    const double t201 = t128 - p->c5_3;
+    const double t202 = t201 * t201;
+    const double t203 = t199 + t202;
+    const double t206 = t203 * p->k5;
+    const double t207 = hosmc_rt_exp_le0_f64(t206);
+    const double t208 = t207 * p->s5;
+    const double t214 = s->w1 * t144;
+    const double t215 = s->w2 * t160;
+    const double t216 = t214 + t215;
+    const double t217 = s->w3 * t176;
+    const double t218 = t216 + t217;
+    const double t219 = s->w4 * t192;
+    const double t220 = t218 + t219;
+    const double t221 = s->w5 * t208;
+    const double t222 = t220 + t221;
+    const double t223 = t123 - t222;
+    const double t224 = -t118;
+    const double t225 = t128 * t128;
+    const double t226 = t225 * t128;
+    const double t227 = (t128 < 0x0p+0) ? -t128 : t128;
+    const double t228 = t226 * t227;
+    const double t229 = (t224 < t125) ? t125 : ((t224 > p->sigma_clip) ? p->sigma_clip : t224);
+    const double t230 = t229 * t229;
+    const double t231 = t230 * t229;
+    const double t232 = (t229 < 0x0p+0) ? -t229 : t229;
+    const double t233 = t231 * t232;
+    const double t234 = t228 - t233;
+    const double t236 = -p->psi_limit;
+    double t237;
+    if (t234 < t236) { t237 = t236; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t234 > p->psi_limit) { t237 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t237 = t234; }
+    const double t239 = p->eta_ts * t237;
+    const double t242 = t223 * p->a_per_u;
+    const double t245 = t61 ? s->rho : 0x0p+0;
+    double t248;
+    if (t41 < p->pitch_min) { t248 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t41 > p->pitch_max) { t248 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t248 = t41; }
+    const double t249 = t61 ? s->beta_ref : t248;
+    const double t251 = p->ts * t242;
+    const double t252 = t245 + t251;
+    const double t253 = -p->rate_max;
+    double t254;
+    if (t252 < t253) { t254 = t253; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t252 > p->rate_max) { t254 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t254 = t252; }
+    const double t255 = p->ts * t254;
+    const double t256 = t249 + t255;
     double t257;
-    if (t255 < t256) { t257 = t256; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t255 > p->rate_max) { t257 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t257 = t255; }
-    const double t258 = p->ts * t257;
-    const double t259 = t252 + t258;
-    double t260;
-    if (t259 < p->pitch_min) { t260 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t259 > p->pitch_max) { t260 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t260 = t259; }
-    const bool t261 = t259 > p->pitch_max;
-    const bool t262 = p->pitch_min > t259;
-    const bool t263 = t257 > 0x0p+0;
-    const double t264 = t263 ? 0x0p+0 : t257;
-    const bool t265 = 0x0p+0 > t257;
-    const double t266 = t265 ? 0x0p+0 : t257;
-    const double t267 = t262 ? t266 : t257;
-    const double t268 = t261 ? t264 : t267;
-    const bool t269 = t255 > p->rate_max;
-    const bool t270 = t256 > t255;
-    const bool t271 = t269 || t270;
-    const bool t272 = t261 || t262;
-    const bool t273 = t271 || t272;
-    const double t275 = t268 - t248;
-    const double t276 = t275 * p->inv_ts;
-    const double t279 = p->act_k_rate * t268;
-    const double t280 = t260 + t279;
-    const double t281 = t276 * p->act_k_acc;
-    const double t282 = t280 + t281;
-    double t283;
-    if (t282 < p->pitch_min) { t283 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t282 > p->pitch_max) { t283 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t283 = t282; }
-    const double t284 = t273 ? 0x0p+0 : t242;
-    const double t285_y = t284 * t135 - s->w1_c;
-    double t285 = s->w1 + t285_y;
-    double t285_c = (t285 - s->w1) - t285_y;
+    if (t256 < p->pitch_min) { t257 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t256 > p->pitch_max) { t257 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t257 = t256; }
+    const double t258 = p->pitch_max - t249;
+    const bool t259 = t255 > t258;
+    const double t260 = p->pitch_min - t249;
+    const bool t261 = t260 > t255;
+    const bool t262 = t254 > 0x0p+0;
+    const double t263 = t262 ? 0x0p+0 : t254;
+    const bool t264 = 0x0p+0 > t254;
+    const double t265 = t264 ? 0x0p+0 : t254;
+    const double t266 = t261 ? t265 : t254;
+    const double t267 = t259 ? t263 : t266;
+    const bool t268 = t252 > p->rate_max;
+    const bool t269 = t253 > t252;
+    const bool t270 = t268 || t269;
+    const bool t271 = t259 || t261;
+    const bool t272 = t270 || t271;
+    const double t274 = t267 - t245;
+    const double t275 = t274 * p->inv_ts;
+    const double t278 = p->act_k_rate * t267;
+    const double t279 = t257 + t278;
+    const double t280 = t275 * p->act_k_acc;
+    const double t281 = t279 + t280;
+    double t282;
+    if (t281 < p->pitch_min) { t282 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t281 > p->pitch_max) { t282 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t282 = t281; }
+    const double t283 = t272 ? 0x0p+0 : t239;
+    const double t284_y = t283 * t144 - s->w1_c;
+    double t284 = s->w1 + t284_y;
+    double t284_c = (t284 - s->w1) - t284_y;
+    if (t284 > p->weight_limit) { t284 = p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t284 < -p->weight_limit) { t284 = -p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t285_y = t283 * t160 - s->w2_c;
+    double t285 = s->w2 + t285_y;
+    double t285_c = (t285 - s->w2) - t285_y;
     if (t285 > p->weight_limit) { t285 = p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t285 < -p->weight_limit) { t285 = -p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t286_y = t284 * t151 - s->w2_c;
-    double t286 = s->w2 + t286_y;
-    double t286_c = (t286 - s->w2) - t286_y;
+    const double t286_y = t283 * t176 - s->w3_c;
+    double t286 = s->w3 + t286_y;
+    double t286_c = (t286 - s->w3) - t286_y;
     if (t286 > p->weight_limit) { t286 = p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t286 < -p->weight_limit) { t286 = -p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t287_y = t284 * t167 - s->w3_c;
-    double t287 = s->w3 + t287_y;
-    double t287_c = (t287 - s->w3) - t287_y;
+    const double t287_y = t283 * t192 - s->w4_c;
+    double t287 = s->w4 + t287_y;
+    double t287_c = (t287 - s->w4) - t287_y;
     if (t287 > p->weight_limit) { t287 = p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t287 < -p->weight_limit) { t287 = -p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t288_y = t284 * t183 - s->w4_c;
-    double t288 = s->w4 + t288_y;
-    double t288_c = (t288 - s->w4) - t288_y;
+    const double t288_y = t283 * t208 - s->w5_c;
+    double t288 = s->w5 + t288_y;
+    double t288_c = (t288 - s->w5) - t288_y;
     if (t288 > p->weight_limit) { t288 = p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t288 < -p->weight_limit) { t288 = -p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t289_y = t284 * t199 - s->w5_c;
-    double t289 = s->w5 + t289_y;
-    double t289_c = (t289 - s->w5) - t289_y;
-    if (t289 > p->weight_limit) { t289 = p->weight_limit; t289_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t289 < -p->weight_limit) { t289 = -p->weight_limit; t289_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t283;
-    out->u = t214;
-    out->u0 = t119;
-    out->unn = t213;
+    out->pitch_cmd = t282;
+    out->u = t223;
+    out->u0 = t123;
+    out->unn = t222;
     out->e = t58;
-    out->sigma1 = t101;
-    out->sigma2 = t103;
-    out->sigma3 = t105;
-    out->psi_r = t226;
-    out->beta_ref = t260;
+    out->sigma1 = t105;
+    out->sigma2 = t107;
+    out->sigma3 = t109;
+    out->psi_r = t237;
+    out->beta_ref = t257;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
     s->blade_pitch_last = t41;
     s->bad_count = t50;
     s->started = 0x1.0000000000000p+0;
-    s->z0 = t87;
-    s->z1 = t93;
-    s->z2 = t99;
-    s->rho = t268;
-    s->beta_ref = t260;
-    s->w1 = t285;
-    s->w1_c = t285_c;
-    s->w2 = t286;
-    s->w2_c = t286_c;
-    s->w3 = t287;
-    s->w3_c = t287_c;
-    s->w4 = t288;
-    s->w4_c = t288_c;
-    s->w5 = t289;
-    s->w5_c = t289_c;
+    s->z0 = t91;
+    s->z1 = t97;
+    s->z2 = t103;
+    s->rho = t267;
+    s->beta_ref = t257;
+    s->w1 = t284;
+    s->w1_c = t284_c;
+    s->w2 = t285;
+    s->w2_c = t285_c;
+    s->w3 = t286;
+    s->w3_c = t286_c;
+    s->w4 = t287;
+    s->w4_c = t287_c;
+    s->w5 = t288;
+    s->w5_c = t288_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -26,13 +26,12 @@ extern "C" {
 #define FOWT_PAPER_FLAG_IN_CLAMP (1u << 1) /**< a valid input outside its declared range (within the margin) was clamped to it */
 #define FOWT_PAPER_FLAG_IN_FAULT (1u << 2) /**< io.fault_after consecutive samples had an invalid input (the host should hold, then go safe) */
 #define FOWT_PAPER_FLAG_EST_SAT (1u << 3) /**< a differentiator estimate hit +-estimate_max */
-#define FOWT_PAPER_FLAG_ADAPT_CLIP (1u << 4) /**< sigma_r or v_(r-1) outside +-sigma_clip in the adaptation path (h there is negligible) */
-#define FOWT_PAPER_FLAG_PSI_SAT (1u << 5) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
-#define FOWT_PAPER_FLAG_W_SAT (1u << 6) /**< an RBFNN weight hit +-weight_limit */
-#define FOWT_PAPER_FLAG_PITCH_SAT (1u << 7) /**< the pitch reference (or the first measured pitch) hit a position limit */
-#define FOWT_PAPER_FLAG_RATE_SAT (1u << 8) /**< the pitch-reference rate hit +-rate_max (adaptation frozen) */
-#define FOWT_PAPER_FLAG_CMD_SAT (1u << 9) /**< the pitch command was clamped to the position limits */
-#define FOWT_PAPER_FLAG_Q_SAT (1u << 31) /**< fixed point only: an input outside its declared range was clamped, or a narrowing saturated */
+#define FOWT_PAPER_FLAG_PSI_SAT (1u << 4) /**< dV0/dsigma_r clamped to +-psi_limit in the adaptation */
+#define FOWT_PAPER_FLAG_W_SAT (1u << 5) /**< an RBFNN weight hit +-weight_limit */
+#define FOWT_PAPER_FLAG_PITCH_SAT (1u << 6) /**< the pitch reference (or the first measured pitch) hit a position limit */
+#define FOWT_PAPER_FLAG_RATE_SAT (1u << 7) /**< the pitch-reference rate hit +-rate_max (adaptation frozen) */
+#define FOWT_PAPER_FLAG_CMD_SAT (1u << 8) /**< the pitch command was clamped to the position limits */
+#define FOWT_PAPER_FLAG_Q_SAT (1u << 31) /**< fixed point only: an internal narrowing saturated (an output cannot: codegen.qbounds proves each output fits its format, and the output limits have their own flags) */
 
 /* init() return codes */
 #define FOWT_PAPER_OK 0 /**< parameters valid, state reset */
@@ -58,6 +57,7 @@ typedef struct {
     double l1_pow_3_2; /**< l1**(3/2) (from the spec's gains) [-], range [0, 1.29904] */
     double l2; /**< l2 (from the spec's gains) [-], range [0, 6] */
     double l3; /**< l3 (from the spec's gains) [-], range [0, 49.32] */
+    double sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
     double c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
     double c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
     double c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
@@ -83,7 +83,6 @@ typedef struct {
     double c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
     double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    double sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
     double psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     double eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     double weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -129,16 +128,16 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
-    double u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74] */
-    double u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32] */
-    double unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42] */
-    double e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84] */
-    double sigma1; /**< sigma_1 [chain units], range [-400, 400] */
-    double sigma2; /**< sigma_2 [chain units], range [-500, 500] */
-    double sigma3; /**< sigma_3 [chain units], range [-5000, 5000] */
-    double psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14] */
-    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
+    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 0.00122 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
+    double u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74]; |error| vs the exact law <= 0.0441 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
+    double u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32]; |error| vs the exact law <= 2.74e-15 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
+    double unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42]; |error| vs the exact law <= 0.0441 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84]; |error| vs the exact law <= 4.56e-15 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sigma1; /**< sigma_1 [chain units], range [-400, 400]; |error| vs the exact law <= 1.97e-10 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sigma2; /**< sigma_2 [chain units], range [-500, 500]; |error| vs the exact law <= 3.64e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sigma3; /**< sigma_3 [chain units], range [-5000, 5000]; |error| vs the exact law <= 5.56e-13 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double psi_r; /**< psi_3 = dV0/dsigma_3 as the adaptation uses it (sigma_3 and v_2 clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 1.01e+03 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 4.42e-06 at the default parameters, where its 7 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_PAPER_FLAG_* */
 } fowt_paper_output_f64_t;
 
@@ -152,7 +151,7 @@ int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (212 operations); reports
+/** One controller step: never fails; bounded time (210 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s,
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out);
@@ -176,6 +175,7 @@ typedef struct {
     float l1_pow_3_2; /**< l1**(3/2) (from the spec's gains) [-], range [0, 1.29904] */
     float l2; /**< l2 (from the spec's gains) [-], range [0, 6] */
     float l3; /**< l3 (from the spec's gains) [-], range [0, 49.32] */
+    float sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
     float c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
     float c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
     float c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
@@ -201,7 +201,6 @@ typedef struct {
     float c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
     float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
     float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
-    float sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
     float psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     float eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     float weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -247,16 +246,16 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
-    float u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74] */
-    float u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32] */
-    float unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42] */
-    float e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84] */
-    float sigma1; /**< sigma_1 [chain units], range [-400, 400] */
-    float sigma2; /**< sigma_2 [chain units], range [-500, 500] */
-    float sigma3; /**< sigma_3 [chain units], range [-5000, 5000] */
-    float psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14] */
-    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
+    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 1.03 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.26) */
+    float u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74]; |error| vs the exact law <= 37.2 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.26) */
+    float u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32]; |error| vs the exact law <= 1.62e-06 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.26) */
+    float unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42]; |error| vs the exact law <= 37.2 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84]; |error| vs the exact law <= 2.82e-06 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sigma1; /**< sigma_1 [chain units], range [-400, 400]; |error| vs the exact law <= 0.000162 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sigma2; /**< sigma_2 [chain units], range [-500, 500]; |error| vs the exact law <= 0.0302 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sigma3; /**< sigma_3 [chain units], range [-5000, 5000]; |error| vs the exact law <= 0.000298 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float psi_r; /**< psi_3 = dV0/dsigma_3 as the adaptation uses it (sigma_3 and v_2 clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 1.85e+04 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 0.00374 at the default parameters, where its 7 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.26) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_PAPER_FLAG_* */
 } fowt_paper_output_f32_t;
 
@@ -270,7 +269,7 @@ int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (212 operations); reports
+/** One controller step: never fails; bounded time (210 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s,
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out);
@@ -294,6 +293,7 @@ typedef struct {
     int32_t l1_pow_3_2; /**< l1**(3/2) (from the spec's gains) [-], range [0, 1.29904], Q1.30 (raw = value * 2^30) */
     int32_t l2; /**< l2 (from the spec's gains) [-], range [0, 6], Q3.28 (raw = value * 2^28) */
     int32_t l3; /**< l3 (from the spec's gains) [-], range [0, 49.32], Q6.25 (raw = value * 2^25) */
+    int32_t sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
     int32_t c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
     int32_t c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
     int32_t c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
@@ -319,7 +319,6 @@ typedef struct {
     int32_t c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
     int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
     int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
     int32_t psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06], Q21.10 (raw = value * 2^10) */
     int32_t eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002], Q-12.43 (raw = value * 2^43) */
     int32_t weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000], Q10.21 (raw = value * 2^21) */
@@ -360,16 +359,16 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q8.23 (raw = value * 2^23) */
-    int32_t u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74], Q12.19 (raw = value * 2^19) */
-    int32_t u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32], Q6.25 (raw = value * 2^25) */
-    int32_t unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19) */
-    int32_t e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84], Q6.25 (raw = value * 2^25) */
-    int32_t sigma1; /**< sigma_1 [chain units], range [-400, 400], Q9.22 (raw = value * 2^22) */
-    int32_t sigma2; /**< sigma_2 [chain units], range [-500, 500], Q9.22 (raw = value * 2^22) */
-    int32_t sigma3; /**< sigma_3 [chain units], range [-5000, 5000], Q13.18 (raw = value * 2^18) */
-    int32_t psi_r; /**< psi_3 = dV0/dsigma_3 [psi units], range [-6.25e+14, 6.25e+14], Q39.-8 (raw = value * 2^-8) */
-    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24) */
+    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q8.23 (raw = value * 2^23); |error| vs the exact law <= 0.206 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.5) */
+    int32_t u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 7.42 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.5) */
+    int32_t u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 1.85e-08 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.5) */
+    int32_t unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 7.42 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 2.36e-08 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sigma1; /**< sigma_1 [chain units], range [-400, 400], Q9.22 (raw = value * 2^22); |error| vs the exact law <= 1.04e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sigma2; /**< sigma_2 [chain units], range [-500, 500], Q9.22 (raw = value * 2^22); |error| vs the exact law <= 0.00612 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sigma3; /**< sigma_3 [chain units], range [-5000, 5000], Q13.18 (raw = value * 2^18); |error| vs the exact law <= 2.51e-06 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t psi_r; /**< psi_3 = dV0/dsigma_3 as the adaptation uses it (sigma_3 and v_2 clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192], Q14.17 (raw = value * 2^17); |error| vs the exact law <= 8.07e+03 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.000745 at the default parameters, where its 7 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.5) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_PAPER_FLAG_* */
 } fowt_paper_output_q_t;
 
@@ -383,7 +382,7 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 
-/** One controller step: never fails; bounded time (212 operations); reports
+/** One controller step: never fails; bounded time (210 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out);

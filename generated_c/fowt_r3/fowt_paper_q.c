@@ -29,6 +29,7 @@ const fowt_paper_params_q_t fowt_paper_default_params_q = {
     .l1_pow_3_2 = 697415773,
     .l2 = 805306368,
     .l3 = 827452293,
+    .sigma_clip = 1073741824,
     .c1_1 = -536870912,
     .c1_2 = -536870912,
     .c1_3 = -536870912,
@@ -54,7 +55,6 @@ const fowt_paper_params_q_t fowt_paper_default_params_q = {
     .c5_3 = 536870912,
     .k5 = -536870912,
     .s5 = 856722024,
-    .sigma_clip = 1073741824,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -104,6 +104,7 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, l1_pow_3_2),
     offsetof(fowt_paper_params_q_t, l2),
     offsetof(fowt_paper_params_q_t, l3),
+    offsetof(fowt_paper_params_q_t, sigma_clip),
     offsetof(fowt_paper_params_q_t, c1_1),
     offsetof(fowt_paper_params_q_t, c1_2),
     offsetof(fowt_paper_params_q_t, c1_3),
@@ -129,7 +130,6 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, c5_3),
     offsetof(fowt_paper_params_q_t, k5),
     offsetof(fowt_paper_params_q_t, s5),
-    offsetof(fowt_paper_params_q_t, sigma_clip),
     offsetof(fowt_paper_params_q_t, psi_limit),
     offsetof(fowt_paper_params_q_t, eta_ts),
     offsetof(fowt_paper_params_q_t, weight_limit),
@@ -157,6 +157,7 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     0,
     0,
     0,
+    0,
     -1610612736,
     -1610612736,
     -1610612736,
@@ -181,7 +182,6 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     -536870912,
     -536870912,
     -1073741824,
-    0,
     0,
     0,
     0,
@@ -210,6 +210,7 @@ static const int32_t fowt_paper_param_hi_q[51] = {
     1394831545,
     1610612736,
     1654904586,
+    1073741824,
     536870912,
     536870912,
     536870912,
@@ -235,7 +236,6 @@ static const int32_t fowt_paper_param_hi_q[51] = {
     1610612736,
     0,
     1713444047,
-    1073741824,
     2048000000,
     1759218604,
     2097152000,
@@ -269,7 +269,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (212) */
+    /* Intermediate terms (210) */
     const int32_t i_rotor_speed = in->rotor_speed;
     const int32_t i_platform_pitch_rate = in->platform_pitch_rate;
     const int32_t i_blade_pitch = in->blade_pitch;
@@ -328,228 +328,234 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t75 = (int32_t)((((int64_t)p->diff_k1 * t74) + ((int64_t)1 << 29)) >> 30);
     const int32_t t76 = (int32_t)((((int64_t)t75 * t69) + ((int64_t)1 << 19)) >> 20);
     const int32_t t77 = (int32_t)(((((int64_t)s->z2 * ((int64_t)1 << 1)) - t76) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t78 = hosmc_q_sgn(t69, 1073741824);
-    const int32_t t79 = (t78 > 0 ? p->diff_k2 : (t78 < 0 ? -p->diff_k2 : 0));
-    const int32_t t80 = (-t79);
-    const int32_t t82 = (int32_t)((((int64_t)p->ts * t73) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t83 = (s->z0 + ((t82 + 4) >> 3));
-    const int32_t t85 = (-p->z0_max);
-    const int32_t t86 = hosmc_q_clamp(t83, t85, p->z0_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t87 = t61 ? t86 : t58;
-    const int32_t t88 = (int32_t)((((int64_t)p->ts * t77) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t89 = (int32_t)(((((int64_t)s->z1 * ((int64_t)1 << 2)) + t88) + ((int64_t)1 << 2)) >> 3);
-    const int32_t t91 = (-p->z1_max);
-    const int32_t t92 = hosmc_q_clamp(t89, ((t91 + 1) >> 1), ((p->z1_max + 1) >> 1), FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t93 = t61 ? (t92 * 2) : (int32_t)(((int64_t)0 + ((int64_t)1 << 20)) >> 21);
-    const int32_t t94 = (int32_t)((((int64_t)p->ts * t80) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t95 = (s->z2 + ((t94 + 128) >> 8));
-    const int32_t t97 = (-p->z2_max);
-    const int32_t t98 = hosmc_q_clamp(t95, t97, p->z2_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t99 = t61 ? t98 : (int32_t)(((int64_t)0 + ((int64_t)1 << 23)) >> 24);
-    const int32_t t101 = (int32_t)((((int64_t)p->sigma_gain1 * t87) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t103 = (int32_t)((((int64_t)p->sigma_gain2 * t93) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t105 = (int32_t)((((int64_t)p->sigma_gain3 * t99) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t107 = (int32_t)((((int64_t)t101 * p->l1_pow_3_2) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t108 = (t103 < 0 ? -t103 : t103);
-    const int32_t t109 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t108 << 32) + 1u) >> 1);
-    const int32_t t110 = (int32_t)((((int64_t)t103 * t109) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t111 = (t110 + ((t107 + 8) >> 4));
-    const int32_t t112_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t111 < 0 ? -(int64_t)t111 : (int64_t)t111) << 31) + 1u) >> 1);
-    const int32_t t112 = t111 < 0 ? -t112_m : t112_m;
-    const int32_t t114 = (int32_t)((((int64_t)t112 * p->l2) + ((int64_t)1 << 19)) >> 20);
-    const int32_t t115 = (t105 + ((t114 + 16) >> 5));
-    const int32_t t117 = hosmc_q_sgn(t115, 1073741824);
-    const int32_t t118 = (t117 > 0 ? p->l3 : (t117 < 0 ? -p->l3 : 0));
-    const int32_t t119 = (-t118);
-    const int32_t t121 = (t101 + ((-p->c1_1 + 64) >> 7));
-    const int32_t t122 = (int32_t)((((int64_t)t121 * t121) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t124 = (t103 + ((-p->c1_2 + 64) >> 7));
-    const int32_t t125 = (int32_t)((((int64_t)t124 * t124) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t126 = ((t122 >> 1) + (t125 >> 1) + ((t122 | t125) & 1));
-    const int32_t t128 = (t105 + ((-p->c1_3 + 1024) >> 11));
-    const int32_t t129 = (int32_t)((((int64_t)t128 * t128) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t130 = (t129 + ((t126 + 32) >> 6));
-    const int32_t t133 = (int32_t)((((int64_t)t130 * p->k1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t134_x = t133;
-    int32_t t134 = 0;
-    if (t134_x >= -1408) {
-        int32_t t134_k;
-        const uint32_t t134_e = hosmc_rt_exp_q_m31(-(int64_t)t134_x * ((int64_t)1 << 50), &t134_k);
-        t134 = hosmc_rt_exp_q_round(t134_e, t134_k + 1);
+    const bool t78 = s->z0 > t58;
+    const bool t79 = t58 > s->z0;
+    const int32_t t81 = t79 ? -1073741824 : (int32_t)(((int64_t)0 + ((int64_t)1 << 15)) >> 16);
+    const int32_t t82 = t78 ? 1073741824 : t81;
+    const int32_t t83 = (int32_t)((((int64_t)p->diff_k2 * t82) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t84 = (-t83);
+    const int32_t t86 = (int32_t)((((int64_t)p->ts * t73) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t87 = (s->z0 + ((t86 + 4) >> 3));
+    const int32_t t89 = (-p->z0_max);
+    const int32_t t90 = hosmc_q_clamp(t87, t89, p->z0_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t91 = t61 ? t90 : t58;
+    const int32_t t92 = (int32_t)((((int64_t)p->ts * t77) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t93 = (int32_t)(((((int64_t)s->z1 * ((int64_t)1 << 2)) + t92) + ((int64_t)1 << 2)) >> 3);
+    const int32_t t95 = (-p->z1_max);
+    const int32_t t96 = hosmc_q_clamp(t93, ((t95 + 1) >> 1), ((p->z1_max + 1) >> 1), FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t97 = t61 ? (t96 * 2) : (int32_t)(((int64_t)0 + ((int64_t)1 << 20)) >> 21);
+    const int32_t t98 = (int32_t)((((int64_t)p->ts * t84) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t99 = (s->z2 + ((t98 + 128) >> 8));
+    const int32_t t101 = (-p->z2_max);
+    const int32_t t102 = hosmc_q_clamp(t99, t101, p->z2_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t103 = t61 ? t102 : (int32_t)(((int64_t)0 + ((int64_t)1 << 23)) >> 24);
+    const int32_t t105 = (int32_t)((((int64_t)p->sigma_gain1 * t91) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t107 = (int32_t)((((int64_t)p->sigma_gain2 * t97) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t109 = (int32_t)((((int64_t)p->sigma_gain3 * t103) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t111 = (int32_t)((((int64_t)t105 * p->l1_pow_3_2) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t112 = (t107 < 0 ? -t107 : t107);
+    const int32_t t113 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t112 << 32) + 1u) >> 1);
+    const int32_t t114 = (int32_t)((((int64_t)t107 * t113) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t115 = (t114 + ((t111 + 8) >> 4));
+    const int32_t t116_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t115 < 0 ? -(int64_t)t115 : (int64_t)t115) << 31) + 1u) >> 1);
+    const int32_t t116 = t115 < 0 ? -t116_m : t116_m;
+    const int32_t t118 = (int32_t)((((int64_t)t116 * p->l2) + ((int64_t)1 << 19)) >> 20);
+    const int32_t t119 = (t109 + ((t118 + 16) >> 5));
+    const int32_t t121 = hosmc_q_sgn(t119, 1073741824);
+    const int32_t t122 = (t121 > 0 ? p->l3 : (t121 < 0 ? -p->l3 : 0));
+    const int32_t t123 = (-t122);
+    const int32_t t125 = (-p->sigma_clip);
+    const int32_t t126_lo = ((t125 + 16) >> 5);
+    const int32_t t126_hi = ((p->sigma_clip + 16) >> 5);
+    const int32_t t126 = (t105 < t126_lo) ? t126_lo : ((t105 > t126_hi) ? t126_hi : t105);
+    const int32_t t127_lo = ((t125 + 16) >> 5);
+    const int32_t t127_hi = ((p->sigma_clip + 16) >> 5);
+    const int32_t t127 = (t107 < t127_lo) ? t127_lo : ((t107 > t127_hi) ? t127_hi : t107);
+    const int32_t t128_lo = ((t125 + 256) >> 9);
+    const int32_t t128_hi = ((p->sigma_clip + 256) >> 9);
+    const int32_t t128 = (t109 < t128_lo) ? t128_lo : ((t109 > t128_hi) ? t128_hi : t109);
+    const int32_t t130 = (t126 * 32 + ((-p->c1_1 + 2) >> 2));
+    const int32_t t131 = (int32_t)((((int64_t)t130 * t130) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t133 = (t127 * 32 + ((-p->c1_2 + 2) >> 2));
+    const int32_t t134 = (int32_t)((((int64_t)t133 * t133) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t135 = ((t131 >> 1) + (t134 >> 1) + ((t131 | t134) & 1));
+    const int32_t t137 = (t128 * 512 + ((-p->c1_3 + 2) >> 2));
+    const int32_t t138 = (int32_t)((((int64_t)t137 * t137) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t139 = (int32_t)(((((int64_t)t135 * ((int64_t)1 << 1)) + t138) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t142 = (int32_t)((((int64_t)t139 * p->k1) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t143_x = t142;
+    int32_t t143 = 0;
+    if (t143_x >= -92274688) {
+        int32_t t143_k;
+        const uint32_t t143_e = hosmc_rt_exp_q_m31(-(int64_t)t143_x * ((int64_t)1 << 34), &t143_k);
+        t143 = hosmc_rt_exp_q_round(t143_e, t143_k + 1);
     }
-    const int32_t t135 = (int32_t)((((int64_t)t134 * p->s1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t137 = (t101 + ((-p->c2_1 + 64) >> 7));
-    const int32_t t138 = (int32_t)((((int64_t)t137 * t137) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t140 = (t103 + ((-p->c2_2 + 64) >> 7));
-    const int32_t t141 = (int32_t)((((int64_t)t140 * t140) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t142 = ((t138 >> 1) + (t141 >> 1) + ((t138 | t141) & 1));
-    const int32_t t144 = (t105 + ((-p->c2_3 + 1024) >> 11));
-    const int32_t t145 = (int32_t)((((int64_t)t144 * t144) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t146 = (t145 + ((t142 + 32) >> 6));
-    const int32_t t149 = (int32_t)((((int64_t)t146 * p->k2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t150_x = t149;
-    int32_t t150 = 0;
-    if (t150_x >= -1408) {
-        int32_t t150_k;
-        const uint32_t t150_e = hosmc_rt_exp_q_m31(-(int64_t)t150_x * ((int64_t)1 << 50), &t150_k);
-        t150 = hosmc_rt_exp_q_round(t150_e, t150_k + 1);
+    const int32_t t144 = (int32_t)((((int64_t)t143 * p->s1) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t146 = (t126 * 32 + ((-p->c2_1 + 2) >> 2));
+    const int32_t t147 = (int32_t)((((int64_t)t146 * t146) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t149 = (t127 * 32 + ((-p->c2_2 + 2) >> 2));
+    const int32_t t150 = (int32_t)((((int64_t)t149 * t149) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t151 = ((t147 >> 1) + (t150 >> 1) + ((t147 | t150) & 1));
+    const int32_t t153 = (t128 * 512 + ((-p->c2_3 + 2) >> 2));
+    const int32_t t154 = (int32_t)((((int64_t)t153 * t153) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t155 = (int32_t)(((((int64_t)t151 * ((int64_t)1 << 1)) + t154) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t158 = (int32_t)((((int64_t)t155 * p->k2) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t159_x = t158;
+    int32_t t159 = 0;
+    if (t159_x >= -92274688) {
+        int32_t t159_k;
+        const uint32_t t159_e = hosmc_rt_exp_q_m31(-(int64_t)t159_x * ((int64_t)1 << 34), &t159_k);
+        t159 = hosmc_rt_exp_q_round(t159_e, t159_k + 1);
     }
-    const int32_t t151 = (int32_t)((((int64_t)t150 * p->s2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t153 = (t101 + ((-p->c3_1 + 128) >> 8));
-    const int32_t t154 = (int32_t)((((int64_t)t153 * t153) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t156 = (t103 + ((-p->c3_2 + 128) >> 8));
-    const int32_t t157 = (int32_t)((((int64_t)t156 * t156) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t158 = ((t154 >> 1) + (t157 >> 1) + ((t154 | t157) & 1));
-    const int32_t t160 = (t105 + ((-p->c3_3 + 2048) >> 12));
-    const int32_t t161 = (int32_t)((((int64_t)t160 * t160) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t162 = (t161 + ((t158 + 32) >> 6));
-    const int32_t t165 = (int32_t)((((int64_t)t162 * p->k3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t166_x = t165;
-    int32_t t166 = 0;
-    if (t166_x >= -1408) {
-        int32_t t166_k;
-        const uint32_t t166_e = hosmc_rt_exp_q_m31(-(int64_t)t166_x * ((int64_t)1 << 50), &t166_k);
-        t166 = hosmc_rt_exp_q_round(t166_e, t166_k + 1);
+    const int32_t t160 = (int32_t)((((int64_t)t159 * p->s2) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t162 = (t126 * 32 + ((-p->c3_1 + 4) >> 3));
+    const int32_t t163 = (int32_t)((((int64_t)t162 * t162) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t165 = (t127 * 32 + ((-p->c3_2 + 4) >> 3));
+    const int32_t t166 = (int32_t)((((int64_t)t165 * t165) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t167 = ((t163 >> 1) + (t166 >> 1) + ((t163 | t166) & 1));
+    const int32_t t169 = (t128 * 512 + ((-p->c3_3 + 4) >> 3));
+    const int32_t t170 = (int32_t)((((int64_t)t169 * t169) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t171 = (t167 + ((t170 + 1) >> 1));
+    const int32_t t174 = (int32_t)((((int64_t)t171 * p->k3) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t175_x = t174;
+    int32_t t175 = 0;
+    if (t175_x >= -184549376) {
+        int32_t t175_k;
+        const uint32_t t175_e = hosmc_rt_exp_q_m31(-(int64_t)t175_x * ((int64_t)1 << 33), &t175_k);
+        t175 = hosmc_rt_exp_q_round(t175_e, t175_k + 1);
     }
-    const int32_t t167 = (int32_t)((((int64_t)t166 * p->s3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t169 = (t101 + ((-p->c4_1 + 64) >> 7));
-    const int32_t t170 = (int32_t)((((int64_t)t169 * t169) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t172 = (t103 + ((-p->c4_2 + 64) >> 7));
-    const int32_t t173 = (int32_t)((((int64_t)t172 * t172) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t174 = ((t170 >> 1) + (t173 >> 1) + ((t170 | t173) & 1));
-    const int32_t t176 = (t105 + ((-p->c4_3 + 1024) >> 11));
-    const int32_t t177 = (int32_t)((((int64_t)t176 * t176) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t178 = (t177 + ((t174 + 32) >> 6));
-    const int32_t t181 = (int32_t)((((int64_t)t178 * p->k4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t182_x = t181;
-    int32_t t182 = 0;
-    if (t182_x >= -1408) {
-        int32_t t182_k;
-        const uint32_t t182_e = hosmc_rt_exp_q_m31(-(int64_t)t182_x * ((int64_t)1 << 50), &t182_k);
-        t182 = hosmc_rt_exp_q_round(t182_e, t182_k + 1);
+    const int32_t t176 = (int32_t)((((int64_t)t175 * p->s3) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t178 = (t126 * 32 + ((-p->c4_1 + 2) >> 2));
+    const int32_t t179 = (int32_t)((((int64_t)t178 * t178) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t181 = (t127 * 32 + ((-p->c4_2 + 2) >> 2));
+    const int32_t t182 = (int32_t)((((int64_t)t181 * t181) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t183 = ((t179 >> 1) + (t182 >> 1) + ((t179 | t182) & 1));
+    const int32_t t185 = (t128 * 512 + ((-p->c4_3 + 2) >> 2));
+    const int32_t t186 = (int32_t)((((int64_t)t185 * t185) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t187 = (int32_t)(((((int64_t)t183 * ((int64_t)1 << 1)) + t186) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t190 = (int32_t)((((int64_t)t187 * p->k4) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t191_x = t190;
+    int32_t t191 = 0;
+    if (t191_x >= -92274688) {
+        int32_t t191_k;
+        const uint32_t t191_e = hosmc_rt_exp_q_m31(-(int64_t)t191_x * ((int64_t)1 << 34), &t191_k);
+        t191 = hosmc_rt_exp_q_round(t191_e, t191_k + 1);
     }
-    const int32_t t183 = (int32_t)((((int64_t)t182 * p->s4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t185 = (t101 + ((-p->c5_1 + 64) >> 7));
-    const int32_t t186 = (int32_t)((((int64_t)t185 * t185) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t188 = (t103 + ((-p->c5_2 + 64) >> 7));
-    const int32_t t189 = (int32_t)((((int64_t)t188 * t188) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t190 = ((t186 >> 1) + (t189 >> 1) + ((t186 | t189) & 1));
-    const int32_t t192 = (t105 + ((-p->c5_3 + 1024) >> 11));
-    const int32_t t193 = (int32_t)((((int64_t)t192 * t192) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t194 = (t193 + ((t190 + 32) >> 6));
-    const int32_t t197 = (int32_t)((((int64_t)t194 * p->k5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t198_x = t197;
-    int32_t t198 = 0;
-    if (t198_x >= -1408) {
-        int32_t t198_k;
-        const uint32_t t198_e = hosmc_rt_exp_q_m31(-(int64_t)t198_x * ((int64_t)1 << 50), &t198_k);
-        t198 = hosmc_rt_exp_q_round(t198_e, t198_k + 1);
+    const int32_t t192 = (int32_t)((((int64_t)t191 * p->s4) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t194 = (t126 * 32 + ((-p->c5_1 + 2) >> 2));
+    const int32_t t195 = (int32_t)((((int64_t)t194 * t194) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t197 = (t127 * 32 + ((-p->c5_2 + 2) >> 2));
+    const int32_t t198 = (int32_t)((((int64_t)t197 * t197) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t199 = ((t195 >> 1) + (t198 >> 1) + ((t195 | t198) & 1));
+    const int32_t t201 = (t128 * 512 + ((-p->c5_3 + 2) >> 2));
+    const int32_t t202 = (int32_t)((((int64_t)t201 * t201) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t203 = (int32_t)(((((int64_t)t199 * ((int64_t)1 << 1)) + t202) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t206 = (int32_t)((((int64_t)t203 * p->k5) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t207_x = t206;
+    int32_t t207 = 0;
+    if (t207_x >= -92274688) {
+        int32_t t207_k;
+        const uint32_t t207_e = hosmc_rt_exp_q_m31(-(int64_t)t207_x * ((int64_t)1 << 34), &t207_k);
+        t207 = hosmc_rt_exp_q_round(t207_e, t207_k + 1);
     }
-    const int32_t t199 = (int32_t)((((int64_t)t198 * p->s5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t200 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t201 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t202 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t203 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t204 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t205 = (int32_t)((((int64_t)t200 * t135) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t206 = (int32_t)((((int64_t)t201 * t151) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t207 = ((t205 >> 1) + (t206 >> 1) + ((t205 | t206) & 1));
-    const int32_t t208 = (int32_t)((((int64_t)t202 * t167) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t209 = (int32_t)(((((int64_t)t207 * ((int64_t)1 << 1)) + t208) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t210 = (int32_t)((((int64_t)t203 * t183) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t211 = (t209 + ((t210 + 2) >> 2));
-    const int32_t t212 = (int32_t)((((int64_t)t204 * t199) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t213 = (t211 + ((t212 + 2) >> 2));
-    const int32_t t214 = (-t213 + ((t119 + 32) >> 6));
-    const int32_t t216 = (-p->sigma_clip);
-    const int32_t t217 = (-t114);
-    const int32_t t218 = (int32_t)((((int64_t)t105 * t105) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t219 = (int32_t)((((int64_t)t218 * t105) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t220 = (t105 < 0 ? -t105 : t105);
-    const int32_t t221 = hosmc_q_sat(((((int64_t)t219 * t220) + ((int64_t)1 << 19)) >> 20), &flags);
-    const int32_t t222 = (int32_t)((((int64_t)t217 * t217) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t223 = (int32_t)((((int64_t)t222 * t217) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t224 = (t217 < 0 ? -t217 : t217);
-    const int32_t t225 = (int32_t)((((int64_t)t223 * t224) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t226 = hosmc_q_sat((((((int64_t)t221 * ((int64_t)1 << 10)) - t225) + ((int64_t)1 << 9)) >> 10), &flags);
-    const int32_t t227 = hosmc_q_clamp(t105, ((t216 + 256) >> 9), ((p->sigma_clip + 256) >> 9), FOWT_PAPER_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t228 = hosmc_q_clamp(t217, ((t216 + 8) >> 4), ((p->sigma_clip + 8) >> 4), FOWT_PAPER_FLAG_ADAPT_CLIP, &flags);
-    const int32_t t229 = (int32_t)((((int64_t)t227 * t227) + ((int64_t)1 << 11)) >> 12);
-    const int32_t t230 = (int32_t)((((int64_t)t229 * t227) + ((int64_t)1 << 20)) >> 21);
-    const int32_t t231 = ((t227 < 0 ? -t227 : t227) * 512);
-    const int32_t t232 = (int32_t)((((int64_t)t230 * t231) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t233 = (int32_t)((((int64_t)t228 * t228) + ((int64_t)1 << 21)) >> 22);
-    const int32_t t234 = (int32_t)((((int64_t)t233 * t228) + ((int64_t)1 << 25)) >> 26);
-    const int32_t t235 = ((t228 < 0 ? -t228 : t228) * 16);
-    const int32_t t236 = (int32_t)((((int64_t)t234 * t235) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t237 = ((t232 >> 1) - (t236 >> 1) + (t232 & ~t236 & 1));
-    const int32_t t239 = (-p->psi_limit);
-    const int32_t t240 = hosmc_q_clamp(t237, hosmc_q_bound(t239, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_PAPER_FLAG_PSI_SAT, &flags);
-    const int32_t t242 = hosmc_q_sat(((((int64_t)p->eta_ts * t240) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int32_t t245 = (int32_t)((((int64_t)t214 * p->a_per_u) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t248 = t61 ? s->rho : (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19);
-    const int32_t t251 = hosmc_q_clamp(t41, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const int32_t t252 = t61 ? s->beta_ref : t251;
-    const int32_t t254 = (int32_t)((((int64_t)p->ts * t245) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t255 = (t254 + ((t248 + 8) >> 4));
-    const int32_t t256 = (-p->rate_max);
-    const int32_t t257 = hosmc_q_clamp(t255, ((t256 + 8) >> 4), ((p->rate_max + 8) >> 4), FOWT_PAPER_FLAG_RATE_SAT, &flags);
-    const int32_t t258 = (int32_t)((((int64_t)p->ts * t257) + ((int64_t)1 << 25)) >> 26);
-    const int32_t t259 = (t252 + ((t258 + 256) >> 9));
-    const int32_t t260 = hosmc_q_clamp(t259, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const bool t261 = t259 > p->pitch_max;
-    const bool t262 = p->pitch_min > t259;
-    const bool t263 = ((int64_t)t257 * ((int64_t)1 << 23)) > 0;
-    const int32_t t264 = t263 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t257 * 16);
-    const bool t265 = 0 > ((int64_t)t257 * ((int64_t)1 << 23));
-    const int32_t t266 = t265 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t257 * 16);
-    const int32_t t267 = t262 ? t266 : (t257 * 16);
-    const int32_t t268 = t261 ? t264 : t267;
-    const bool t269 = ((int64_t)t255 * ((int64_t)1 << 4)) > p->rate_max;
-    const bool t270 = t256 > ((int64_t)t255 * ((int64_t)1 << 4));
-    const bool t271 = t269 || t270;
-    const bool t272 = t261 || t262;
-    const bool t273 = t271 || t272;
-    const int32_t t275 = ((t268 >> 1) - (t248 >> 1) + (t268 & ~t248 & 1));
-    const int32_t t276 = (int32_t)((((int64_t)t275 * p->inv_ts) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t279 = (int32_t)((((int64_t)p->act_k_rate * t268) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t280 = (t260 + ((t279 + 16) >> 5));
-    const int32_t t281 = (int32_t)((((int64_t)t276 * p->act_k_acc) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t282 = (t281 + ((t280 + 1) >> 1));
-    const int32_t t283 = hosmc_q_clamp(t282, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
-    const int32_t t284 = t273 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 15)) >> 16) : t242;
-    const int64_t t285 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t284 * t135 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t286 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t284 * t151 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t287 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t284 * t167 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t288 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t284 * t183 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t289 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t284 * t199 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int32_t t208 = (int32_t)((((int64_t)t207 * p->s5) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t209 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t210 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t211 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t212 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t213 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t214 = (int32_t)((((int64_t)t209 * t144) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t215 = (int32_t)((((int64_t)t210 * t160) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t216 = ((t214 >> 1) + (t215 >> 1) + ((t214 | t215) & 1));
+    const int32_t t217 = (int32_t)((((int64_t)t211 * t176) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t218 = (int32_t)(((((int64_t)t216 * ((int64_t)1 << 1)) + t217) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t219 = (int32_t)((((int64_t)t212 * t192) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t220 = (t218 + ((t219 + 2) >> 2));
+    const int32_t t221 = (int32_t)((((int64_t)t213 * t208) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t222 = (t220 + ((t221 + 2) >> 2));
+    const int32_t t223 = (-t222 + ((t123 + 32) >> 6));
+    const int32_t t224 = (-t118);
+    const int32_t t225 = (int32_t)((((int64_t)t128 * t128) + ((int64_t)1 << 11)) >> 12);
+    const int32_t t226 = (int32_t)((((int64_t)t225 * t128) + ((int64_t)1 << 20)) >> 21);
+    const int32_t t227 = ((t128 < 0 ? -t128 : t128) * 512);
+    const int32_t t228 = (int32_t)((((int64_t)t226 * t227) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t229_lo = ((t125 + 8) >> 4);
+    const int32_t t229_hi = ((p->sigma_clip + 8) >> 4);
+    const int32_t t229 = (t224 < t229_lo) ? t229_lo : ((t224 > t229_hi) ? t229_hi : t224);
+    const int32_t t230 = (int32_t)((((int64_t)t229 * t229) + ((int64_t)1 << 21)) >> 22);
+    const int32_t t231 = (int32_t)((((int64_t)t230 * t229) + ((int64_t)1 << 25)) >> 26);
+    const int32_t t232 = ((t229 < 0 ? -t229 : t229) * 16);
+    const int32_t t233 = (int32_t)((((int64_t)t231 * t232) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t234 = ((t228 >> 1) - (t233 >> 1) + (t228 & ~t233 & 1));
+    const int32_t t236 = (-p->psi_limit);
+    const int32_t t237 = hosmc_q_clamp(t234, hosmc_q_bound(t236, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t239 = hosmc_q_sat(((((int64_t)p->eta_ts * t237) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int32_t t242 = (int32_t)((((int64_t)t223 * p->a_per_u) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t245 = t61 ? s->rho : (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19);
+    const int32_t t248 = hosmc_q_clamp(t41, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t249 = t61 ? s->beta_ref : t248;
+    const int32_t t251 = (int32_t)((((int64_t)p->ts * t242) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t252 = (t251 + ((t245 + 8) >> 4));
+    const int32_t t253 = (-p->rate_max);
+    const int32_t t254 = hosmc_q_clamp(t252, ((t253 + 8) >> 4), ((p->rate_max + 8) >> 4), FOWT_PAPER_FLAG_RATE_SAT, &flags);
+    const int32_t t255 = (int32_t)((((int64_t)p->ts * t254) + ((int64_t)1 << 25)) >> 26);
+    const int32_t t256 = (t249 + ((t255 + 256) >> 9));
+    const int32_t t257 = hosmc_q_clamp(t256, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t258 = (p->pitch_max - t249);
+    const bool t259 = t255 > ((int64_t)t258 * ((int64_t)1 << 9));
+    const int32_t t260 = (p->pitch_min - t249);
+    const bool t261 = ((int64_t)t260 * ((int64_t)1 << 9)) > t255;
+    const bool t262 = ((int64_t)t254 * ((int64_t)1 << 23)) > 0;
+    const int32_t t263 = t262 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t254 * 16);
+    const bool t264 = 0 > ((int64_t)t254 * ((int64_t)1 << 23));
+    const int32_t t265 = t264 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t254 * 16);
+    const int32_t t266 = t261 ? t265 : (t254 * 16);
+    const int32_t t267 = t259 ? t263 : t266;
+    const bool t268 = ((int64_t)t252 * ((int64_t)1 << 4)) > p->rate_max;
+    const bool t269 = t253 > ((int64_t)t252 * ((int64_t)1 << 4));
+    const bool t270 = t268 || t269;
+    const bool t271 = t259 || t261;
+    const bool t272 = t270 || t271;
+    const int32_t t274 = ((t267 >> 1) - (t245 >> 1) + (t267 & ~t245 & 1));
+    const int32_t t275 = (int32_t)((((int64_t)t274 * p->inv_ts) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t278 = (int32_t)((((int64_t)p->act_k_rate * t267) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t279 = (t257 + ((t278 + 16) >> 5));
+    const int32_t t280 = (int32_t)((((int64_t)t275 * p->act_k_acc) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t281 = (t280 + ((t279 + 1) >> 1));
+    const int32_t t282 = hosmc_q_clamp(t281, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
+    const int32_t t283 = t272 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 15)) >> 16) : t239;
+    const int64_t t284 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t283 * t144 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t285 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t283 * t160 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t286 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t283 * t176 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t287 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t283 * t192 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t288 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t283 * t208 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->pitch_cmd = t283;
-    out->u = t214;
-    out->u0 = t119;
-    out->unn = t213;
+    out->pitch_cmd = t282;
+    out->u = t223;
+    out->u0 = t123;
+    out->unn = t222;
     out->e = t58;
-    out->sigma1 = t101;
-    out->sigma2 = t103;
-    out->sigma3 = t105;
-    out->psi_r = t226;
-    out->beta_ref = t260;
+    out->sigma1 = t105;
+    out->sigma2 = t107;
+    out->sigma3 = t109;
+    out->psi_r = t237;
+    out->beta_ref = t257;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
     s->blade_pitch_last = t41;
     s->bad_count = t50;
     s->started = 1073741824;
-    s->z0 = t87;
-    s->z1 = t93;
-    s->z2 = t99;
-    s->rho = t268;
-    s->beta_ref = t260;
-    s->w1 = t285;
-    s->w2 = t286;
-    s->w3 = t287;
-    s->w4 = t288;
-    s->w5 = t289;
+    s->z0 = t91;
+    s->z1 = t97;
+    s->z2 = t103;
+    s->rho = t267;
+    s->beta_ref = t257;
+    s->w1 = t284;
+    s->w2 = t285;
+    s->w3 = t286;
+    s->w4 = t287;
+    s->w5 = t288;
     out->flags = flags;
     (void)p;
     (void)s;
