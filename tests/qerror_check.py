@@ -143,6 +143,8 @@ def main(argv: list[str]) -> int:
     ctrl = shipped(spec)
     rows = measure(ctrl, *random_points(ctrl, n, 1))
     print(f"## {spec}: {n} random points\n\n" + table(rows))
+    if ctrl.spec.kind not in ("chain", "fowt"):
+        return 0  # no near-manifold points defined for this kind (yet)
     near = near_manifold_points if ctrl.spec.kind == "chain" else differentiator_manifold_points
     rows = measure(ctrl, *near(ctrl, n // 10 or 1, 2))
     print(f"\n## {spec}: {n // 10} near-manifold points ({near.__name__})\n\n" + table(rows))
