@@ -12,7 +12,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-bounds-full test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -55,7 +55,11 @@ openfast-check: discon openfast
 test: check-gen test-host test-vcan test-fuzz
 
 test-host: setup
-	$(PY) -m pytest -q -m "not vcan"
+	$(PY) -m pytest -q -m "not vcan and not full"
+
+# Every output within its stated error bound on 10^5 random and 10^4 near-manifold points (~7 min).
+test-bounds-full: setup
+	nice -n 10 $(PY) -m pytest -q -m full tests/test_qerror.py
 
 test-vcan: setup
 	@bash .ci/vcan-tests

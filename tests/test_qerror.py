@@ -4,7 +4,7 @@ f32 against f64, same inputs); no numeric or fault flag in normal operation; out
 saturate; the bounds are in the header and in `--describe`.
 
 Quick versions run in `make test` (3000 random and 1000 near-manifold points per spec); the
-`slow` ones use 10^5 and 10^4 (`pytest -m slow tests/test_qerror.py`)."""
+`full` ones use 10^5 and 10^4 (`make test-bounds-full`, about 7 minutes)."""
 
 from __future__ import annotations
 
@@ -60,7 +60,7 @@ def test_outputs_within_their_bounds_near_manifold(spec):
     _check(spec, 1_000, 2, near=True)
 
 
-@pytest.mark.slow
+@pytest.mark.full
 @pytest.mark.parametrize("spec", CHAIN + FOWT)
 def test_outputs_within_their_bounds_1e5(spec):
     _check(spec, 100_000, 3, near=False)
@@ -123,7 +123,7 @@ def test_bounds_in_the_header_and_describe(fmt):
     ep = error_plan(p, ctrl.q, fmt)
     members = {m.name: m.doc for m in ctrl.emitter(fmt).output_members()}
     header = ctrl.texts[f"{ctrl.name}.h"]
-    for v, i in p.outputs:
+    for v, _ in p.outputs:
         line = error_line(p, ep, v.name)
         assert line in members[v.name] and line in header
     res = subprocess.run([sys.executable, "-m", "hosmc.cli", "replay", "--spec", "codegen/specs/fowt_r3.toml",
@@ -157,3 +157,28 @@ def test_paper_scenario_open_loop_q_within_0p01_deg():
     ol = open_loop("fowt_r3.toml")
     ref = ol.outputs["f64"]["pitch_cmd"]
     assert np.max(np.abs(ol.outputs["q"]["pitch_cmd"] - ref)) <= 0.01
+
+
+@pytest.mark.slow
+def test_paper_scenario_region3_no_flag_at_all():
+    """The region-3 law (fowt_r2_implicit.toml): not one flag in 600 s, in any format."""
+    from paper_open_loop import flag_counts, open_loop
+
+    ol = open_loop("fowt_r2_implicit.toml")
+    ctrl = shipped("fowt_r2_implicit.toml")
+    for fmt in ("f64", "f32", "q"):
+        assert flag_counts(ctrl, ol.outputs[fmt]["flags"]) == {}, fmt
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="region 3: q 0.022 deg, f32 0.31 deg: the speed low-pass's rounded "
+                   "coefficients move its DC gain (q: 8.3e-7 relative, 1e-5 rpm at rated speed) and its "
+                   "states carry the rounding noise of poles near 1 (e differs by 6.6e-5 rpm), which the "
+                   "open-loop pitch reference integrates")
+def test_paper_scenario_region3_within_0p01_deg():
+    from paper_open_loop import open_loop
+
+    ol = open_loop("fowt_r2_implicit.toml")
+    ref = ol.outputs["f64"]["pitch_cmd"]
+    for fmt in ("q", "f32"):
+        assert np.max(np.abs(ol.outputs[fmt]["pitch_cmd"] - ref)) <= 0.01, fmt
