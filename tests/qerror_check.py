@@ -89,6 +89,40 @@ def differentiator_manifold_points(ctrl: Controller, n: int, seed: int
     return ins, st
 
 
+def fowt_law_manifold_points(ctrl: Controller, n: int, seed: int
+                             ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """FOWT: states whose sigma (after the differentiator step) lies near the law's inner
+    manifold l1^(3/2) sigma1 + [sigma2]^(3/2) = 0 and near sw = 0: target sigma chosen as for the
+    chain, the states z found by iterating z <- z + (target - sigma(z)) / (c T^i) on the f64
+    reference."""
+    rng = np.random.default_rng(seed)
+    ins, st = random_points(ctrl, n, seed + 1)
+    fw = ctrl.spec.fowt
+    assert fw is not None
+    l1, l2 = ctrl.spec.controller.gains[:2]
+    s2 = rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-5, 0.5, n)
+    s1 = -(np.sign(s2) * np.abs(s2) ** 1.5) / l1**1.5 * (1 + rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-9, -2, n))
+    psi2 = np.sign(s2) * np.abs(s2) ** 1.5 + l1**1.5 * s1
+    s3 = -l2 * np.cbrt(psi2) + rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-7, -1, n)
+    target = [s1, s2, s3]
+    gain = [fw.sigma_gain * fw.time_scale**i for i in range(3)]
+    st["started"] = np.ones(n)
+    for i in range(3):
+        st[f"z{i}"] = target[i] / gain[i]
+    ref = ctrl.reference("f64")
+    f = ctrl.q.plan.var_frac
+    for _ in range(12):
+        fst = ref.init_state(n)
+        fst.update({k: np.asarray(v, dtype=np.float64) for k, v in st.items()})
+        out, _ = ref.step(ref.default_params(), fst, {k: np.asarray(v) for k, v in ins.items()})
+        for i in range(3):
+            z = st[f"z{i}"] + (target[i] - out[f"sigma{i + 1}"]) / gain[i]
+            st[f"z{i}"] = np.clip(z, -fw.estimate_max[i], fw.estimate_max[i])
+    for i in range(3):
+        st[f"z{i}"] = exact_value(st[f"z{i}"], f[f"z{i}"])
+    return ins, st
+
+
 def _to_format(x: np.ndarray, fmt: str, frac: int, wide: bool = False) -> np.ndarray:
     if fmt == "q":
         return np.round(x * 2.0**frac).astype(np.int64)
@@ -145,9 +179,11 @@ def main(argv: list[str]) -> int:
     print(f"## {spec}: {n} random points\n\n" + table(rows))
     if ctrl.spec.kind not in ("chain", "fowt"):
         return 0  # no near-manifold points defined for this kind (yet)
-    near = near_manifold_points if ctrl.spec.kind == "chain" else differentiator_manifold_points
-    rows = measure(ctrl, *near(ctrl, n // 10 or 1, 2))
-    print(f"\n## {spec}: {n // 10} near-manifold points ({near.__name__})\n\n" + table(rows))
+    sets = [near_manifold_points] if ctrl.spec.kind == "chain" else [differentiator_manifold_points,
+                                                                       fowt_law_manifold_points]
+    for near in sets:
+        rows = measure(ctrl, *near(ctrl, n // 10 or 1, 2))
+        print(f"\n## {spec}: {n // 10} near-manifold points ({near.__name__})\n\n" + table(rows))
     return 0
 
 

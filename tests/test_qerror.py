@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from typing import Any
 
 import mpmath
 import numpy as np
@@ -22,7 +23,8 @@ from codegen.derive import SignedPow, derive
 from codegen.qbounds import saturation_sites
 from codegen.qerror import error_line, error_plan
 from exact_law import evaluate
-from qerror_check import differentiator_manifold_points, measure, near_manifold_points, random_points, table
+from qerror_check import (differentiator_manifold_points, fowt_law_manifold_points, measure, near_manifold_points,
+                          random_points, table)
 
 CHAIN = ("chain_r3_stable.toml", "chain_r3_paper.toml")
 FOWT = ("fowt_r3.toml",)
@@ -31,11 +33,16 @@ NUMERIC_FLAGS = ("Q_SAT", "IN_BAD", "IN_CLAMP", "IN_FAULT", "EST_SAT", "PSI_SAT"
 
 def _check(spec: str, n: int, seed: int, near: bool) -> None:
     ctrl = shipped(spec)
-    if near:
-        pts = near_manifold_points(ctrl, n, seed) if ctrl.spec.kind == "chain" else \
-            differentiator_manifold_points(ctrl, n, seed)
-    else:
-        pts = random_points(ctrl, n, seed)
+    if not near:
+        _check_points(ctrl, spec, random_points(ctrl, n, seed), near)
+    elif ctrl.spec.kind == "chain":
+        _check_points(ctrl, spec, near_manifold_points(ctrl, n, seed), near)
+    else:  # the FOWT: next to the differentiator's manifold, and to the law's
+        _check_points(ctrl, spec, differentiator_manifold_points(ctrl, n // 2, seed), near)
+        _check_points(ctrl, spec, fowt_law_manifold_points(ctrl, n // 2, seed + 1), near)
+
+
+def _check_points(ctrl: Any, spec: str, pts: Any, near: bool) -> None:
     rows = measure(ctrl, *pts)
     bad = [r for r in rows if r.measured > r.stated]
     assert not bad, f"{spec}: outputs beyond their stated bound\n" + table(bad)
