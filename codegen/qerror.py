@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from decimal import ROUND_CEILING, Decimal
 from typing import Any
 
 import mpmath
@@ -351,13 +352,23 @@ def _power_err(p: Program, args: tuple[int, ...], err: list[float], kern: dict[i
     return 4.0 / 3.0 * m ** (1.0 / 3.0) * ex + m * (kern[v.id] + (2.0 ** (2.0 / 3.0) * rho ** (1.0 / 3.0) if rho > 0 else 0.0))
 
 
+def stated(e: float) -> float:
+    """A bound as the header and `--describe` state it: rounded up to 3 significant digits (so
+    the text does not depend on the last bits of a platform's libm)."""
+    if e == 0 or not math.isfinite(e):
+        return e
+    d = Decimal(e)
+    step = Decimal(10) ** (d.adjusted() - 2)
+    return float((d / step).to_integral_value(rounding=ROUND_CEILING) * step)
+
+
 def error_line(p: Program, ep: ErrorPlan, name: str) -> str:
     """The bound of an output as one line (the header and `--describe` print it)."""
     e, dep = ep.output(p, name)
-    line = f"|error| vs the exact law <= {e:.3g} at the default parameters"
+    line = f"|error| vs the exact law <= {stated(e):.3g} at the default parameters"
     if dep:
         sw = [ep.margin[i] for i in dep if p.ops[i].kind == "sgn"]
         line += (f", where its {len(dep)} decisions go as in the law (each where its argument is farther "
-                 f"from the threshold than its own bound{f'; sgn: |argument| > {max(sw):.3g}' if sw else ''})")
+                 f"from the threshold than its own bound{f'; sgn: |argument| > {stated(max(sw)):.3g}' if sw else ''})")
     return line
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from .formats import QLayout
 from .ir import Program, Var
-from .qerror import error_line, error_plan
+from .qerror import error_line, error_plan, stated
 
 FORMATS = ("f64", "f32", "q")
 C_TYPE = {"f64": "double", "f32": "float", "q": "int32_t"}
@@ -69,7 +69,7 @@ def fields(prog: Program, fmt: str, q: QLayout) -> list[dict[str, Any]]:
         iv = pl.intervals[i]
         out.append({"name": v.name, "role": "output", "ctype": T, "unit": v.unit,
                     "range": [iv.lo, iv.hi] if fmt == "q" else None, **kind(T, pl.op_frac[i]),
-                    "error_bound": ep.err[i], "error": error_line(prog, ep, v.name)})
+                    "error_bound": stated(ep.err[i]), "error": error_line(prog, ep, v.name)})
     out.append({"name": "flags", "role": "output", "ctype": "uint32_t", "unit": "-", "range": None})
     for m in state_members(prog, fmt):
         out.append({"name": m.name, "role": "state", "ctype": m.ctype, "unit": m.var.unit,

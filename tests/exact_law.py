@@ -68,8 +68,7 @@ def evaluate(p: Program, inputs: dict[str, np.ndarray], states: dict[str, np.nda
             elif k == "cbrt":
                 r = _cbrt(a[0])
             elif k == "root":
-                nn = o.attr[0]
-                r = np.frompyfunc(lambda x: mpmath.root(x, nn) if x > 0 else mpmath.mpf(0), 1, 1)(a[0])
+                r = np.frompyfunc(lambda x, nn=o.attr[0]: mpmath.root(x, nn) if x > 0 else mpmath.mpf(0), 1, 1)(a[0])
             elif k == "exp":
                 r = _exp(a[0])
             elif k == "clamp":

@@ -137,7 +137,7 @@ def test_bounds_in_the_header_and_describe(fmt):
                           "--format", fmt, "--describe"], capture_output=True, text=True, check=True)
     fields = {f["name"]: f for f in json.loads(res.stdout)["fields"] if f["role"] == "output" and f["name"] != "flags"}
     for v, i in p.outputs:
-        assert fields[v.name]["error_bound"] == ep.err[i]
+        assert ep.err[i] <= fields[v.name]["error_bound"] <= ep.err[i] * 1.01 + 1e-300
 
 
 @pytest.mark.slow
