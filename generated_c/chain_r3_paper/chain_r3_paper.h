@@ -99,11 +99,11 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42]; |error| vs the exact law <= 9.56e-11 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.32e-05) */
-    double u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1]; |error| vs the exact law <= 5.55e-17 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.32e-05) */
+    double u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42]; |error| vs the exact law <= 9.56e-11 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.33e-05) */
+    double u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1]; |error| vs the exact law <= 5.56e-17 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.33e-05) */
     double unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42]; |error| vs the exact law <= 9.54e-11 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 0.0427 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    double sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668]; |error| vs the exact law <= 6.32e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668]; |error| vs the exact law <= 6.33e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_PAPER_FLAG_* */
 } chain_r3_paper_output_f64_t;
 
@@ -187,10 +187,10 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42]; |error| vs the exact law <= 0.0513 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
-    float u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1]; |error| vs the exact law <= 2.98e-08 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
+    float u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42]; |error| vs the exact law <= 0.0514 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
+    float u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1]; |error| vs the exact law <= 2.99e-08 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
     float unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42]; |error| vs the exact law <= 0.0512 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    float psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 32.4 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 32.5 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668]; |error| vs the exact law <= 0.0475 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_PAPER_FLAG_* */
 } chain_r3_paper_output_f32_t;
@@ -270,11 +270,11 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 0.000493 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0095) */
-    int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1], Q1.30 (raw = value * 2^30); |error| vs the exact law <= 4.66e-10 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0095) */
+    int32_t u; /**< u = u0 - uNN, the chain input [control units], range [-3990.42, 3990.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 0.000494 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00951) */
+    int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-1, 1], Q1.30 (raw = value * 2^30); |error| vs the exact law <= 4.66e-10 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00951) */
     int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 0.000493 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192], Q14.17 (raw = value * 2^17); |error| vs the exact law <= 6.43 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.0095 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.00951 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_PAPER_FLAG_* */
 } chain_r3_paper_output_q_t;
 
