@@ -33,7 +33,8 @@ def chain_program(spec: Spec) -> Program:
     b.output("u0", r["u0"], "control units", "u0 = -l_r sgn(psi_r), Hong's HOSMC" if c.scheme == "explicit"
              else "u0: Hong's HOSMC, the implicit (backward-Euler) inclusion solved")
     b.output("unn", r["unn"], "control units", "uNN = w^T h(sigma), the RBFNN term")
-    b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r (before the adaptation clamp)")
+    b.output("psi_r", r["psi"], "psi units", "dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) "
+             "clipped to +-sigma_clip, then +-psi_limit)")
     b.output("sw", r["sw"], "sigma units", "degree-1 switching argument sigma_r - v_(r-1), sign of psi_r")
     for j in range(1, spec.m + 1):
         b.update(f"w{j}", r[f"upd_w{j}"])

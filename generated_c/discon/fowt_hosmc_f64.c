@@ -291,7 +291,7 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (143) */
+    /* Intermediate terms (146) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
     const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
@@ -349,132 +349,135 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t94 = t93 - t84;
     const double t97 = (t94 < 0x0p+0) ? -t94 : t94;
     const bool t98 = t97 > p->diff_dead;
-    const double t99 = (double)((t94 > 0x0p+0) - (t94 < 0x0p+0));
-    const double t100 = -p->diff_dead;
-    const double t101 = (t94 < t100) ? t100 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
-    const double t102 = t101 * p->diff_inv_dead;
-    const double t103 = t98 ? t99 : t102;
-    const double t104 = t97 - p->diff_dead;
-    const double t105 = t98 ? t104 : 0x0p+0;
-    const double t109 = 0x1.0000000000000p+1 * t105;
-    const double t111 = 0x1.0000000000000p+2 * t105;
-    const double t112 = p->diff_q0_2 + t111;
-    const double t113 = hosmc_rt_sqrt_f64(t112);
-    const double t114 = p->diff_q0 + t113;
-    const double t115 = t109 / t114;
-    const double t116 = p->diff_hk1 * t103;
-    const double t117 = s->z1 - t116;
-    const double t118 = p->diff_h_pow1 * t117;
-    const double t119 = s->z0 + t118;
-    const double t120 = t103 * t115;
-    const double t121 = p->diff_hk0 * t120;
-    const double t122 = t119 - t121;
-    const double t123 = -p->z0_max;
-    double t124;
-    if (t122 < t123) { t124 = t123; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t122 > p->z0_max) { t124 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t124 = t122; }
-    const double t125 = -p->z1_max;
-    double t126;
-    if (t117 < t125) { t126 = t125; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t117 > p->z1_max) { t126 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t126 = t117; }
-    const double t127 = t56 ? t124 : t84;
-    const double t128 = t56 ? t126 : 0x0p+0;
-    const double t130 = p->sigma_gain1 * t127;
-    const double t132 = p->sigma_gain2 * t128;
-    double t136;
-    if (t41 < p->pitch_min) { t136 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t136 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t136 = t41; }
-    const double t137 = t56 ? s->beta_ref : t136;
-    double t164_f = (t137 - 0x0p+0) * 0x1.0000000000000p-1;
-    if (!(t164_f > 0x0p+0)) { t164_f = 0x0p+0; } else if (t164_f > 0x1.8000000000000p+3) { t164_f = 0x1.8000000000000p+3; }
-    int32_t t164_i = (int32_t)t164_f;
-    if (t164_i > 11) { t164_i = 11; }
-    const double t164_t = t164_f - (double)t164_i;
-    const double t164_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
-    const double t164 = t164_tab[t164_i] + t164_t * (t164_tab[t164_i + 1] - t164_tab[t164_i]);
-    double t165_f = (t137 - 0x0p+0) * 0x1.0000000000000p-1;
-    if (!(t165_f > 0x0p+0)) { t165_f = 0x0p+0; } else if (t165_f > 0x1.8000000000000p+3) { t165_f = 0x1.8000000000000p+3; }
-    int32_t t165_i = (int32_t)t165_f;
-    if (t165_i > 11) { t165_i = 11; }
-    const double t165_t = t165_f - (double)t165_i;
-    const double t165_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
-    const double t165 = t165_tab[t165_i] + t165_t * (t165_tab[t165_i + 1] - t165_tab[t165_i]);
-    const double t167 = -p->rate_max;
-    const double t168 = p->pitch_min - t137;
-    const double t169_p = t168 * p->inv_ts;
-    const double t169 = (t169_p < t167) ? t167 : ((t169_p > 0x0p+0) ? 0x0p+0 : t169_p);
-    const double t170 = p->pitch_max - t137;
-    const double t171_p = t170 * p->inv_ts;
-    const double t171 = (t171_p < 0x0p+0) ? 0x0p+0 : ((t171_p > p->rate_max) ? p->rate_max : t171_p);
-    const double t172 = (t171 < 0x0p+0) ? -t171 : t171;
-    const double t173 = (t169 < 0x0p+0) ? -t169 : t169;
-    const bool t174 = t172 > t173;
-    const double t175 = t174 ? t169 : t171;
-    const bool t176 = t169 > t171;
-    const double t177 = t176 ? t175 : t169;
-    const double t178 = t176 ? t175 : t171;
-    const double t179 = (t178 < 0x0p+0) ? -t178 : t178;
-    const double t180 = (t177 < 0x0p+0) ? -t177 : t177;
-    const bool t181 = t179 > t180;
-    const double t182 = t181 ? t177 : t178;
-    const bool t183 = t177 > t178;
-    const double t184 = t183 ? t182 : t177;
-    const double t185 = t183 ? t182 : t178;
-    const double t186 = t164 * t185;
-    const double t187 = t164 * t184;
-    const double t190 = -p->l2;
-    const bool t191 = t190 > t186;
-    const double t192 = t191 ? t190 : t186;
-    const bool t193 = t187 > p->l2;
-    const double t194 = t193 ? p->l2 : t187;
-    const double t196 = p->law_t12 * t132;
-    const double t197 = t130 + t196;
-    const double t200 = (t197 < 0x0p+0) ? -t197 : t197;
-    const double t201 = 0x1.0000000000000p+1 * t200;
-    const double t202 = 0x1.0000000000000p+2 * t200;
-    const double t203 = p->law_h2_l1_2 + t202;
-    const double t204 = hosmc_rt_sqrt_f64(t203);
-    const double t205 = p->law_h_l1 + t204;
-    const double t206 = t201 / t205;
-    const double t207 = t206 * t206;
-    const bool t208 = 0x0p+0 > t197;
-    const double t209 = -t207;
-    const double t210 = t208 ? t209 : t207;
-    const double t211 = t210 - t197;
-    const double t212 = t211 * p->law_inv_h;
-    const double t213 = t212 - t132;
-    const double t214_p = t213 * p->law_inv_h;
-    const double t214 = (t214_p < t192) ? t192 : ((t214_p > t194) ? t194 : t214_p);
-    const bool t215 = t192 > t194;
-    const bool t216 = t190 > t187;
-    const double t217 = t216 ? t187 : t186;
-    const double t218 = t215 ? t217 : t214;
-    const double t219_p = t218 * t165;
-    const double t219 = (t219_p < t177) ? t177 : ((t219_p > t178) ? t178 : t219_p);
-    const double t220 = p->ts * t219;
-    const double t221 = t137 + t220;
-    const double t222 = (t221 < p->pitch_min) ? p->pitch_min : ((t221 > p->pitch_max) ? p->pitch_max : t221);
-    const double t223 = (double)((t130 > 0x0p+0) - (t130 < 0x0p+0));
-    const double t224 = (t130 < 0x0p+0) ? -t130 : t130;
-    const double t225 = hosmc_rt_sqrt_f64(t224);
-    const double t226 = t223 * t225;
-    const double t228 = t226 * p->l1;
-    const double t229 = t132 + t228;
+    const bool t99 = t93 > t84;
+    const bool t100 = t84 > t93;
+    const double t102 = t100 ? -0x1.0000000000000p+0 : 0x0p+0;
+    const double t103 = t99 ? 0x1.0000000000000p+0 : t102;
+    const double t104 = -p->diff_dead;
+    const double t105 = (t94 < t104) ? t104 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
+    const double t106 = t105 * p->diff_inv_dead;
+    const double t107 = t98 ? t103 : t106;
+    const double t108 = t97 - p->diff_dead;
+    const double t109 = t98 ? t108 : 0x0p+0;
+    const double t113 = 0x1.0000000000000p+1 * t109;
+    const double t115 = 0x1.0000000000000p+2 * t109;
+    const double t116 = p->diff_q0_2 + t115;
+    const double t117 = hosmc_rt_sqrt_f64(t116);
+    const double t118 = p->diff_q0 + t117;
+    const double t119 = t113 / t118;
+    const double t120 = p->diff_hk1 * t107;
+    const double t121 = s->z1 - t120;
+    const double t122 = p->diff_h_pow1 * t121;
+    const double t123 = s->z0 + t122;
+    const double t124 = t107 * t119;
+    const double t125 = p->diff_hk0 * t124;
+    const double t126 = t123 - t125;
+    const double t127 = -p->z0_max;
+    double t128;
+    if (t126 < t127) { t128 = t127; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t126 > p->z0_max) { t128 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t128 = t126; }
+    const double t129 = -p->z1_max;
+    double t130;
+    if (t121 < t129) { t130 = t129; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t121 > p->z1_max) { t130 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t130 = t121; }
+    const double t131 = t56 ? t128 : t84;
+    const double t132 = t56 ? t130 : 0x0p+0;
+    const double t134 = p->sigma_gain1 * t131;
+    const double t136 = p->sigma_gain2 * t132;
+    double t140;
+    if (t41 < p->pitch_min) { t140 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t41 > p->pitch_max) { t140 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t140 = t41; }
+    const double t141 = t56 ? s->beta_ref : t140;
+    double t168_f = (t141 - 0x0p+0) * 0x1.0000000000000p-1;
+    if (!(t168_f > 0x0p+0)) { t168_f = 0x0p+0; } else if (t168_f > 0x1.8000000000000p+3) { t168_f = 0x1.8000000000000p+3; }
+    int32_t t168_i = (int32_t)t168_f;
+    if (t168_i > 11) { t168_i = 11; }
+    const double t168_t = t168_f - (double)t168_i;
+    const double t168_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
+    const double t168 = t168_tab[t168_i] + t168_t * (t168_tab[t168_i + 1] - t168_tab[t168_i]);
+    double t169_f = (t141 - 0x0p+0) * 0x1.0000000000000p-1;
+    if (!(t169_f > 0x0p+0)) { t169_f = 0x0p+0; } else if (t169_f > 0x1.8000000000000p+3) { t169_f = 0x1.8000000000000p+3; }
+    int32_t t169_i = (int32_t)t169_f;
+    if (t169_i > 11) { t169_i = 11; }
+    const double t169_t = t169_f - (double)t169_i;
+    const double t169_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
+    const double t169 = t169_tab[t169_i] + t169_t * (t169_tab[t169_i + 1] - t169_tab[t169_i]);
+    const double t171 = -p->rate_max;
+    const double t172 = p->pitch_min - t141;
+    const double t173_p = t172 * p->inv_ts;
+    const double t173 = (t173_p < t171) ? t171 : ((t173_p > 0x0p+0) ? 0x0p+0 : t173_p);
+    const double t174 = p->pitch_max - t141;
+    const double t175_p = t174 * p->inv_ts;
+    const double t175 = (t175_p < 0x0p+0) ? 0x0p+0 : ((t175_p > p->rate_max) ? p->rate_max : t175_p);
+    const double t176 = (t175 < 0x0p+0) ? -t175 : t175;
+    const double t177 = (t173 < 0x0p+0) ? -t173 : t173;
+    const bool t178 = t176 > t177;
+    const double t179 = t178 ? t173 : t175;
+    const bool t180 = t173 > t175;
+    const double t181 = t180 ? t179 : t173;
+    const double t182 = t180 ? t179 : t175;
+    const double t183 = (t182 < 0x0p+0) ? -t182 : t182;
+    const double t184 = (t181 < 0x0p+0) ? -t181 : t181;
+    const bool t185 = t183 > t184;
+    const double t186 = t185 ? t181 : t182;
+    const bool t187 = t181 > t182;
+    const double t188 = t187 ? t186 : t181;
+    const double t189 = t187 ? t186 : t182;
+    const double t190 = t168 * t189;
+    const double t191 = t168 * t188;
+    const double t194 = -p->l2;
+    const bool t195 = t194 > t190;
+    const double t196 = t195 ? t194 : t190;
+    const bool t197 = t191 > p->l2;
+    const double t198 = t197 ? p->l2 : t191;
+    const double t200 = p->law_t12 * t136;
+    const double t201 = t134 + t200;
+    const double t204 = (t201 < 0x0p+0) ? -t201 : t201;
+    const double t205 = 0x1.0000000000000p+1 * t204;
+    const double t206 = 0x1.0000000000000p+2 * t204;
+    const double t207 = p->law_h2_l1_2 + t206;
+    const double t208 = hosmc_rt_sqrt_f64(t207);
+    const double t209 = p->law_h_l1 + t208;
+    const double t210 = t205 / t209;
+    const double t211 = t210 * t210;
+    const bool t212 = 0x0p+0 > t201;
+    const double t213 = -t211;
+    const double t214 = t212 ? t213 : t211;
+    const double t215 = t214 - t201;
+    const double t216 = t215 * p->law_inv_h;
+    const double t217 = t216 - t136;
+    const double t218_p = t217 * p->law_inv_h;
+    const double t218 = (t218_p < t196) ? t196 : ((t218_p > t198) ? t198 : t218_p);
+    const bool t219 = t196 > t198;
+    const bool t220 = t194 > t191;
+    const double t221 = t220 ? t191 : t190;
+    const double t222 = t219 ? t221 : t218;
+    const double t223_p = t222 * t169;
+    const double t223 = (t223_p < t181) ? t181 : ((t223_p > t182) ? t182 : t223_p);
+    const double t224 = p->ts * t223;
+    const double t225 = t141 + t224;
+    const double t226 = (t225 < p->pitch_min) ? p->pitch_min : ((t225 > p->pitch_max) ? p->pitch_max : t225);
+    const double t227 = (double)((t134 > 0x0p+0) - (t134 < 0x0p+0));
+    const double t228 = (t134 < 0x0p+0) ? -t134 : t134;
+    const double t229 = hosmc_rt_sqrt_f64(t228);
+    const double t230 = t227 * t229;
+    const double t232 = t230 * p->l1;
+    const double t233 = t136 + t232;
     /* Outputs */
-    out->pitch_cmd = t222;
-    out->u = t218;
-    out->u0 = t218;
+    out->pitch_cmd = t226;
+    out->u = t222;
+    out->u0 = t222;
     out->unn = 0x0p+0;
     out->e = t84;
-    out->sigma1 = t130;
-    out->sigma2 = t132;
-    out->sw = t229;
-    out->ku = t164;
-    out->beta_ref = t222;
-    out->rho = t219;
+    out->sigma1 = t134;
+    out->sigma2 = t136;
+    out->sw = t233;
+    out->ku = t168;
+    out->beta_ref = t226;
+    out->rho = t223;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
@@ -485,10 +488,10 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     s->lpf_u1 = t12;
     s->lpf_y2 = t82;
     s->lpf_y1 = t80;
-    s->z0 = t127;
-    s->z1 = t128;
-    s->rho = t219;
-    s->beta_ref = t222;
+    s->z0 = t131;
+    s->z1 = t132;
+    s->rho = t223;
+    s->beta_ref = t226;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -28,7 +28,7 @@ extern "C" {
 #define FOWT_HOSMC_FLAG_FILT_SAT (1u << 3) /**< a speed-filter output left the speed input's range (widened by a quarter of its span) */
 #define FOWT_HOSMC_FLAG_EST_SAT (1u << 4) /**< a differentiator state hit +-estimate_max */
 #define FOWT_HOSMC_FLAG_PITCH_SAT (1u << 5) /**< the measured pitch at the first sample lay outside the position limits */
-#define FOWT_HOSMC_FLAG_Q_SAT (1u << 31) /**< fixed point only: an input outside its declared range was clamped, or a narrowing saturated */
+#define FOWT_HOSMC_FLAG_Q_SAT (1u << 31) /**< fixed point only: an internal narrowing saturated (an output cannot: codegen.qbounds proves each output fits its format, and the output limits have their own flags) */
 
 /* init() return codes */
 #define FOWT_HOSMC_OK 0 /**< parameters valid, state reset */
@@ -124,17 +124,17 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
-    double u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16] */
-    double u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16] */
-    double unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0] */
-    double e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5] */
-    double sigma1; /**< sigma_1 [chain units], range [-100, 100] */
-    double sigma2; /**< sigma_2 [chain units], range [-100, 100] */
-    double sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120] */
-    double ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0] */
-    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
-    double rho; /**< pitch-reference rate [deg/s], range [-8, 8] */
+    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 1.8 at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= 7.19 at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= 7.19 at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0]; |error| vs the exact law <= 0 at the default parameters */
+    double e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5]; |error| vs the exact law <= 3.61e-14 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sigma1; /**< sigma_1 [chain units], range [-100, 100]; |error| vs the exact law <= 0.00249 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sigma2; /**< sigma_2 [chain units], range [-100, 100]; |error| vs the exact law <= 5.03e-12 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120]; |error| vs the exact law <= 0.0499 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00249) */
+    double ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0]; |error| vs the exact law <= 2.83e-16 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 1.8 at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= 180 at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f64_t;
 
@@ -148,7 +148,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (143 operations); reports
+/** One controller step: never fails; bounded time (146 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s,
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out);
@@ -242,17 +242,17 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90] */
-    float u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16] */
-    float u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16] */
-    float unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0] */
-    float e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5] */
-    float sigma1; /**< sigma_1 [chain units], range [-100, 100] */
-    float sigma2; /**< sigma_2 [chain units], range [-100, 100] */
-    float sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120] */
-    float ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0] */
-    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90] */
-    float rho; /**< pitch-reference rate [deg/s], range [-8, 8] */
+    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0]; |error| vs the exact law <= 0 at the default parameters */
+    float e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5]; |error| vs the exact law <= 1.9e-05 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sigma1; /**< sigma_1 [chain units], range [-100, 100]; |error| vs the exact law <= 104 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sigma2; /**< sigma_2 [chain units], range [-100, 100]; |error| vs the exact law <= 0.00266 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120]; |error| vs the exact law <= 10.2 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 104) */
+    float ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0]; |error| vs the exact law <= 1.66e-07 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f32_t;
 
@@ -266,7 +266,7 @@ int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (143 operations); reports
+/** One controller step: never fails; bounded time (146 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s,
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out);
@@ -360,17 +360,17 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q7.24 (raw = value * 2^24) */
-    int32_t u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16], Q5.26 (raw = value * 2^26) */
-    int32_t u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16], Q5.26 (raw = value * 2^26) */
-    int32_t unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0], Q-15.46 (raw = value * 2^46) */
-    int32_t e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5], Q6.25 (raw = value * 2^25) */
-    int32_t sigma1; /**< sigma_1 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24) */
-    int32_t sigma2; /**< sigma_2 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24) */
-    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120], Q7.24 (raw = value * 2^24) */
-    int32_t ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0], Q0.31 (raw = value * 2^31) */
-    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24) */
-    int32_t rho; /**< pitch-reference rate [deg/s], range [-8, 8], Q4.27 (raw = value * 2^27) */
+    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0], Q-15.46 (raw = value * 2^46); |error| vs the exact law <= 0 at the default parameters */
+    int32_t e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 2.58e-07 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sigma1; /**< sigma_1 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 5.98 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sigma2; /**< sigma_2 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 3.03e-05 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 2.45 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 5.98) */
+    int32_t ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0], Q0.31 (raw = value * 2^31); |error| vs the exact law <= 4.4e-10 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t rho; /**< pitch-reference rate [deg/s], range [-8, 8], Q4.27 (raw = value * 2^27); |error| vs the exact law <= inf at the default parameters, where its 15 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_q_t;
 
@@ -384,7 +384,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 
-/** One controller step: never fails; bounded time (143 operations); reports
+/** One controller step: never fails; bounded time (146 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out);

@@ -291,7 +291,7 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (143) */
+    /* Intermediate terms (146) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1f) && (in->rotor_speed <= 0x1.0800000000000p+5f);
     const float t7 = (in->rotor_speed < 0x0p+0f) ? 0x0p+0f : ((in->rotor_speed > 0x1.e000000000000p+4f) ? 0x1.e000000000000p+4f : in->rotor_speed);
     const bool t8 = (in->rotor_speed >= 0x0p+0f) && (in->rotor_speed <= 0x1.e000000000000p+4f);
@@ -349,132 +349,135 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
     const float t94 = t93 - t84;
     const float t97 = (t94 < 0x0p+0f) ? -t94 : t94;
     const bool t98 = t97 > p->diff_dead;
-    const float t99 = (float)((t94 > 0x0p+0f) - (t94 < 0x0p+0f));
-    const float t100 = -p->diff_dead;
-    const float t101 = (t94 < t100) ? t100 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
-    const float t102 = t101 * p->diff_inv_dead;
-    const float t103 = t98 ? t99 : t102;
-    const float t104 = t97 - p->diff_dead;
-    const float t105 = t98 ? t104 : 0x0p+0f;
-    const float t109 = 0x1.0000000000000p+1f * t105;
-    const float t111 = 0x1.0000000000000p+2f * t105;
-    const float t112 = p->diff_q0_2 + t111;
-    const float t113 = hosmc_rt_sqrt_f32(t112);
-    const float t114 = p->diff_q0 + t113;
-    const float t115 = t109 / t114;
-    const float t116 = p->diff_hk1 * t103;
-    const float t117 = s->z1 - t116;
-    const float t118 = p->diff_h_pow1 * t117;
-    const float t119 = s->z0 + t118;
-    const float t120 = t103 * t115;
-    const float t121 = p->diff_hk0 * t120;
-    const float t122 = t119 - t121;
-    const float t123 = -p->z0_max;
-    float t124;
-    if (t122 < t123) { t124 = t123; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t122 > p->z0_max) { t124 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t124 = t122; }
-    const float t125 = -p->z1_max;
-    float t126;
-    if (t117 < t125) { t126 = t125; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t117 > p->z1_max) { t126 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t126 = t117; }
-    const float t127 = t56 ? t124 : t84;
-    const float t128 = t56 ? t126 : 0x0p+0f;
-    const float t130 = p->sigma_gain1 * t127;
-    const float t132 = p->sigma_gain2 * t128;
-    float t136;
-    if (t41 < p->pitch_min) { t136 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t136 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t136 = t41; }
-    const float t137 = t56 ? s->beta_ref : t136;
-    float t164_f = (t137 - 0x0p+0f) * 0x1.0000000000000p-1f;
-    if (!(t164_f > 0x0p+0f)) { t164_f = 0x0p+0f; } else if (t164_f > 0x1.8000000000000p+3f) { t164_f = 0x1.8000000000000p+3f; }
-    int32_t t164_i = (int32_t)t164_f;
-    if (t164_i > 11) { t164_i = 11; }
-    const float t164_t = t164_f - (float)t164_i;
-    const float t164_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
-    const float t164 = t164_tab[t164_i] + t164_t * (t164_tab[t164_i + 1] - t164_tab[t164_i]);
-    float t165_f = (t137 - 0x0p+0f) * 0x1.0000000000000p-1f;
-    if (!(t165_f > 0x0p+0f)) { t165_f = 0x0p+0f; } else if (t165_f > 0x1.8000000000000p+3f) { t165_f = 0x1.8000000000000p+3f; }
-    int32_t t165_i = (int32_t)t165_f;
-    if (t165_i > 11) { t165_i = 11; }
-    const float t165_t = t165_f - (float)t165_i;
-    const float t165_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
-    const float t165 = t165_tab[t165_i] + t165_t * (t165_tab[t165_i + 1] - t165_tab[t165_i]);
-    const float t167 = -p->rate_max;
-    const float t168 = p->pitch_min - t137;
-    const float t169_p = t168 * p->inv_ts;
-    const float t169 = (t169_p < t167) ? t167 : ((t169_p > 0x0p+0f) ? 0x0p+0f : t169_p);
-    const float t170 = p->pitch_max - t137;
-    const float t171_p = t170 * p->inv_ts;
-    const float t171 = (t171_p < 0x0p+0f) ? 0x0p+0f : ((t171_p > p->rate_max) ? p->rate_max : t171_p);
-    const float t172 = (t171 < 0x0p+0f) ? -t171 : t171;
-    const float t173 = (t169 < 0x0p+0f) ? -t169 : t169;
-    const bool t174 = t172 > t173;
-    const float t175 = t174 ? t169 : t171;
-    const bool t176 = t169 > t171;
-    const float t177 = t176 ? t175 : t169;
-    const float t178 = t176 ? t175 : t171;
-    const float t179 = (t178 < 0x0p+0f) ? -t178 : t178;
-    const float t180 = (t177 < 0x0p+0f) ? -t177 : t177;
-    const bool t181 = t179 > t180;
-    const float t182 = t181 ? t177 : t178;
-    const bool t183 = t177 > t178;
-    const float t184 = t183 ? t182 : t177;
-    const float t185 = t183 ? t182 : t178;
-    const float t186 = t164 * t185;
-    const float t187 = t164 * t184;
-    const float t190 = -p->l2;
-    const bool t191 = t190 > t186;
-    const float t192 = t191 ? t190 : t186;
-    const bool t193 = t187 > p->l2;
-    const float t194 = t193 ? p->l2 : t187;
-    const float t196 = p->law_t12 * t132;
-    const float t197 = t130 + t196;
-    const float t200 = (t197 < 0x0p+0f) ? -t197 : t197;
-    const float t201 = 0x1.0000000000000p+1f * t200;
-    const float t202 = 0x1.0000000000000p+2f * t200;
-    const float t203 = p->law_h2_l1_2 + t202;
-    const float t204 = hosmc_rt_sqrt_f32(t203);
-    const float t205 = p->law_h_l1 + t204;
-    const float t206 = t201 / t205;
-    const float t207 = t206 * t206;
-    const bool t208 = 0x0p+0f > t197;
-    const float t209 = -t207;
-    const float t210 = t208 ? t209 : t207;
-    const float t211 = t210 - t197;
-    const float t212 = t211 * p->law_inv_h;
-    const float t213 = t212 - t132;
-    const float t214_p = t213 * p->law_inv_h;
-    const float t214 = (t214_p < t192) ? t192 : ((t214_p > t194) ? t194 : t214_p);
-    const bool t215 = t192 > t194;
-    const bool t216 = t190 > t187;
-    const float t217 = t216 ? t187 : t186;
-    const float t218 = t215 ? t217 : t214;
-    const float t219_p = t218 * t165;
-    const float t219 = (t219_p < t177) ? t177 : ((t219_p > t178) ? t178 : t219_p);
-    const float t220 = p->ts * t219;
-    const float t221 = t137 + t220;
-    const float t222 = (t221 < p->pitch_min) ? p->pitch_min : ((t221 > p->pitch_max) ? p->pitch_max : t221);
-    const float t223 = (float)((t130 > 0x0p+0f) - (t130 < 0x0p+0f));
-    const float t224 = (t130 < 0x0p+0f) ? -t130 : t130;
-    const float t225 = hosmc_rt_sqrt_f32(t224);
-    const float t226 = t223 * t225;
-    const float t228 = t226 * p->l1;
-    const float t229 = t132 + t228;
+    const bool t99 = t93 > t84;
+    const bool t100 = t84 > t93;
+    const float t102 = t100 ? -0x1.0000000000000p+0f : 0x0p+0f;
+    const float t103 = t99 ? 0x1.0000000000000p+0f : t102;
+    const float t104 = -p->diff_dead;
+    const float t105 = (t94 < t104) ? t104 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
+    const float t106 = t105 * p->diff_inv_dead;
+    const float t107 = t98 ? t103 : t106;
+    const float t108 = t97 - p->diff_dead;
+    const float t109 = t98 ? t108 : 0x0p+0f;
+    const float t113 = 0x1.0000000000000p+1f * t109;
+    const float t115 = 0x1.0000000000000p+2f * t109;
+    const float t116 = p->diff_q0_2 + t115;
+    const float t117 = hosmc_rt_sqrt_f32(t116);
+    const float t118 = p->diff_q0 + t117;
+    const float t119 = t113 / t118;
+    const float t120 = p->diff_hk1 * t107;
+    const float t121 = s->z1 - t120;
+    const float t122 = p->diff_h_pow1 * t121;
+    const float t123 = s->z0 + t122;
+    const float t124 = t107 * t119;
+    const float t125 = p->diff_hk0 * t124;
+    const float t126 = t123 - t125;
+    const float t127 = -p->z0_max;
+    float t128;
+    if (t126 < t127) { t128 = t127; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t126 > p->z0_max) { t128 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t128 = t126; }
+    const float t129 = -p->z1_max;
+    float t130;
+    if (t121 < t129) { t130 = t129; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t121 > p->z1_max) { t130 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t130 = t121; }
+    const float t131 = t56 ? t128 : t84;
+    const float t132 = t56 ? t130 : 0x0p+0f;
+    const float t134 = p->sigma_gain1 * t131;
+    const float t136 = p->sigma_gain2 * t132;
+    float t140;
+    if (t41 < p->pitch_min) { t140 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t41 > p->pitch_max) { t140 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t140 = t41; }
+    const float t141 = t56 ? s->beta_ref : t140;
+    float t168_f = (t141 - 0x0p+0f) * 0x1.0000000000000p-1f;
+    if (!(t168_f > 0x0p+0f)) { t168_f = 0x0p+0f; } else if (t168_f > 0x1.8000000000000p+3f) { t168_f = 0x1.8000000000000p+3f; }
+    int32_t t168_i = (int32_t)t168_f;
+    if (t168_i > 11) { t168_i = 11; }
+    const float t168_t = t168_f - (float)t168_i;
+    const float t168_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
+    const float t168 = t168_tab[t168_i] + t168_t * (t168_tab[t168_i + 1] - t168_tab[t168_i]);
+    float t169_f = (t141 - 0x0p+0f) * 0x1.0000000000000p-1f;
+    if (!(t169_f > 0x0p+0f)) { t169_f = 0x0p+0f; } else if (t169_f > 0x1.8000000000000p+3f) { t169_f = 0x1.8000000000000p+3f; }
+    int32_t t169_i = (int32_t)t169_f;
+    if (t169_i > 11) { t169_i = 11; }
+    const float t169_t = t169_f - (float)t169_i;
+    const float t169_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
+    const float t169 = t169_tab[t169_i] + t169_t * (t169_tab[t169_i + 1] - t169_tab[t169_i]);
+    const float t171 = -p->rate_max;
+    const float t172 = p->pitch_min - t141;
+    const float t173_p = t172 * p->inv_ts;
+    const float t173 = (t173_p < t171) ? t171 : ((t173_p > 0x0p+0f) ? 0x0p+0f : t173_p);
+    const float t174 = p->pitch_max - t141;
+    const float t175_p = t174 * p->inv_ts;
+    const float t175 = (t175_p < 0x0p+0f) ? 0x0p+0f : ((t175_p > p->rate_max) ? p->rate_max : t175_p);
+    const float t176 = (t175 < 0x0p+0f) ? -t175 : t175;
+    const float t177 = (t173 < 0x0p+0f) ? -t173 : t173;
+    const bool t178 = t176 > t177;
+    const float t179 = t178 ? t173 : t175;
+    const bool t180 = t173 > t175;
+    const float t181 = t180 ? t179 : t173;
+    const float t182 = t180 ? t179 : t175;
+    const float t183 = (t182 < 0x0p+0f) ? -t182 : t182;
+    const float t184 = (t181 < 0x0p+0f) ? -t181 : t181;
+    const bool t185 = t183 > t184;
+    const float t186 = t185 ? t181 : t182;
+    const bool t187 = t181 > t182;
+    const float t188 = t187 ? t186 : t181;
+    const float t189 = t187 ? t186 : t182;
+    const float t190 = t168 * t189;
+    const float t191 = t168 * t188;
+    const float t194 = -p->l2;
+    const bool t195 = t194 > t190;
+    const float t196 = t195 ? t194 : t190;
+    const bool t197 = t191 > p->l2;
+    const float t198 = t197 ? p->l2 : t191;
+    const float t200 = p->law_t12 * t136;
+    const float t201 = t134 + t200;
+    const float t204 = (t201 < 0x0p+0f) ? -t201 : t201;
+    const float t205 = 0x1.0000000000000p+1f * t204;
+    const float t206 = 0x1.0000000000000p+2f * t204;
+    const float t207 = p->law_h2_l1_2 + t206;
+    const float t208 = hosmc_rt_sqrt_f32(t207);
+    const float t209 = p->law_h_l1 + t208;
+    const float t210 = t205 / t209;
+    const float t211 = t210 * t210;
+    const bool t212 = 0x0p+0f > t201;
+    const float t213 = -t211;
+    const float t214 = t212 ? t213 : t211;
+    const float t215 = t214 - t201;
+    const float t216 = t215 * p->law_inv_h;
+    const float t217 = t216 - t136;
+    const float t218_p = t217 * p->law_inv_h;
+    const float t218 = (t218_p < t196) ? t196 : ((t218_p > t198) ? t198 : t218_p);
+    const bool t219 = t196 > t198;
+    const bool t220 = t194 > t191;
+    const float t221 = t220 ? t191 : t190;
+    const float t222 = t219 ? t221 : t218;
+    const float t223_p = t222 * t169;
+    const float t223 = (t223_p < t181) ? t181 : ((t223_p > t182) ? t182 : t223_p);
+    const float t224 = p->ts * t223;
+    const float t225 = t141 + t224;
+    const float t226 = (t225 < p->pitch_min) ? p->pitch_min : ((t225 > p->pitch_max) ? p->pitch_max : t225);
+    const float t227 = (float)((t134 > 0x0p+0f) - (t134 < 0x0p+0f));
+    const float t228 = (t134 < 0x0p+0f) ? -t134 : t134;
+    const float t229 = hosmc_rt_sqrt_f32(t228);
+    const float t230 = t227 * t229;
+    const float t232 = t230 * p->l1;
+    const float t233 = t136 + t232;
     /* Outputs */
-    out->pitch_cmd = t222;
-    out->u = t218;
-    out->u0 = t218;
+    out->pitch_cmd = t226;
+    out->u = t222;
+    out->u0 = t222;
     out->unn = 0x0p+0f;
     out->e = t84;
-    out->sigma1 = t130;
-    out->sigma2 = t132;
-    out->sw = t229;
-    out->ku = t164;
-    out->beta_ref = t222;
-    out->rho = t219;
+    out->sigma1 = t134;
+    out->sigma2 = t136;
+    out->sw = t233;
+    out->ku = t168;
+    out->beta_ref = t226;
+    out->rho = t223;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
@@ -485,10 +488,10 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
     s->lpf_u1 = t12;
     s->lpf_y2 = t82;
     s->lpf_y1 = t80;
-    s->z0 = t127;
-    s->z1 = t128;
-    s->rho = t219;
-    s->beta_ref = t222;
+    s->z0 = t131;
+    s->z1 = t132;
+    s->rho = t223;
+    s->beta_ref = t226;
     out->flags = flags;
     (void)p;
     (void)s;
