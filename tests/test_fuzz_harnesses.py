@@ -9,6 +9,7 @@ same runs on the unchanged C find nothing.
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -31,12 +32,15 @@ PLANTED = {
     "restart-unchecked": ("discon", "discon/fowt_hosmc_discon.c", "field = dw_state_outside(in);", "field = NULL;"),
     # the differentiator's derivative estimate loses its upper clamp, per format: "the state stays in
     # its declared ranges" (the restored seed starts at the projected range ends)
-    "f64-z1-unclamped": ("step_f64", "fowt_r2_implicit/fowt_hosmc_f64.c", "else if (t117 > p->z1_max) { t126 = p->z1_max;",
-                         "else if (t117 > p->z1_max) { t126 = t117;"),
-    "f32-z1-unclamped": ("step_f32", "fowt_r2_implicit/fowt_hosmc_f32.c", "else if (t117 > p->z1_max) { t126 = p->z1_max;",
-                         "else if (t117 > p->z1_max) { t126 = t117;"),
-    "q-z1-unclamped": ("step_q", "fowt_r2_implicit/fowt_hosmc_q.c", "hosmc_q_clamp(t117, t125, p->z1_max,",
-                       "hosmc_q_clamp(t117, t125, INT32_MAX,"),
+    # (the generated temporaries' numbers move with the op list: these three are patterns)
+    "f64-z1-unclamped": ("step_f64", f"{fuzz.STEP_FOLDER}/fowt_hosmc_f64.c",
+                         re.compile(r"else if \((t\d+) > p->z1_max\) \{ (t\d+) = p->z1_max;"),
+                         r"else if (\1 > p->z1_max) { \2 = \1;"),
+    "f32-z1-unclamped": ("step_f32", f"{fuzz.STEP_FOLDER}/fowt_hosmc_f32.c",
+                         re.compile(r"else if \((t\d+) > p->z1_max\) \{ (t\d+) = p->z1_max;"),
+                         r"else if (\1 > p->z1_max) { \2 = \1;"),
+    "q-z1-unclamped": ("step_q", f"{fuzz.STEP_FOLDER}/fowt_hosmc_q.c",
+                       re.compile(r"hosmc_q_clamp\((t\d+), (t\d+), p->z1_max,"), r"hosmc_q_clamp(\1, \2, INT32_MAX,"),
 }
 
 
@@ -52,7 +56,7 @@ def clang() -> str:
     return fuzz.CC
 
 
-def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str, str] | None) -> subprocess.CompletedProcess[str]:
+def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str | re.Pattern[str], str] | None) -> subprocess.CompletedProcess[str]:
     """The harness on a scratch copy of the generated C (one bug planted), RUNS[name] inputs."""
     h = fuzz.harness(name)
     if mutate is None:
@@ -63,8 +67,12 @@ def _fuzz(name: str, tmp_path: Path, mutate: tuple[str, str, str] | None) -> sub
             shutil.copytree(fuzz.GEN / d, gen / d)
         rel, old, new = mutate
         src = (gen / rel).read_text()
-        assert src.count(old) == 1, f"the line to mutate is gone from {rel}"
-        (gen / rel).write_text(src.replace(old, new))
+        if isinstance(old, re.Pattern):
+            out, n = old.subn(new, src)
+        else:
+            out, n = src.replace(old, new), src.count(old)
+        assert n == 1, f"the line to mutate is gone from {rel} (or not unique: {n})"
+        (gen / rel).write_text(out)
         exe = fuzz.build(h, tmp_path / "bin", gen)
     work = tmp_path / "work"
     work.mkdir()
