@@ -57,7 +57,7 @@ for nine states); the table lookup is inlined.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -145,6 +145,16 @@ class PlantParams:
     """'floating' (OC4 semi: surge, heave, pitch) or 'fixed' (land-based, platform locked)"""
     rotor_effective_wind: bool = False
     """drive turbulent scenarios with the rotor-effective wind instead of the hub point"""
+    aero_pitch_gain: float = 1.0
+    """mis-modelling study: scale k on the rotor's aerodynamic pitch sensitivity (the input
+    gain of the speed loop): the Cp/Ct tables are read at beta_ref + k (beta - beta_ref), so
+    the trim at beta_ref is unchanged and d(torque)/d(beta) there is k times the table's [-]"""
+    aero_pitch_ref: float = 0.0
+    """beta_ref of ``aero_pitch_gain`` [deg]; a Case with aero_pitch_gain != 1 replaces 0 by the
+    trim pitch at its initial wind (:func:`with_aero_pitch_ref`)"""
+    gen_torque_offset: float = 0.0
+    """mis-modelling study: a constant added to the generator torque the controller or the
+    torque law commands [N m, HSS] (the runner applies, logs and measures the sum)"""
 
     def __post_init__(self) -> None:
         if self.drivetrain not in ("rigid", "two-mass"):
@@ -158,6 +168,14 @@ class PlantParams:
                 raise ValueError(f"{name} must be > 0, not {getattr(self, name)!r}")
         if not self.d_shaft >= 0.0:
             raise ValueError(f"d_shaft must be >= 0, not {self.d_shaft!r}")
+        if not self.aero_pitch_gain > 0.0:
+            raise ValueError(f"aero_pitch_gain must be > 0, not {self.aero_pitch_gain!r}")
+
+    def aero_pitch_deg(self, beta_deg: float) -> float:
+        """The pitch [deg] at which the tables are read (``aero_pitch_gain``); the identity,
+        bit for bit, when the gain is 1."""
+        k = self.aero_pitch_gain
+        return beta_deg * k + self.aero_pitch_ref * (1.0 - k)
 
     @property
     def floating(self) -> bool:
@@ -194,6 +212,16 @@ class PlantParams:
             [0.0, self.c33 + self.k33, 0.0],
             [self.k15, 0.0, k55],
         ])
+
+
+def with_aero_pitch_ref(p: PlantParams, wind: float) -> PlantParams:
+    """``p`` with ``aero_pitch_ref`` = the trim pitch at ``wind`` [deg] when ``aero_pitch_gain``
+    != 1 and no reference was given (0), so that the scaled sensitivity leaves that trim as it
+    is; ``p`` itself otherwise."""
+    if p.aero_pitch_gain == 1.0 or p.aero_pitch_ref != 0.0:
+        return p
+    nominal = Plant(replace(p, aero_pitch_gain=1.0))
+    return replace(p, aero_pitch_ref=math.degrees(nominal.trim(wind).pitch))
 
 
 def structural_matrices(p: PlantParams) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -317,7 +345,7 @@ class Plant:
         p = self.p
         u = max(u_rel, 0.1)
         tsr = omega * p.radius / u
-        bdeg = beta * DEG
+        bdeg = p.aero_pitch_deg(beta * DEG)
         q = 0.5 * p.rho_air * math.pi * p.radius ** 2
         return (q * u * u * self.table.ct_at(tsr, bdeg),
                 q * u ** 3 * self.table.cp_at(tsr, bdeg))
@@ -386,8 +414,8 @@ class Plant:
         platform offsets and tower deflection, shaft twist carrying the aerodynamic torque."""
         p = self.p
         power = p.gear_ratio * gen_torque_rated * omega_rated
-        beta = math.radians(rated_pitch_deg(self.table, wind, omega_rated, power,
-                                            p.radius, p.rho_air))
+        beta_table = rated_pitch_deg(self.table, wind, omega_rated, power, p.radius, p.rho_air)
+        beta = math.radians(p.aero_pitch_ref + (beta_table - p.aero_pitch_ref) / p.aero_pitch_gain)
         thrust, pa = self.aero(wind, omega_rated, beta)
         x, z, th, t = self.static_deflection(thrust)
         twist = pa / omega_rated / p.k_shaft if p.drivetrain == "two-mass" else 0.0
@@ -439,7 +467,8 @@ class Plant:
         np2 = npch - 2
         inv_dtsr = 1.0 / dtsr
         inv_dp = 1.0 / dp
-        deg = DEG
+        deg = DEG * p.aero_pitch_gain  # the tables at beta_ref + k (beta - beta_ref) (k = 1: beta)
+        deg0 = p.aero_pitch_ref * (1.0 - p.aero_pitch_gain)
         aero_on = p.aero
         cos = math.cos
         sin = math.sin
@@ -454,7 +483,7 @@ class Plant:
                     ur = 0.1
                 omc = om if om > 1e-3 else 1e-3
                 ft = (omc * rad / ur - t0) * inv_dtsr
-                fp = (b * deg - p0) * inv_dp
+                fp = (b * deg + deg0 - p0) * inv_dp
                 ft = 0.0 if ft < 0.0 else (nt1 if ft > nt1 else ft)
                 fp = 0.0 if fp < 0.0 else (np1 if fp > np1 else fp)
                 i = int(ft)
@@ -592,7 +621,7 @@ class Plant:
                 ur = ur - self.p.tower().hub_factor * tower_rate
             ur = np.maximum(ur, 0.1)
             tsr = np.maximum(omega, 1e-3) * p.radius / ur
-            ct = self.table.ct_series(tsr, beta * DEG)
+            ct = self.table.ct_series(tsr, beta * DEG * p.aero_pitch_gain + p.aero_pitch_ref * (1.0 - p.aero_pitch_gain))
             out["rotor_thrust_n"] = 0.5 * p.rho_air * math.pi * p.radius ** 2 * ur * ur * ct
         else:
             out["rotor_thrust_n"] = np.zeros_like(wind)

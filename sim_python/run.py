@@ -25,7 +25,7 @@ import numpy as np
 from sim_python.controller import Controller
 from sim_python.metrics import PAPER_TABLE1, compute_metrics, table1_markdown
 from sim_python.outputs import outb_name, write_outb, write_timeseries
-from sim_python.plant import Plant, PlantState
+from sim_python.plant import Plant, PlantState, with_aero_pitch_ref
 from sim_python.runner import Inputs, ProgressBar, SimResult, simulate
 from sim_python.scenario import (SCENARIOS, Scenario, build_inputs, get_scenario, initial_state,
                                  plant_options, with_changes)
@@ -86,6 +86,10 @@ class Case:
         """Raise :class:`CaseError` for the first rule the case breaks."""
         if self.scenario not in SCENARIOS:
             raise CaseError(f"--scenario: unknown scenario {self.scenario!r} (known: {', '.join(SCENARIOS)})")
+        try:  # before anything that builds the scenario (total_duration does)
+            plant_options(list(self.plant), get_scenario(self.scenario).plant)
+        except ValueError as exc:
+            raise CaseError(f"--plant: {exc}") from None
         if self.duration is not None and not (math.isfinite(self.duration) and 0 < self.duration <= 86400):
             raise CaseError("--duration: must be a positive number of seconds (at most 86400)")
         if not (math.isfinite(self.ts) and 0.0 < self.ts <= 0.1):
@@ -97,10 +101,6 @@ class Case:
             raise CaseError("--substeps: must be an integer 1..100")
         if self.seed < 0:
             raise CaseError(f"--seed: must be >= 0 (got {self.seed})")
-        try:
-            plant_options(list(self.plant), get_scenario(self.scenario).plant)
-        except ValueError as exc:
-            raise CaseError(f"--plant: {exc}") from None
         sc = get_scenario(self.scenario)
         self._check_load_case(with_changes(sc, plant=plant_options(list(self.plant), sc.plant)))
         if self.skip is not None:
@@ -170,7 +170,9 @@ class Case:
                 sc = with_changes(sc, value=self.wind_speed)
         if self.turbulence is not None:
             kaimal = dataclasses.replace(kaimal, ti=self.turbulence / 100.0)
-        return with_changes(sc, kaimal=kaimal, waves=self.waves_for(sc))
+        sc = with_changes(sc, kaimal=kaimal, waves=self.waves_for(sc))
+        # a scaled aerodynamic pitch sensitivity pivots about the trim (--plant aero_pitch_gain)
+        return with_changes(sc, plant=with_aero_pitch_ref(sc.plant, sc.initial_wind))
 
     def load_case(self) -> dict[str, Any]:
         """The wind and sea state the case runs (for metrics.json)."""

@@ -98,7 +98,8 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
     eff = p.gen_eff
     cols: dict[str, list[float]] = {c: [] for c in CHANNELS}
     diag: dict[str, list[float]] = {}
-    tg = torque_law.rated_torque
+    tg_offset = p.gen_torque_offset
+    tg = torque_law.rated_torque + tg_offset
     pitch_cmd_rad = s[7]
     every = max(1, n // 100)
     wall0 = time.perf_counter()
@@ -141,6 +142,7 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
             tg = torque_law.step(t, sf, pitch_cmd_rad, ts, k == 0)
         else:
             tg = cmd.gen_torque_nm
+        tg += tg_offset  # PlantParams.gen_torque_offset (0.0: nothing changes)
         ap_t(t)
         ap_w(m.hub_wind_m_s)
         ap_e(eta[i_in])
