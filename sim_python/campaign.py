@@ -46,6 +46,7 @@ from typing import Any, Callable, Iterator, Protocol, Sequence
 
 import numpy as np
 
+from sim_python.metrics import ROTOR_SPEED_LIMIT_RPM
 from sim_python.run import Case, CaseError, run_case
 
 ENGINES = ("local", "dask")
@@ -328,7 +329,8 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, tuple[str, ...], str], ...] = (
     ("rotor_speed_mean_rpm", "rotor speed mean [rpm]", ("rotor_speed_rpm", "mean"), ".3f"),
     ("rotor_speed_std_rpm", "rotor speed std [rpm]", ("rotor_speed_rpm", "std"), ".3f"),
     ("rotor_speed_max_rpm", "rotor speed max [rpm]", ("rotor_speed_rpm", "max"), ".2f"),
-    ("overspeed_s", "time above 13.31 rpm [s]", ("overspeed_s",), ".1f"),
+    ("overspeed_s", f"time above {ROTOR_SPEED_LIMIT_RPM:.2f} rpm [s]", ("overspeed_s",), ".1f"),
+    ("overspeed_ratio", "rotor speed max / overspeed limit [-]", ("overspeed_ratio",), ".3f"),
     ("platform_pitch_mean_deg", "platform pitch mean [deg]", ("platform_pitch_deg", "mean"), ".3f"),
     ("platform_pitch_std_deg", "platform pitch std [deg]", ("platform_pitch_deg", "std"), ".3f"),
     ("platform_pitch_rate_std_deg_s", "platform pitch rate std [deg/s]", ("platform_pitch_rate_deg_s", "std"), ".3f"),
@@ -341,6 +343,7 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, tuple[str, ...], str], ...] = (
     ("gen_power_std_mw", "power std [MW]", ("gen_power_w", "std"), ".3f"),
     ("thrust_del_kn", "rotor thrust DEL, m = 4 [kN]", ("rotor_thrust_kn", "del_1hz"), ".1f"),
     ("shaft_torque_del_knm", "LSS torque DEL, m = 4 [kN m]", ("shaft_torque_knm", "del_1hz"), ".1f"),
+    ("rbfnn_share", "RBFNN share RMS(uNN)/RMS(u0) [-]", ("rbfnn_share",), ".3f"),
 )
 """the campaign's columns; power in MW (the metrics hold W)"""
 

@@ -88,10 +88,24 @@ CAMPAIGN_PANELS = (
 _MARKERS = "osD^vP*Xh<>"
 
 
+def tradeoff_points(tab: dict) -> dict[str, tuple[float, float]]:
+    """Each controller's point of the trade-off figure: (blade-pitch travel [deg], rotor-speed
+    std [rpm]), each the mean over the wind speeds of the per-wind means over the seeds."""
+    pts: dict[str, tuple[float, float]] = {}
+    for n in dict.fromkeys(r["controller"] for r in tab["rows"]):
+        rs = [r for r in tab["rows"] if r["controller"] == n
+              and r.get("blade_pitch_travel_deg") and r.get("rotor_speed_std_rpm")]
+        if rs:
+            pts[n] = (sum(r["blade_pitch_travel_deg"]["mean"] for r in rs) / len(rs),
+                      sum(r["rotor_speed_std_rpm"]["mean"] for r in rs) / len(rs))
+    return pts
+
+
 def write_campaign_plots(tab: dict, out_dir: Path) -> list[Path]:
     """``campaign_stats.png`` (a panel per statistic against the wind speed, a line per
     controller, bars the seeds' min..max) and ``tradeoff.png`` (rotor-speed std against
-    blade-pitch travel: a colour per controller, a marker per wind speed) from a campaign
+    blade-pitch travel: a colour per controller, a marker per wind speed, and each controller's
+    mean over the wind speeds as one large named point, :func:`tradeoff_points`) from a campaign
     table (sim_python.campaign.aggregate)."""
     rows = tab["rows"]
     names = list(dict.fromkeys(r["controller"] for r in rows))
@@ -126,9 +140,15 @@ def write_campaign_plots(tab: dict, out_dir: Path) -> list[Path]:
                    marker=_MARKERS[winds.index(r["wind_speed_m_s"]) % len(_MARKERS)], s=55)
     from matplotlib.lines import Line2D
 
+    # every controller as one point: its mean over the wind speeds (large, ringed, named)
+    for n, (tx, sy) in tradeoff_points(tab).items():
+        ax.scatter(tx, sy, color=colors[n], marker="o", s=180, edgecolors="k", linewidths=1.5, zorder=3)
+        ax.annotate(n, (tx, sy), textcoords="offset points", xytext=(8, 6), fontsize=8)
     handles = [Line2D([], [], color=colors[n], marker="o", ls="", label=n) for n in names]
     handles += [Line2D([], [], color="0.4", marker=_MARKERS[i % len(_MARKERS)], ls="", label=f"{v:g} m/s")
                 for i, v in enumerate(winds)]
+    handles.append(Line2D([], [], color="w", marker="o", markeredgecolor="k", ms=11, ls="",
+                          label="mean over the wind speeds"))
     ax.legend(handles=handles, fontsize=8, loc="best")
     ax.set_xscale("log")
     ax.set_xlabel("blade-pitch travel [deg] (mean over seeds)")
