@@ -291,7 +291,13 @@ TODAY = replace(R3, scheme="explicit", speed_signal="rotor", sigma_gain=5.0, k_y
                 gain_table=(-0.19935,) * len(GAIN_TABLE), gain_min=0.01, actuator="second_order")
 #: the first-order 3 rad/s low-pass: better without sensor noise, chatters with the encoders
 LPF1 = replace(DEFAULT, lpf_order=1)
-PARAM_SETS: dict[str, DesignParams] = {"default": DEFAULT, "lpf1": LPF1, "r3": R3, "today": TODAY}
+#: the network on, its inputs on the scale the law sees: sigma / s_n with s_n the RMS of sigma_1,
+#: sigma_2 of the network-off law (paper scenario, 18 m/s, seed 1, our plant, 60..300 s), centres
+#: (-1, 0, 1)^2 and width 1 on that scale, eta 0.1 (of 0.1, 0.3, 1 the least harm in the nominal
+#: case), leakage 0.01 /s (docs/campaigns.md, the ablation). The paper's adaptation signal stays
+#: reachable: nn,nn_signal=psi
+NN = replace(DEFAULT, nn=True, nn_scales=(0.48, 0.418), nn_eta=0.1, nn_leak=0.01)
+PARAM_SETS: dict[str, DesignParams] = {"default": DEFAULT, "lpf1": LPF1, "r3": R3, "today": TODAY, "nn": NN}
 
 
 def params_by_name(spec: str) -> DesignParams:
