@@ -12,7 +12,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table bench bench-sil bench-target arm run clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table sweep ablation sweep-report bench bench-sil bench-target arm run clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -91,6 +91,25 @@ soak: setup
 	.ci/uml-vcan-run -t $$(( $(SOAK_REALTIME_S) + 600 )) -- $(PY) -m can_bridge.soak realtime --duration $(SOAK_REALTIME_S) --out out/soak || rc=1; \
 	nice -n 10 $(PY) -m can_bridge.soak faults --duration $(SOAK_FAULTS_S) --out out/soak || rc=1; \
 	exit $$rc
+
+# The issue-11 campaign (hosmc/sweep_job.py holds the one list of controllers it compares):
+# every wind speed x seed x controller with hosmc sweep into out/sweep/ (campaign.md/.csv/.json,
+# tradeoff.png, campaign_stats.png, report.md). SWEEP_DURATION=600 is the full campaign
+# (docs/campaigns.md: the times); make ablation adds the network ablation on the mis-modelled
+# plants (out/sweep/ablation/, and its section in report.md).
+SWEEP_WINDS ?= 13,16,18,20,24
+SWEEP_SEEDS ?= 1,2,3
+SWEEP_DURATION ?= 300
+SWEEP_JOBS ?= 2
+SWEEP_ARGS = --out out/sweep --wind-speeds $(SWEEP_WINDS) --seeds $(SWEEP_SEEDS) --duration $(SWEEP_DURATION) --jobs $(SWEEP_JOBS)
+sweep: setup
+	nice -n 10 $(PY) -m hosmc.sweep_job campaign $(SWEEP_ARGS)
+
+ablation: setup
+	nice -n 10 $(PY) -m hosmc.sweep_job ablation $(SWEEP_ARGS)
+
+sweep-report: setup
+	$(PY) -m hosmc.sweep_job report --out out/sweep
 
 fault-table: setup
 	$(PY) -m can_bridge.fault_table --out out/fault_table
