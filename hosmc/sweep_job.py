@@ -57,7 +57,9 @@ NOMINAL = "nominal"
 GOAL_REDUCTION = 0.15
 """issue 11: the network reduces the rotor-speed std by >= 15 % in the mis-modelled cases"""
 
-DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1,2,3", "duration": "300", "jobs": "2"}
+DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1", "duration": "300", "jobs": "2"}
+"""what make sweep runs (25 cases); the full campaign of issue 11 is --seeds 1,2,3 --duration 600
+(docs/campaigns.md: its cost on this machine)"""
 
 
 def sweep_argv(out: Path, controllers: Sequence[str], a: argparse.Namespace, plant: str | None = None) -> list[str]:
@@ -189,7 +191,8 @@ def report_markdown(out: Path) -> str:
              f"Kaimal turbulence {s['turbulence_percent']:g} %, JONSWAP Hs {s['hs_m']:g} m, Tp {s['tp_s']:g} s, "
              f"wind speeds {', '.join(f'{v:g}' for v in s['wind_speeds_m_s'])} m/s, seeds "
              f"{', '.join(map(str, s['seeds']))}; {run.get('cases', '?')} cases in {run.get('wall_time_s', math.nan):.0f} s "
-             f"on {run.get('workers', '?')} workers. Reproduce:", "", "```", cmd, "```", "",
+             f"on {run.get('workers', '?')} workers. Reproduce (what `make sweep` runs, with its "
+             "SWEEP_WINDS, SWEEP_SEEDS, SWEEP_DURATION, SWEEP_JOBS):", "", "```", cmd, "```", "",
              "| controller | what it is |", "|---|---|"]
     for c in s["controllers"]:
         lines.append(f"| `{c}` | {DESCRIPTIONS.get(c, '')} |")
