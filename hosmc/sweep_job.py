@@ -258,6 +258,7 @@ def cmd_ablation(a: argparse.Namespace) -> int:
         folder = abl / label.replace(" ", "_").replace("%", "pct").replace("+", "p").replace("-", "m")
         if plant is None and nominal is not None and all(c in nominal["settings"]["controllers"] for c in DESIGN):
             tabs[label] = nominal  # checked against the first mis-modelled campaign's settings below
+            cmds.append(f"# nominal: the campaign's own rows ({out / 'campaign.json'}, its command.txt)")
             continue
         argv = sweep_argv(folder, DESIGN, probe, plant)
         cmds.append("hosmc " + shlex.join(argv))
@@ -270,7 +271,7 @@ def cmd_ablation(a: argparse.Namespace) -> int:
     if NOMINAL in tabs and not _same_settings(tabs[NOMINAL], ref):  # the campaign ran otherwise: run nominal here
         folder = abl / NOMINAL
         argv = sweep_argv(folder, DESIGN, probe)
-        cmds.insert(0, "hosmc " + shlex.join(argv))
+        cmds[0] = "hosmc " + shlex.join(argv)
         rc = max(rc, _run_sweep(argv))
         tabs[NOMINAL] = json.loads((folder / "campaign.json").read_text())
     ab = ablation_table(tabs)
