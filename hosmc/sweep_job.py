@@ -252,7 +252,6 @@ def cmd_ablation(a: argparse.Namespace) -> int:
     cmds = []
     tabs: dict[str, dict[str, Any]] = {}
     nominal = _load(out / "campaign.json")
-    probe = argparse.Namespace(**vars(a))
     cases = [(NOMINAL, None)] + [(lab, p) for lab, p in MISMODELLED]
     for label, plant in cases:
         folder = abl / label.replace(" ", "_").replace("%", "pct").replace("+", "p").replace("-", "m")
@@ -260,7 +259,7 @@ def cmd_ablation(a: argparse.Namespace) -> int:
             tabs[label] = nominal  # checked against the first mis-modelled campaign's settings below
             cmds.append(f"# nominal: the campaign's own rows ({out / 'campaign.json'}, its command.txt)")
             continue
-        argv = sweep_argv(folder, DESIGN, probe, plant)
+        argv = sweep_argv(folder, DESIGN, a, plant)
         cmds.append("hosmc " + shlex.join(argv))
         rc = max(rc, _run_sweep(argv))
         tab = _load(folder / "campaign.json")
@@ -270,7 +269,7 @@ def cmd_ablation(a: argparse.Namespace) -> int:
     ref = tabs[MISMODELLED[0][0]]
     if NOMINAL in tabs and not _same_settings(tabs[NOMINAL], ref):  # the campaign ran otherwise: run nominal here
         folder = abl / NOMINAL
-        argv = sweep_argv(folder, DESIGN, probe)
+        argv = sweep_argv(folder, DESIGN, a)
         cmds[0] = "hosmc " + shlex.join(argv)
         rc = max(rc, _run_sweep(argv))
         tabs[NOMINAL] = json.loads((folder / "campaign.json").read_text())
