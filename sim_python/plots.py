@@ -141,9 +141,9 @@ def write_campaign_plots(tab: dict, out_dir: Path) -> list[Path]:
     from matplotlib.lines import Line2D
 
     # every controller as one point: its mean over the wind speeds (large, ringed, named)
-    for n, (tx, sy) in tradeoff_points(tab).items():
+    for i, (n, (tx, sy)) in enumerate(tradeoff_points(tab).items()):
         ax.scatter(tx, sy, color=colors[n], marker="o", s=180, edgecolors="k", linewidths=1.5, zorder=3)
-        ax.annotate(n, (tx, sy), textcoords="offset points", xytext=(8, 6), fontsize=8)
+        ax.annotate(n, (tx, sy), textcoords="offset points", xytext=(8, 6 if i % 2 == 0 else -14), fontsize=8)
     handles = [Line2D([], [], color=colors[n], marker="o", ls="", label=n) for n in names]
     handles += [Line2D([], [], color="0.4", marker=_MARKERS[i % len(_MARKERS)], ls="", label=f"{v:g} m/s")
                 for i, v in enumerate(winds)]
