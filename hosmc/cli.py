@@ -444,7 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_case_arguments(s, "out/simulate")
     s.add_argument("--controller", action="append", default=None, metavar="NAME[:SPEC]",
                    help="controller to run, repeatable: baseline, rbfnn-hosmc[:default|paper[,key=value...]], "
-                        "rbfnn-hosmc-c:FMT, rbfnn-hosmc-ref:FMT, discon:PATH[,infile=FILE] "
+                        "rbfnn-hosmc-c:FMT, rbfnn-hosmc-ref:FMT, hosmc-design[:SET,key=value...], "
+                        "discon:PATH[,infile=FILE], rosco (the rosco wheel's library and NREL-5MW DISCON.IN) "
                         "(default: baseline and rbfnn-hosmc)")
     s.add_argument("--discon-infile", default=None, metavar="FILE",
                    help="parameter file (accINFILE) for discon:PATH controllers")
