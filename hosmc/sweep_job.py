@@ -57,8 +57,8 @@ NOMINAL = "nominal"
 GOAL_REDUCTION = 0.15
 """issue 11: the network reduces the rotor-speed std by >= 15 % in the mis-modelled cases"""
 
-DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1", "duration": "300", "jobs": "2"}
-"""what make sweep runs (25 cases); the full campaign of issue 11 is --seeds 1,2,3 --duration 600
+DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1,2,3", "duration": "300", "jobs": "2"}
+"""what make sweep runs (75 cases of 300 s); the full campaign of issue 11 is --duration 600
 (docs/campaigns.md: its cost on this machine)"""
 
 
