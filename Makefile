@@ -94,13 +94,13 @@ soak: setup
 
 # The issue-11 campaign (hosmc/sweep_job.py holds the one list of controllers it compares):
 # every wind speed x seed x controller with hosmc sweep into out/sweep/ (campaign.md/.csv/.json,
-# tradeoff.png, campaign_stats.png, report.md). The default is three seeds of 300 s (75 cases);
-# the full campaign of issue 11 is make sweep SWEEP_DURATION=600 (docs/campaigns.md gives the
-# times on this machine). make ablation, with the same settings after make sweep,
-# adds the network ablation on the mis-modelled plants (out/sweep/ablation/, report.md).
+# tradeoff.png, campaign_stats.png, report.md): the full campaign of issue 11, 75 cases of 600 s
+# (10 min at load 5 on this machine; SWEEP_DURATION=300 halves it; docs/campaigns.md).
+# make ablation, with the same settings after make sweep, adds the network ablation on the
+# mis-modelled plants (out/sweep/ablation/, its section in report.md).
 SWEEP_WINDS ?= 13,16,18,20,24
 SWEEP_SEEDS ?= 1,2,3
-SWEEP_DURATION ?= 300
+SWEEP_DURATION ?= 600
 SWEEP_JOBS ?= 2
 SWEEP_ARGS = --out out/sweep --wind-speeds $(SWEEP_WINDS) --seeds $(SWEEP_SEEDS) --duration $(SWEEP_DURATION) --jobs $(SWEEP_JOBS)
 sweep: setup

@@ -57,9 +57,9 @@ NOMINAL = "nominal"
 GOAL_REDUCTION = 0.15
 """issue 11: the network reduces the rotor-speed std by >= 15 % in the mis-modelled cases"""
 
-DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1,2,3", "duration": "300", "jobs": "2"}
-"""what make sweep runs (75 cases of 300 s); the full campaign of issue 11 is --duration 600
-(docs/campaigns.md: its cost on this machine)"""
+DEFAULTS = {"wind_speeds": "13,16,18,20,24", "seeds": "1,2,3", "duration": "600", "jobs": "2"}
+"""what make sweep runs: the full campaign of issue 11, 75 cases of 600 s (docs/campaigns.md:
+its cost on this machine)"""
 
 
 def sweep_argv(out: Path, controllers: Sequence[str], a: argparse.Namespace, plant: str | None = None) -> list[str]:
