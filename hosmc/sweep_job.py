@@ -31,17 +31,22 @@ from sim_python.baseline import GeneratorTorqueLaw
 from sim_python.plots import tradeoff_points
 
 DESIGN = ("hosmc-design:nn", "hosmc-design:default")
-"""the new region-3 design with its network on, and off (the ablation pair): the float64
-prototype (sim_python.hosmc_design) until the generated C of the new spec is registered"""
-CONTROLLERS: tuple[str, ...] = ("baseline", "rosco", "rbfnn-hosmc-c:q", *DESIGN)
-"""what the campaign compares (registry texts, also the names in the tables); swap here"""
+"""the region-3 design with its network on, and off (the ablation pair): the float64 prototype
+(sim_python.hosmc_design; the shipped spec has the network off and its generated C equals the
+prototype to 1e-9 in closed loop)"""
+PAPER_LAW = "rbfnn-hosmc-c:q,spec=fowt_r3.toml"
+DEFAULT_LAW = "rbfnn-hosmc-c:q"
+CONTROLLERS: tuple[str, ...] = ("baseline", "rosco", PAPER_LAW, DEFAULT_LAW, DESIGN[0])
+"""what the campaign compares (registry texts, also the names in the tables)"""
 BASELINE, ROSCO = "baseline", "rosco"
 DESCRIPTIONS = {
     "baseline": "Jonkman's gain-scheduled PI (OC3 floating gains)",
     "rosco": "ROSCO 2.10.6's libdiscon.so with its NREL-5MW DISCON.IN (the rosco wheel)",
-    "rbfnn-hosmc-c:q": "the paper's law (explicit r = 3 RBFNN-HOSMC), the generated C in fixed point",
-    DESIGN[0]: "the region-3 design (implicit r = 2, schedule, filters), network on",
-    DESIGN[1]: "the same design, network off (the ablation)",
+    PAPER_LAW: "the paper's law (explicit r = 3 RBFNN-HOSMC), the generated C in fixed point",
+    DEFAULT_LAW: "the default law (fowt_r2_implicit.toml: implicit r = 2, schedule, filters, no network), "
+                 "the generated C in fixed point",
+    DESIGN[0]: "the region-3 design's float64 prototype with the network on ('nn' setting)",
+    DESIGN[1]: "the same prototype, network off (the ablation's pair)",
 }
 
 RATED_GEN_TORQUE_NM = GeneratorTorqueLaw().rated_torque
@@ -201,7 +206,7 @@ def report_markdown(out: Path) -> str:
               "| controller | rotor-speed std [rpm] | blade-pitch travel [deg] |", "|---|---|---|"]
     for c, (tx, sy) in pts.items():
         lines.append(f"| `{c}` | {sy:.3f} | {tx:.0f} |")
-    for design in DESIGN:
+    for design in (DEFAULT_LAW, *DESIGN):
         vs = design_vs_rosco(tab, design)
         if not vs:
             continue

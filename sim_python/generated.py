@@ -1,12 +1,14 @@
 """The generated RBFNN-HOSMC behind the simulator's Controller interface.
 
 `rbfnn-hosmc-c:<fmt>` runs the generated C (ctypes), `rbfnn-hosmc-ref:<fmt>` the bit-true
-Python reference of the same op list; <fmt> is f64, f32 or q, optionally `,spec=PATH` for
+Python reference of the same op list; <fmt> is f64, f32 or q, optionally `,spec=PATH` (or a shipped spec by its file name, `spec=fowt_r3.toml`) for
 another FOWT spec (default: codegen.controller.DEFAULT_FOWT_SPEC). Which measurement feeds which input
 is the spec's I/O contract (`[[io.input]] measurement`), not a table here.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, load_controller, shipped
 from codegen.native import GeneratedLaw
@@ -49,7 +51,9 @@ def _factory(impl: str):  # type: ignore[no-untyped-def]
             if k != "spec" or not v:
                 raise ValueError(f"rbfnn-hosmc-{impl}: unknown option {o!r} (allowed: spec=PATH)")
             path = v
-        ctrl = load_controller(path) if path else shipped(DEFAULT_FOWT_SPEC)
+        # a shipped spec by its file name (spec=fowt_r3.toml), else a path
+        shipped_name = path and "/" not in path and not Path(path).is_file()
+        ctrl = shipped(path) if shipped_name else load_controller(path) if path else shipped(DEFAULT_FOWT_SPEC)
         c = GeneratedController(ctrl, fmt, "c" if impl == "c" else "python")
         if abs(c.ts - ctx.ts) > 1e-12:
             raise ValueError(f"rbfnn-hosmc-{impl}: spec sample time {c.ts} s differs from the run's {ctx.ts} s")

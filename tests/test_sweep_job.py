@@ -124,8 +124,8 @@ def test_small_campaign_every_controller_and_the_ablation_switches(tmp_path: Pat
                 assert r[col] is None, c  # no network to report
                 continue
             assert r[col] is not None and math.isfinite(r[col]["mean"]), (c, col)
-    on, off = sweep_job.DESIGN
-    assert rows[on]["rbfnn_share"]["mean"] > 0.01 and rows[off]["rbfnn_share"]["mean"] == 0.0
+    on = sweep_job.DESIGN[0]
+    assert rows[on]["rbfnn_share"]["mean"] > 0.01 and rows[sweep_job.DEFAULT_LAW]["rbfnn_share"]["mean"] == 0.0
     # every controller is a point of the trade-off figure and a row of the report
     assert set(tradeoff_points(tab)) == set(sweep_job.CONTROLLERS)
     assert (out / "tradeoff.png").stat().st_size > 5000
