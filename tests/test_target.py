@@ -177,7 +177,8 @@ def test_describe_counts_the_range_checks():
     n = text.count("hosmc_q_sat(") + text.count("hosmc_q_sat_up(") + text.count("hosmc_q_rescale(")
     assert n == rc["checked_narrowings"]
     assert text.count("hosmc_q_bound(") == rc["checked_clamp_bounds"]
-    assert text.count("HOSMC_Q_FLAG_SAT") == rc["input_guards"]
+    # every input is checked by the op list (inrange, clamp: codegen.lower.checked_inputs)
+    assert text.count("_FLAG_IN_CLAMP;") == rc["input_guards"]
 
 
 def test_out_of_range_input_is_clamped_and_flagged_like_the_c(tmp_path):
@@ -199,7 +200,8 @@ def test_out_of_range_input_is_clamped_and_flagged_like_the_c(tmp_path):
         out, st = ref.step(ref.default_params(), st, {v.name: np.array([x]) for v, x in zip(prog.inputs, row)})
         assert [int(t, 16) for t in rec[:len(names)]] == [int(out[n][0]) & 0xFFFFFFFF for n in names]
     first = int(c[0][len(names) - 1], 16)
-    assert first & (1 << 31), "an input beyond its declared range must set Q_SAT"
+    assert first & (1 << prog.flag_bit("IN_CLAMP")), "an input just beyond its declared range must set IN_CLAMP"
+    assert int(c[1][len(names) - 1], 16) & (1 << prog.flag_bit("IN_BAD")), "raw integer extremes: IN_BAD"
     assert c[0][:len(names) - 1] == c[2][:len(names) - 1]  # clamped to the range limit: as at the limit
 
 
