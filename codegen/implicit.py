@@ -249,13 +249,13 @@ def differentiator(b: Builder, f: int, z: list[int], scheme: str, lipschitz: flo
                 dp = b.add(dp, dterm)
             xn = b.sub(x, b.div(b.sub(p, R), dp))
             x = b.clamp(xn, zero, x, "")
-    pw = {0: None, 1: x}
+    pw = {1: x}  # x^1 .. x^n (n - i >= 1 below)
     for j in range(2, n + 1):
-        pw[j] = b.mul(pw[j - 1], x)  # type: ignore[arg-type]
+        pw[j] = b.mul(pw[j - 1], x)
     nxt[n] = b.sub(z[n], b.mul(hk[n], m))
     for i in range(n - 1, -1, -1):
         v = b.add(z[i], b.mul(hp[0], nxt[i + 1]))
-        v = b.sub(v, b.mul(hk[i], b.mul(m, pw[n - i])))  # type: ignore[arg-type]
+        v = b.sub(v, b.mul(hk[i], b.mul(m, pw[n - i])))
         nxt[i] = v
     nxt = [b.clamp(v, b.neg(zm), zm, flag) for v, zm in zip(nxt, zmax)]
     return DiffOps(nxt, output_map(b, nxt, h, pname))

@@ -185,12 +185,12 @@ def _pass(p: Any, plan: Any, ops: list[dict[str, int]], var: dict[str, Any], st:
             r["iv"] = (min(L.out[0], H.out[0], max(a[0], L.out[0])), max(L.out[1], H.out[1], min(a[1], H.out[1])))
         elif k == "mulclamp":
             pr = _mul(A[0], A[1], False)
-            L, H = shift(A[2], d["slo"]), shift(A[3], d["shi"])
-            lo_, hi_ = max(pr[0], L[0]), min(pr[1], H[1])
+            Lm, Hm = shift(A[2], d["slo"]), shift(A[3], d["shi"])
+            lo_, hi_ = max(pr[0], Lm[0]), min(pr[1], Hm[1])
             if lo_ > hi_:
-                lo_, hi_ = L[0], H[1]
-            r["P"], r["L"], r["H"] = pr, L, H
-            n = rescale((min(lo_, L[0]), max(hi_, H[1])), d["sh"])
+                lo_, hi_ = Lm[0], Hm[1]
+            r["P"], r["L"], r["H"] = pr, Lm, Hm
+            n = rescale((min(lo_, Lm[0]), max(hi_, Hm[1])), d["sh"])
             r["n"], r["iv"] = n, n.out
         elif k == "div":
             s_ = d["s"]

@@ -35,7 +35,7 @@ class Reference:
     def default_params(self) -> dict[str, Any]:
         if self.q is not None:
             return dict(self.q.param_raw)
-        dt = DT[self.fmt]
+        dt: Any = DT[self.fmt]
         return {v.name: dt(float_literal(v.default, self.fmt)) for v in self.p.params}
 
     def state_fields(self) -> list[tuple[str, str]]:
@@ -49,7 +49,7 @@ class Reference:
                 frac = self.q.plan.var_frac[v.name]
                 st[v.name] = np.full(n, fx.to_q(v.default, frac) if not v.wide else int(v.default * 2**frac), dtype=np.int64)
             else:
-                dt = DT[self.fmt]
+                dt: Any = DT[self.fmt]
                 st[v.name] = np.full(n, float_literal(v.default, self.fmt), dtype=dt)
                 if v.wide:
                     st[companion(v.name)] = np.zeros(n, dtype=dt)
@@ -77,7 +77,7 @@ class Reference:
 
     def _run_float(self, params: dict[str, Any], state: dict[str, np.ndarray], inputs: dict[str, np.ndarray],
                    flags: np.ndarray, n: int) -> list[Any]:
-        dt = DT[self.fmt]
+        dt: Any = DT[self.fmt]
         k32 = self.fmt == "f32"
         sqrt = kernels.sqrt_f32 if k32 else kernels.sqrt_f64
         cbrt = kernels.cbrt_f32 if k32 else kernels.cbrt_f64
