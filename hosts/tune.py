@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hosts.tune: {e}", file=sys.stderr)
         return 2
     work = Path(args.out)
-    tag = "_".join(s.split(".")[-1].replace("=", "") for s in args.set) or "shipped"
+    tag = "_".join(s.partition("=")[0].split(".")[-1] + s.partition("=")[2].strip() for s in args.set) or "shipped"
     try:
         tools = locate(build=True)
         inf = C.hosmc_infile(args.format, work / "inputs" / f"{tag}.in")

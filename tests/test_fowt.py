@@ -36,7 +36,13 @@ def run(name, paper_inputs):
 def test_op_list_f64_equals_prototype_in_closed_loop(paper_inputs, proto_name, spec):
     """The op list in f64 against its float64 twin: the paper's law (sim_python.hosmc_prototype)
     and the default region-3 law (sim_python.hosmc_design)."""
-    proto = run(proto_name, paper_inputs)
+    if proto_name == "hosmc-design":  # the twin with the spec's own parameters
+        from sim_python.hosmc_design import HosmcDesign, params_from_spec
+
+        sc, inp = paper_inputs
+        proto = simulate(HosmcDesign(params_from_spec(shipped(spec).spec), ts=0.01), inp, D, initial_state(sc, Plant()))
+    else:
+        proto = run(proto_name, paper_inputs)
     ref = run(f"rbfnn-hosmc-ref:f64,spec={shipped_spec(spec)}", paper_inputs)
     for ch in ("pitch_cmd_deg", "rotor_speed_rpm", "platform_pitch_deg"):
         assert np.max(np.abs(ref[ch] - proto[ch])) < 1e-9, ch
