@@ -43,7 +43,8 @@ DATA = ROOT / "tests" / "data" / "readme_numbers.json"
 README = ROOT / "README.md"
 
 #: README Table I column header -> the controller ``hosmc simulate`` runs for it (in process)
-COLUMNS = {"baseline PI": "baseline", "generated C, q": "rbfnn-hosmc-c:q"}
+COLUMNS = {"baseline PI": "baseline", "paper's law, generated C (q)": "rbfnn-hosmc-c:q,spec=fowt_r3.toml",
+           "default law, generated C (q)": "rbfnn-hosmc-c:q"}
 #: README Table I row label -> the metrics.json values of its cells ("a / b": two), (key, stat)
 ROWS: dict[str, tuple[tuple[str, str | None], ...]] = {
     "rotor speed mean / std [rpm]": (("rotor_speed_rpm", "mean"), ("rotor_speed_rpm", "std")),
@@ -54,12 +55,14 @@ ROWS: dict[str, tuple[tuple[str, str | None], ...]] = {
 #: README sentences quoting ratios of Table I cells: (text with {x}, numerator, denominator),
 #: each cell as (column, row label, index in the cell)
 DERIVED: tuple[tuple[str, tuple[str, str, int], tuple[str, str, int]], ...] = (
-    ("Rotor-speed std, baseline / generated C: {x:.1f}",
-     ("baseline PI", "rotor speed mean / std [rpm]", 1), ("generated C, q", "rotor speed mean / std [rpm]", 1)),
+    ("Rotor-speed std, baseline / default law: {x:.1f}",
+     ("baseline PI", "rotor speed mean / std [rpm]", 1), ("default law, generated C (q)", "rotor speed mean / std [rpm]", 1)),
     ("Platform-pitch std: {x:.2f}x the baseline",
-     ("generated C, q", "platform pitch mean / std [deg]", 1), ("baseline PI", "platform pitch mean / std [deg]", 1)),
-    ("travel: {x:.0f}x the baseline",
-     ("generated C, q", "blade-pitch travel [deg]", 0), ("baseline PI", "blade-pitch travel [deg]", 0)),
+     ("default law, generated C (q)", "platform pitch mean / std [deg]", 1), ("baseline PI", "platform pitch mean / std [deg]", 1)),
+    ("travel: {x:.1f}x the baseline",
+     ("default law, generated C (q)", "blade-pitch travel [deg]", 0), ("baseline PI", "blade-pitch travel [deg]", 0)),
+    ("the paper's law travels {x:.1f}x as far",
+     ("paper's law, generated C (q)", "blade-pitch travel [deg]", 0), ("default law, generated C (q)", "blade-pitch travel [deg]", 0)),
 )
 TABLE1_ANCHOR = "Control quality, paper scenario"
 BENCH_ANCHOR = "Generated code on x86"
@@ -190,7 +193,7 @@ def run_table1(out: Path) -> dict[str, dict[str, list[float]]]:
     """Run Table I's command into ``out``: {column: {row label: [values]}}."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run(table1_command(out), cwd=ROOT, env=env, capture_output=True, text=True)
-    if r.returncode != 0:
+    if r.returncode not in (0, 3):  # 3: a controller overspeeds (the baseline PI does here), outputs written
         raise RuntimeError(f"hosmc simulate failed ({r.returncode}):\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
     ctrls = json.loads((out / "metrics.json").read_text())["controllers"]
     names = list(ctrls)  # metrics.json keeps the --controller order
