@@ -94,8 +94,12 @@ def test_implicit_chain_converges_without_switching(r: int) -> None:
     tail = slice(-500, None)  # last 5 s of 20
     reach = np.argmax(np.max(np.abs(xs), axis=1) < 1e-12)
     assert 0 < reach * 0.01 < 12.0
-    assert np.max(np.abs(xs[tail])) < 1e-200  # the float64 floor (docs/discretization.md)
-    assert np.max(np.abs(us[tail])) < 1e-190
+    # r <= 2 (closed form): the float64 floor (docs/discretization.md). r >= 3: the Illinois point
+    # is formed as lo + (hi - lo) t with t a ratio in [0, 1] (the op list's form, cheap in fixed
+    # point), resolved to an ulp of the bracket, so the tail decays to ~1e-60 in these 20 s
+    floor = 1e-200 if r <= 2 else 1e-50
+    assert np.max(np.abs(xs[tail])) < floor
+    assert np.max(np.abs(us[tail])) < floor * 1e10
     assert sign_changes(us[tail], 1e-9 * GAINS[r][-1]) == 0
     if r == 1:
         assert np.all(xs[tail] == 0.0)  # one step: u = -sigma / h exactly

@@ -34,14 +34,12 @@ def tools() -> Tools:
 
 
 def pitch_jump_bound() -> float:
-    """The largest command step one controller sample can make without a position stop, from
-    the generated controller's own parameters: the command is beta_ref + k_rate rho + k_acc a
-    with a = a_per_u u, u = u0 - uNN, u0 = -l3 sgn(.); a relay flip changes u by 2 l3 (25 %
-    more allowed for the network's share), so |d cmd| <= rate_max Ts + (k_rate Ts + k_acc)
-    |a_per_u| 2.5 l3. At a stop the rate is zeroed and the actuator inverse can step further:
-    a steady 18 m/s run (pitch near 15 deg) never reaches one."""
+    """The largest command step one controller sample may make, from the generated controller's
+    own parameters: the default law's command is a pitch reference that obeys the rate limit
+    at every sample (issue 11, no actuator inverse in the DISCON), so rate_max Ts (1e-6 relative for the
+    f32 library's rounding of the pitch)."""
     p = GeneratedLaw(CTRL, "f64", "c").c_params
-    return p.rate_max * p.ts + (p.act_k_rate * p.ts + p.act_k_acc) * abs(p.a_per_u) * 2.5 * p.l3
+    return p.rate_max * p.ts * (1.0 + 1e-6)
 
 
 def test_generated_discon_runs_30_s_in_openfast(tools: Tools, tmp_path: Path) -> None:
@@ -57,12 +55,13 @@ def test_generated_discon_runs_30_s_in_openfast(tools: Tools, tmp_path: Path) ->
     w = t >= case.skip
     rpm = d["RotSpeed"][w]
     assert np.all(np.isfinite(rpm)) and np.all(np.isfinite(d["BldPitch1"]))
-    # rated 12.1 rpm; the band is +-15 % (the controller chatters, issue 11, but regulates)
-    assert 10.3 < rpm.min() and rpm.max() < 13.9, (rpm.min(), rpm.max())
+    # rated 12.1 rpm: steady wind from our trim, the law holds it within 2 % from 5 s on (the
+    # start-up transient included; issue 11's 0.05 rpm std is over 120 s in make openfast-check)
+    assert 11.86 < rpm.min() and rpm.max() < 12.34, (rpm.min(), rpm.max())
     m = series_metrics(t, d["RotSpeed"], d["BldPitch1"], d["GenPwr"] * 1e3, skip=case.skip)
     bound = pitch_jump_bound()
     print(f"smoke: rotor speed {m['rotor_speed_rpm']['mean']:.3f} +- {m['rotor_speed_rpm']['std']:.3f} rpm, "
           f"largest pitch jump {m['pitch_jump_max_deg']:.3f} deg (bound {bound:.3f}), "
           f"OpenFAST {case.duration / run.wall_s:.2f}x real time")
     assert m["pitch_jump_max_deg"] <= bound
-    assert 1.0 < bound < 3.0  # made of the shipped parameters (1.79 deg), not a loose number
+    assert 0.05 < bound < 0.1  # made of the shipped parameters (8 deg/s x 0.01 s), not a loose number
