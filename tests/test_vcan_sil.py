@@ -12,6 +12,7 @@ import pytest
 from can_bridge import fault_table, sil
 from can_bridge.codec import Mode
 from can_bridge.ecu import WatchdogConfig
+from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from tests.test_can_sil import assert_same_channels, config, reference
 
 pytestmark = pytest.mark.vcan
@@ -31,8 +32,11 @@ def test_lockstep_vcan_equals_in_process(vcan_channel: str, ecu: str, fmt: str,
     assert acc["sent"] == acc["received"] == n and acc["unaccounted"] == 0, acc
     assert out.controller.cmds.modes == {"NORMAL": n}
     assert out.ecu_summary["samples"] == n and out.ecu_summary["bad"] == 0
-    # CTRL_STATUS carries |w| of the generated controller (the adaptation does move)
-    assert out.controller.last_status is not None and out.controller.last_status.w_norm > 0
+    # CTRL_STATUS carries |w| of the generated controller: it moves where the law has a network,
+    # it is 0 for the default law (fowt_r2_implicit.toml: [rbfnn] enabled = false)
+    st = out.controller.last_status
+    assert st is not None
+    assert (st.w_norm > 0) if shipped(DEFAULT_FOWT_SPEC).spec.rbfnn.enabled else (st.w_norm == 0.0)
     print(f"\nlockstep {ecu}/{fmt} over {vcan_channel}: {duration / out.wall_time_s:.1f}x "
           f"real time incl. start-up, latency {out.latency()['sensor_to_command']}")
 
