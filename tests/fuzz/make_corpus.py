@@ -16,6 +16,7 @@ writes the same files.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import random
@@ -92,9 +93,13 @@ RAW_SIZE = {"f64": 8, "f32": 4, "q": 4}
 _CTYPES = {"double": "d", "float": "f", "int32_t": "i", "int64_t": "q", "uint32_t": "I"}
 
 
+@functools.cache
+def _spec_fields() -> dict:
+    return json.loads(next((GEN / STEP_FOLDER).glob("*_spec.json")).read_text())["fields"]
+
+
 def _fields(fmt: str, role: str) -> list[dict]:
-    spec = json.loads(next((GEN / STEP_FOLDER).glob("*_spec.json")).read_text())
-    return [f for f in spec["fields"][fmt] if f["role"] == role]
+    return [f for f in _spec_fields()[fmt] if f["role"] == role]
 
 
 def state_fields(fmt: str) -> list[dict]:
@@ -126,13 +131,14 @@ def step_trajectory(n: int, t0: int = 0) -> bytes:
 def _pack_state(fmt: str, values: dict[str, float | int]) -> bytes:
     """The state struct's bytes (C layout on x86-64: each member at its own alignment, the size
     rounded to the largest). Float members take values, q members raw integers."""
+    fields = state_fields(fmt)
     out = bytearray()
-    for f in state_fields(fmt):
+    for f in fields:
         code = _CTYPES[f["ctype"]]
         size = struct.calcsize(code)
         out += bytes(-len(out) % size)
         out += struct.pack("<" + code, values[f["name"]])
-    return bytes(out + bytes(-len(out) % max(struct.calcsize(_CTYPES[f["ctype"]]) for f in state_fields(fmt))))
+    return bytes(out + bytes(-len(out) % max(struct.calcsize(_CTYPES[f["ctype"]]) for f in fields)))
 
 
 def _raw(f: dict, value: float) -> int:
