@@ -11,10 +11,11 @@ LABELS = {"rotor_speed_rpm": "rotor speed [rpm]", "platform_pitch_deg": "platfor
 
 
 def table_one(sim: dict[str, Any], labels: list[str], sil: dict[str, Any], fmt: str) -> str:
-    """Table I: every in-process controller and the generated C over SIL, beside the paper."""
+    """Table I: every in-process controller and the default law's generated C over SIL (SIL runs
+    the default FOWT spec), beside the paper."""
     paper = [PAPER_TABLE1["baseline"], PAPER_TABLE1["rbfnn-hosmc"]]
     cols = list(zip(labels, sim["controllers"].values()))
-    cols.append((f"generated C ({fmt}) over SIL", next(iter(sil["controllers"].values()))))
+    cols.append((f"default law, generated C ({fmt}) over SIL", next(iter(sil["controllers"].values()))))
     rows = ["| quantity | " + " | ".join(c for c, _ in cols) + " | paper baseline | paper RBFNN-HOSMC |",
             "|---|" + "---|" * (len(cols) + 2)]
     for key in TABLE1_KEYS:
