@@ -20,7 +20,7 @@ from .ir import Program, Var
 from .qbounds import fits32, shift
 from .qerror import ErrorPlan, error_line, error_plan
 from .ranges import signs
-from .records import C_TYPE, companion, state_members
+from .records import C_TYPE, companion, kahan_bound, state_bounds, state_members
 from .spec import Spec
 
 SUFFIX = {"f64": "f64", "f32": "f32", "q": "q"}
@@ -85,9 +85,28 @@ class FormatEmitter:
         return [Member(self.T, v.name, self._member_doc(v)) for v in self.p.params]
 
     def state_members(self) -> list[Member]:
-        return [Member(m.ctype, m.name, f"Kahan compensation of {m.var.name} [{m.var.unit}], range about one ulp "
-                       "of it (keeps increments far below the weight's ulp)" if m.is_companion else self._member_doc(m.var))
+        return [Member(m.ctype, m.name, self._companion_doc(m.var) if m.is_companion else self._member_doc(m.var))
                 for m in state_members(self.p, self.fmt)]
+
+    def _companion_doc(self, v: Var) -> str:
+        c = kahan_bound(float_literal(v.lo, self.fmt), float_literal(v.hi, self.fmt), self.fmt)
+        return (f"Kahan compensation of {v.name} [{v.unit}], |value| <= {c:.6g} (1.5 ulp of the weight's bound; "
+                "keeps increments far below the weight's ulp)")
+
+    def state_checks(self) -> list[tuple[str, str]]:
+        """check_state's test per state member in header order: (member, C condition that holds
+        when it is valid). A NaN fails every comparison; a side at the type's limit is omitted."""
+        out = []
+        for m, lo, hi in state_bounds(self.p, self.fmt, self.layout):
+            x = f"s->{m.name}"
+            if self.q is None:
+                out.append((m.name, f"{x} >= {c_float(lo, self.fmt)} && {x} <= {c_float(hi, self.fmt)}"))
+                continue
+            tmin, tmax = (-(2**63), 2**63 - 1) if m.ctype == "int64_t" else (-(2**31), 2**31 - 1)
+            lit = (lambda v: f"-INT64_C({-v})" if v < 0 else f"INT64_C({v})") if m.ctype == "int64_t" else _int_lit
+            conds = ([f"{x} >= {lit(lo)}"] if lo > tmin else []) + ([f"{x} <= {lit(hi)}"] if hi < tmax else [])
+            out.append((m.name, " && ".join(conds) or "1"))
+        return out
 
     def input_members(self) -> list[Member]:
         return [Member(self.T, v.name, self._member_doc(v)) for v in self.p.inputs]

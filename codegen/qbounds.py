@@ -89,6 +89,13 @@ def _raw(value: float, frac: int, lo_side: bool) -> int:
     return math.floor(x) if lo_side else math.ceil(x)
 
 
+def state_raw_range(v: Any, frac: int) -> IV:
+    """The raw interval of a state's declared range in its Q format, rounded outward (where the
+    analysis starts; check_state accepts exactly this), within the member's C type."""
+    t = I64 if v.wide else I32
+    return max(t[0], _raw(v.lo, frac, True)), min(t[1], _raw(v.hi, frac, False))
+
+
 def _root_raw(a: int, n: int, s: int) -> int:
     """hosmc_q_sqrt/_root of a raw a >= 0 (exact integers)."""
     if a <= 0:
@@ -112,7 +119,7 @@ def analyse(p: Any, plan: Any, ops: list[dict[str, int]], acc_frac: dict[str, in
     st: dict[str, IV] = {}
     for v in p.states:
         f = plan.var_frac[v.name]
-        st[v.name] = (_raw(v.lo, f, True), _raw(v.hi, f, False))
+        st[v.name] = state_raw_range(v, f)
     for _ in range(8):
         res = _pass(p, plan, ops, var, st, q_literal)
         grown = False

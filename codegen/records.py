@@ -8,14 +8,16 @@ the state), and the raw bit patterns the records carry.
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .formats import QLayout
+from .formats import QLayout, float_literal
 from .ir import Program, Var
+from .qbounds import state_raw_range
 from .qerror import error_line, error_plan, stated
 
 FORMATS = ("f64", "f32", "q")
@@ -47,6 +49,50 @@ def state_members(prog: Program, fmt: str) -> list[StateMember]:
             out.append(StateMember(v.name, C_TYPE[fmt], v))
             if v.wide:
                 out.append(StateMember(companion(v.name), C_TYPE[fmt], v, True))
+    return out
+
+
+#: significand bits of the float formats (the Kahan companions' bound is in ulps)
+_PRECISION = {"f64": 53, "f32": 24}
+
+
+def kahan_bound(lo: float, hi: float, fmt: str) -> float:
+    """The largest |c| a Kahan companion can hold after a step, for a weight clamped to
+    [lo, hi] (both already in the format): 1.5 U, U the ulp at M = max |bound|. The new sum
+    t = w + y is within M unless clamped (then c = 0), so its rounding error is <= U/2; t - w
+    is within 2M, so its rounding error is <= U; c = (t - w) - y is their sum, exactly
+    representable when it is 1.5 U (U a power of two), and rounding is monotone."""
+    m = max(abs(lo), abs(hi))
+    if m == 0.0:
+        return 0.0
+    e = math.frexp(m)[1] - 1  # 2^e <= M < 2^(e+1)
+    return 1.5 * math.ldexp(1.0, e - (_PRECISION[fmt] - 1))
+
+
+def state_bounds(prog: Program, fmt: str, q: QLayout | None) -> list[tuple[StateMember, Any, Any]]:
+    """What <p>_check_state_<t> accepts, per state member in header order: (member, lo, hi).
+
+    q: the raw interval of the declared range, rounded outward (codegen.qbounds starts its
+    analysis there and proves that every update stays inside, except the invalid-sample
+    counter, which its select bounds by io.fault_after). Float: the declared bounds rounded
+    to nearest in the format: every float state is written by a clamp or a choice whose bounds
+    are literals or validated parameters of at most the declared range, each rounded to
+    nearest, and rounding is monotone, so a step can leave a member at most that half ulp
+    beyond its exact decimal bound and never farther. A Kahan companion: +-kahan_bound."""
+    out: list[tuple[StateMember, Any, Any]] = []
+    for m in state_members(prog, fmt):
+        v = m.var
+        if fmt == "q":
+            assert q is not None, "the q bounds need the program's Q layout"
+            lo_i, hi_i = state_raw_range(v, q.plan.var_frac[v.name])
+            out.append((m, lo_i, hi_i))
+            continue
+        lo, hi = float_literal(v.lo, fmt), float_literal(v.hi, fmt)
+        if m.is_companion:
+            c = kahan_bound(lo, hi, fmt)
+            out.append((m, -c, c))
+        else:
+            out.append((m, lo, hi))
     return out
 
 

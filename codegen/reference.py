@@ -17,7 +17,9 @@ from . import fixedpoint as fx
 from . import kernels
 from .formats import QLayout, float_literal, q_layout
 from .ir import Program
-from .records import companion, state_members
+from .records import companion, state_bounds, state_members
+
+OK, ERR_NULL, ERR_STATE_BASE = 0, -1, -2  # the codes of <p>_check_state_<t> (controller.h.jinja)
 
 DT = {"f64": np.float64, "f32": np.float32}
 
@@ -54,6 +56,31 @@ class Reference:
                 if v.wide:
                     st[companion(v.name)] = np.zeros(n, dtype=dt)
         return st
+
+    def check_state(self, params: dict[str, Any] | None, state: dict[str, np.ndarray]) -> np.ndarray:
+        """<p>_check_state_<t> per lane: 0, or ERR_STATE_BASE - i for the first member i outside
+        what records.state_bounds accepts (the same comparisons in the format's type; a NaN
+        fails both). ``params`` None stands for the C's NULL pointer."""
+        n = len(next(iter(state.values())))
+        if params is None:
+            return np.full(n, ERR_NULL, dtype=np.int64)
+        code = np.zeros(n, dtype=np.int64)
+        for i, (m, lo, hi) in enumerate(state_bounds(self.p, self.fmt, self.q)):
+            if self.q is not None:  # raws as Python ints: an int64 member compares exactly
+                x = [int(v) for v in state[m.name]]
+                ok = np.array([lo <= v <= hi for v in x], dtype=bool)
+            else:
+                dt: Any = DT[self.fmt]
+                x_ = np.asarray(state[m.name], dtype=dt)
+                ok = (x_ >= dt(lo)) & (x_ <= dt(hi))
+            code = np.where((code == 0) & ~ok, ERR_STATE_BASE - i, code)
+        return code
+
+    def state_name(self, code: int) -> str | None:
+        """<p>_state_name_<t>: the member a check_state code names, else None."""
+        names = [m.name for m in state_members(self.p, self.fmt)]
+        i = ERR_STATE_BASE - code
+        return names[i] if 0 <= i < len(names) else None
 
     # ---------------------------------------------------------------- one step
     def step(self, params: dict[str, Any], state: dict[str, np.ndarray], inputs: dict[str, np.ndarray]

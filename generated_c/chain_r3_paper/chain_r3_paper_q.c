@@ -183,6 +183,60 @@ int chain_r3_paper_init_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_sta
     return CHAIN_R3_PAPER_OK;
 }
 
+int chain_r3_paper_check_state_q(const chain_r3_paper_params_q_t *p, const chain_r3_paper_state_q_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return CHAIN_R3_PAPER_ERR_NULL;
+    }
+    if (!(s->sigma1_last >= -1342177280 && s->sigma1_last <= 1342177280)) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 0;
+    }
+    if (!(s->sigma2_last >= -1342177280 && s->sigma2_last <= 1342177280)) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 1;
+    }
+    if (!(s->sigma3_last >= -1342177280 && s->sigma3_last <= 1342177280)) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0 && s->bad_count <= 1342177280)) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 3;
+    }
+    if (!(s->w1 >= -INT64_C(4503599627370496000) && s->w1 <= INT64_C(4503599627370496000))) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 4;
+    }
+    if (!(s->w2 >= -INT64_C(4503599627370496000) && s->w2 <= INT64_C(4503599627370496000))) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 5;
+    }
+    if (!(s->w3 >= -INT64_C(4503599627370496000) && s->w3 <= INT64_C(4503599627370496000))) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 6;
+    }
+    if (!(s->w4 >= -INT64_C(4503599627370496000) && s->w4 <= INT64_C(4503599627370496000))) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 7;
+    }
+    if (!(s->w5 >= -INT64_C(4503599627370496000) && s->w5 <= INT64_C(4503599627370496000))) {
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 8;
+    }
+    return CHAIN_R3_PAPER_OK;
+}
+
+const char *chain_r3_paper_state_name_q(int code)
+{
+    static const char *const names[9] = {
+        "sigma1_last",
+        "sigma2_last",
+        "sigma3_last",
+        "bad_count",
+        "w1",
+        "w2",
+        "w3",
+        "w4",
+        "w5",
+    };
+    if (code > CHAIN_R3_PAPER_ERR_STATE_BASE || code < CHAIN_R3_PAPER_ERR_STATE_BASE - 8) {
+        return NULL;
+    }
+    return names[CHAIN_R3_PAPER_ERR_STATE_BASE - code];
+}
+
 void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_state_q_t *s,
                       const chain_r3_paper_input_q_t *in, chain_r3_paper_output_q_t *out)
 {

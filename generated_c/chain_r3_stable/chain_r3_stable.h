@@ -34,6 +34,9 @@ extern "C" {
 #define CHAIN_R3_STABLE_ERR_NULL (-1) /**< a NULL pointer was passed */
 #define CHAIN_R3_STABLE_ERR_PARAM_BASE (-2) /**< parameter i out of range: returns -2 - i (i in header order) */
 
+/* check_state() return codes: CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL, or */
+#define CHAIN_R3_STABLE_ERR_STATE_BASE (-2) /**< state member i out of its declared range (or not finite): returns -2 - i, i the first such member in the format's state struct order (Kahan companions count) */
+
 /* ==================================================================== f64 */
 
 /** Parameters (f64); init() rejects values outside the documented ranges. */
@@ -79,15 +82,15 @@ typedef struct {
     double sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
     double bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10] */
     double w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
-    double w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w1_c; /**< Kahan compensation of w1 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
-    double w2_c; /**< Kahan compensation of w2 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w2_c; /**< Kahan compensation of w2 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000] */
-    double w3_c; /**< Kahan compensation of w3 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w3_c; /**< Kahan compensation of w3 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w4; /**< RBFNN weight w_4 [control units], range [-1000, 1000] */
-    double w4_c; /**< Kahan compensation of w4 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w4_c; /**< Kahan compensation of w4 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w5; /**< RBFNN weight w_5 [control units], range [-1000, 1000] */
-    double w5_c; /**< Kahan compensation of w5 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w5_c; /**< Kahan compensation of w5 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
 } chain_r3_stable_state_f64_t;
 
 /** Inputs (f64), sampled every 0.01 s. */
@@ -113,6 +116,17 @@ extern const chain_r3_stable_params_f64_t chain_r3_stable_default_params_f64;
 /** Validate the parameters and reset the state. Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
  *  CHAIN_R3_STABLE_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int chain_r3_stable_init_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
+ *  CHAIN_R3_STABLE_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int chain_r3_stable_check_state_f64(const chain_r3_stable_params_f64_t *p, const chain_r3_stable_state_f64_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *chain_r3_stable_state_name_f64(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s);
@@ -167,15 +181,15 @@ typedef struct {
     float sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
     float bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10] */
     float w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
-    float w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w1_c; /**< Kahan compensation of w1 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
-    float w2_c; /**< Kahan compensation of w2 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w2_c; /**< Kahan compensation of w2 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000] */
-    float w3_c; /**< Kahan compensation of w3 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w3_c; /**< Kahan compensation of w3 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w4; /**< RBFNN weight w_4 [control units], range [-1000, 1000] */
-    float w4_c; /**< Kahan compensation of w4 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w4_c; /**< Kahan compensation of w4 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w5; /**< RBFNN weight w_5 [control units], range [-1000, 1000] */
-    float w5_c; /**< Kahan compensation of w5 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w5_c; /**< Kahan compensation of w5 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
 } chain_r3_stable_state_f32_t;
 
 /** Inputs (f32), sampled every 0.01 s. */
@@ -201,6 +215,17 @@ extern const chain_r3_stable_params_f32_t chain_r3_stable_default_params_f32;
 /** Validate the parameters and reset the state. Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
  *  CHAIN_R3_STABLE_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int chain_r3_stable_init_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
+ *  CHAIN_R3_STABLE_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int chain_r3_stable_check_state_f32(const chain_r3_stable_params_f32_t *p, const chain_r3_stable_state_f32_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *chain_r3_stable_state_name_f32(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s);
@@ -284,6 +309,17 @@ extern const chain_r3_stable_params_q_t chain_r3_stable_default_params_q;
 /** Validate the parameters and reset the state. Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
  *  CHAIN_R3_STABLE_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int chain_r3_stable_init_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns CHAIN_R3_STABLE_OK, CHAIN_R3_STABLE_ERR_NULL or
+ *  CHAIN_R3_STABLE_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int chain_r3_stable_check_state_q(const chain_r3_stable_params_q_t *p, const chain_r3_stable_state_q_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *chain_r3_stable_state_name_q(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s);

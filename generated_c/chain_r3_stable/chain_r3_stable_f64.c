@@ -188,6 +188,80 @@ int chain_r3_stable_init_f64(const chain_r3_stable_params_f64_t *p, chain_r3_sta
     return CHAIN_R3_STABLE_OK;
 }
 
+int chain_r3_stable_check_state_f64(const chain_r3_stable_params_f64_t *p, const chain_r3_stable_state_f64_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return CHAIN_R3_STABLE_ERR_NULL;
+    }
+    if (!(s->sigma1_last >= -0x1.4000000000000p+3 && s->sigma1_last <= 0x1.4000000000000p+3)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 0;
+    }
+    if (!(s->sigma2_last >= -0x1.4000000000000p+3 && s->sigma2_last <= 0x1.4000000000000p+3)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 1;
+    }
+    if (!(s->sigma3_last >= -0x1.4000000000000p+3 && s->sigma3_last <= 0x1.4000000000000p+3)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0x0p+0 && s->bad_count <= 0x1.4000000000000p+3)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 3;
+    }
+    if (!(s->w1 >= -0x1.f400000000000p+9 && s->w1 <= 0x1.f400000000000p+9)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 4;
+    }
+    if (!(s->w1_c >= -0x1.8000000000000p-43 && s->w1_c <= 0x1.8000000000000p-43)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 5;
+    }
+    if (!(s->w2 >= -0x1.f400000000000p+9 && s->w2 <= 0x1.f400000000000p+9)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 6;
+    }
+    if (!(s->w2_c >= -0x1.8000000000000p-43 && s->w2_c <= 0x1.8000000000000p-43)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 7;
+    }
+    if (!(s->w3 >= -0x1.f400000000000p+9 && s->w3 <= 0x1.f400000000000p+9)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 8;
+    }
+    if (!(s->w3_c >= -0x1.8000000000000p-43 && s->w3_c <= 0x1.8000000000000p-43)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 9;
+    }
+    if (!(s->w4 >= -0x1.f400000000000p+9 && s->w4 <= 0x1.f400000000000p+9)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 10;
+    }
+    if (!(s->w4_c >= -0x1.8000000000000p-43 && s->w4_c <= 0x1.8000000000000p-43)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 11;
+    }
+    if (!(s->w5 >= -0x1.f400000000000p+9 && s->w5 <= 0x1.f400000000000p+9)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 12;
+    }
+    if (!(s->w5_c >= -0x1.8000000000000p-43 && s->w5_c <= 0x1.8000000000000p-43)) {
+        return CHAIN_R3_STABLE_ERR_STATE_BASE - 13;
+    }
+    return CHAIN_R3_STABLE_OK;
+}
+
+const char *chain_r3_stable_state_name_f64(int code)
+{
+    static const char *const names[14] = {
+        "sigma1_last",
+        "sigma2_last",
+        "sigma3_last",
+        "bad_count",
+        "w1",
+        "w1_c",
+        "w2",
+        "w2_c",
+        "w3",
+        "w3_c",
+        "w4",
+        "w4_c",
+        "w5",
+        "w5_c",
+    };
+    if (code > CHAIN_R3_STABLE_ERR_STATE_BASE || code < CHAIN_R3_STABLE_ERR_STATE_BASE - 13) {
+        return NULL;
+    }
+    return names[CHAIN_R3_STABLE_ERR_STATE_BASE - code];
+}
+
 void chain_r3_stable_step_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s,
                       const chain_r3_stable_input_f64_t *in, chain_r3_stable_output_f64_t *out)
 {

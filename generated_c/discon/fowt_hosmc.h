@@ -35,6 +35,9 @@ extern "C" {
 #define FOWT_HOSMC_ERR_NULL (-1) /**< a NULL pointer was passed */
 #define FOWT_HOSMC_ERR_PARAM_BASE (-2) /**< parameter i out of range: returns -2 - i (i in header order) */
 
+/* check_state() return codes: FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL, or */
+#define FOWT_HOSMC_ERR_STATE_BASE (-2) /**< state member i out of its declared range (or not finite): returns -2 - i, i the first such member in the format's state struct order (Kahan companions count) */
+
 /* ==================================================================== f64 */
 
 /** Parameters (f64); init() rejects values outside the documented ranges. */
@@ -144,6 +147,17 @@ extern const fowt_hosmc_params_f64_t fowt_hosmc_default_params_f64;
 /** Validate the parameters and reset the state. Returns FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL or
  *  FOWT_HOSMC_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL or
+ *  FOWT_HOSMC_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_hosmc_check_state_f64(const fowt_hosmc_params_f64_t *p, const fowt_hosmc_state_f64_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_hosmc_state_name_f64(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
@@ -263,6 +277,17 @@ extern const fowt_hosmc_params_f32_t fowt_hosmc_default_params_f32;
  *  FOWT_HOSMC_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL or
+ *  FOWT_HOSMC_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_hosmc_check_state_f32(const fowt_hosmc_params_f32_t *p, const fowt_hosmc_state_f32_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_hosmc_state_name_f32(int code);
+
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
@@ -380,6 +405,17 @@ extern const fowt_hosmc_params_q_t fowt_hosmc_default_params_q;
 /** Validate the parameters and reset the state. Returns FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL or
  *  FOWT_HOSMC_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_HOSMC_OK, FOWT_HOSMC_ERR_NULL or
+ *  FOWT_HOSMC_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_hosmc_check_state_q(const fowt_hosmc_params_q_t *p, const fowt_hosmc_state_q_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_hosmc_state_name_q(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);

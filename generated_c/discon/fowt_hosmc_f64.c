@@ -287,6 +287,76 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
     return FOWT_HOSMC_OK;
 }
 
+int fowt_hosmc_check_state_f64(const fowt_hosmc_params_f64_t *p, const fowt_hosmc_state_f64_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return FOWT_HOSMC_ERR_NULL;
+    }
+    if (!(s->rotor_speed_last >= 0x0p+0 && s->rotor_speed_last <= 0x1.e000000000000p+4)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 0;
+    }
+    if (!(s->platform_pitch_rate_last >= -0x1.4000000000000p+3 && s->platform_pitch_rate_last <= 0x1.4000000000000p+3)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 1;
+    }
+    if (!(s->blade_pitch_last >= -0x1.4000000000000p+2 && s->blade_pitch_last <= 0x1.7c00000000000p+6)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0x0p+0 && s->bad_count <= 0x1.4000000000000p+3)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 3;
+    }
+    if (!(s->started >= 0x0p+0 && s->started <= 0x1.0000000000000p+0)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 4;
+    }
+    if (!(s->lpf_u1 >= 0x0p+0 && s->lpf_u1 <= 0x1.e000000000000p+4)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 5;
+    }
+    if (!(s->lpf_u2 >= 0x0p+0 && s->lpf_u2 <= 0x1.e000000000000p+4)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 6;
+    }
+    if (!(s->lpf_y1 >= -0x1.e000000000000p+2 && s->lpf_y1 <= 0x1.2c00000000000p+5)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 7;
+    }
+    if (!(s->lpf_y2 >= -0x1.e000000000000p+2 && s->lpf_y2 <= 0x1.2c00000000000p+5)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 8;
+    }
+    if (!(s->z0 >= -0x1.9000000000000p+5 && s->z0 <= 0x1.9000000000000p+5)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 9;
+    }
+    if (!(s->z1 >= -0x1.9000000000000p+5 && s->z1 <= 0x1.9000000000000p+5)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 10;
+    }
+    if (!(s->rho >= -0x1.0000000000000p+3 && s->rho <= 0x1.0000000000000p+3)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 11;
+    }
+    if (!(s->beta_ref >= 0x0p+0 && s->beta_ref <= 0x1.6800000000000p+6)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 12;
+    }
+    return FOWT_HOSMC_OK;
+}
+
+const char *fowt_hosmc_state_name_f64(int code)
+{
+    static const char *const names[13] = {
+        "rotor_speed_last",
+        "platform_pitch_rate_last",
+        "blade_pitch_last",
+        "bad_count",
+        "started",
+        "lpf_u1",
+        "lpf_u2",
+        "lpf_y1",
+        "lpf_y2",
+        "z0",
+        "z1",
+        "rho",
+        "beta_ref",
+    };
+    if (code > FOWT_HOSMC_ERR_STATE_BASE || code < FOWT_HOSMC_ERR_STATE_BASE - 12) {
+        return NULL;
+    }
+    return names[FOWT_HOSMC_ERR_STATE_BASE - code];
+}
+
 void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s,
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out)
 {

@@ -287,6 +287,76 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s)
     return FOWT_HOSMC_OK;
 }
 
+int fowt_hosmc_check_state_q(const fowt_hosmc_params_q_t *p, const fowt_hosmc_state_q_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return FOWT_HOSMC_ERR_NULL;
+    }
+    if (!(s->rotor_speed_last >= 0 && s->rotor_speed_last <= 2013265920)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 0;
+    }
+    if (!(s->platform_pitch_rate_last >= -1342177280 && s->platform_pitch_rate_last <= 1342177280)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 1;
+    }
+    if (!(s->blade_pitch_last >= -83886080 && s->blade_pitch_last <= 1593835520)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0 && s->bad_count <= 1342177280)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 3;
+    }
+    if (!(s->started >= 0 && s->started <= 1073741824)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 4;
+    }
+    if (!(s->lpf_u1 >= 0 && s->lpf_u1 <= 2013265920)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 5;
+    }
+    if (!(s->lpf_u2 >= 0 && s->lpf_u2 <= 2013265920)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 6;
+    }
+    if (!(s->lpf_y1 >= -251658240 && s->lpf_y1 <= 1258291200)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 7;
+    }
+    if (!(s->lpf_y2 >= -251658240 && s->lpf_y2 <= 1258291200)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 8;
+    }
+    if (!(s->z0 >= -1677721600 && s->z0 <= 1677721600)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 9;
+    }
+    if (!(s->z1 >= -1677721600 && s->z1 <= 1677721600)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 10;
+    }
+    if (!(s->rho >= -1073741824 && s->rho <= 1073741824)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 11;
+    }
+    if (!(s->beta_ref >= 0 && s->beta_ref <= 1509949440)) {
+        return FOWT_HOSMC_ERR_STATE_BASE - 12;
+    }
+    return FOWT_HOSMC_OK;
+}
+
+const char *fowt_hosmc_state_name_q(int code)
+{
+    static const char *const names[13] = {
+        "rotor_speed_last",
+        "platform_pitch_rate_last",
+        "blade_pitch_last",
+        "bad_count",
+        "started",
+        "lpf_u1",
+        "lpf_u2",
+        "lpf_y1",
+        "lpf_y2",
+        "z0",
+        "z1",
+        "rho",
+        "beta_ref",
+    };
+    if (code > FOWT_HOSMC_ERR_STATE_BASE || code < FOWT_HOSMC_ERR_STATE_BASE - 12) {
+        return NULL;
+    }
+    return names[FOWT_HOSMC_ERR_STATE_BASE - code];
+}
+
 void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out)
 {

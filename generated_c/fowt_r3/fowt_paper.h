@@ -38,6 +38,9 @@ extern "C" {
 #define FOWT_PAPER_ERR_NULL (-1) /**< a NULL pointer was passed */
 #define FOWT_PAPER_ERR_PARAM_BASE (-2) /**< parameter i out of range: returns -2 - i (i in header order) */
 
+/* check_state() return codes: FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL, or */
+#define FOWT_PAPER_ERR_STATE_BASE (-2) /**< state member i out of its declared range (or not finite): returns -2 - i, i the first such member in the format's state struct order (Kahan companions count) */
+
 /* ==================================================================== f64 */
 
 /** Parameters (f64); init() rejects values outside the documented ranges. */
@@ -106,15 +109,15 @@ typedef struct {
     double z1; /**< differentiator estimate of de/dt [rpm/s], range [-50, 50] */
     double z2; /**< differentiator estimate of d2e/dt2 [rpm/s^2], range [-500, 500] */
     double w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
-    double w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w1_c; /**< Kahan compensation of w1 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
-    double w2_c; /**< Kahan compensation of w2 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w2_c; /**< Kahan compensation of w2 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000] */
-    double w3_c; /**< Kahan compensation of w3 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w3_c; /**< Kahan compensation of w3 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w4; /**< RBFNN weight w_4 [control units], range [-1000, 1000] */
-    double w4_c; /**< Kahan compensation of w4 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w4_c; /**< Kahan compensation of w4 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w5; /**< RBFNN weight w_5 [control units], range [-1000, 1000] */
-    double w5_c; /**< Kahan compensation of w5 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    double w5_c; /**< Kahan compensation of w5 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double rho; /**< pitch-reference rate [deg/s], range [-8, 8] */
     double beta_ref; /**< pitch reference [deg], range [0, 90] */
 } fowt_paper_state_f64_t;
@@ -147,6 +150,17 @@ extern const fowt_paper_params_f64_t fowt_paper_default_params_f64;
 /** Validate the parameters and reset the state. Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
  *  FOWT_PAPER_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
+ *  FOWT_PAPER_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_paper_check_state_f64(const fowt_paper_params_f64_t *p, const fowt_paper_state_f64_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_paper_state_name_f64(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s);
@@ -224,15 +238,15 @@ typedef struct {
     float z1; /**< differentiator estimate of de/dt [rpm/s], range [-50, 50] */
     float z2; /**< differentiator estimate of d2e/dt2 [rpm/s^2], range [-500, 500] */
     float w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
-    float w1_c; /**< Kahan compensation of w1 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w1_c; /**< Kahan compensation of w1 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
-    float w2_c; /**< Kahan compensation of w2 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w2_c; /**< Kahan compensation of w2 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000] */
-    float w3_c; /**< Kahan compensation of w3 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w3_c; /**< Kahan compensation of w3 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w4; /**< RBFNN weight w_4 [control units], range [-1000, 1000] */
-    float w4_c; /**< Kahan compensation of w4 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w4_c; /**< Kahan compensation of w4 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float w5; /**< RBFNN weight w_5 [control units], range [-1000, 1000] */
-    float w5_c; /**< Kahan compensation of w5 [control units], range about one ulp of it (keeps increments far below the weight's ulp) */
+    float w5_c; /**< Kahan compensation of w5 [control units], |value| <= 9.15527e-05 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     float rho; /**< pitch-reference rate [deg/s], range [-8, 8] */
     float beta_ref; /**< pitch reference [deg], range [0, 90] */
 } fowt_paper_state_f32_t;
@@ -265,6 +279,17 @@ extern const fowt_paper_params_f32_t fowt_paper_default_params_f32;
 /** Validate the parameters and reset the state. Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
  *  FOWT_PAPER_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
+ *  FOWT_PAPER_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_paper_check_state_f32(const fowt_paper_params_f32_t *p, const fowt_paper_state_f32_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_paper_state_name_f32(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s);
@@ -378,6 +403,17 @@ extern const fowt_paper_params_q_t fowt_paper_default_params_q;
 /** Validate the parameters and reset the state. Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
  *  FOWT_PAPER_ERR_PARAM_BASE - i for the first out-of-range parameter i. */
 int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
+
+/** Validate a restored state before it runs: every member finite and inside its declared range
+ *  (float: the bounds rounded to nearest in the format, where a step can leave it; a Kahan
+ *  companion within 1.5 ulp of its weight's bound; q: the declared range's raw interval in the
+ *  member's Q format, rounded outward). Returns FOWT_PAPER_OK, FOWT_PAPER_ERR_NULL or
+ *  FOWT_PAPER_ERR_STATE_BASE - i for the first bad member i; every state a step writes passes. */
+int fowt_paper_check_state_q(const fowt_paper_params_q_t *p, const fowt_paper_state_q_t *s);
+
+/** The name of the state member a check_state() code names; NULL for a code that names none
+ *  (OK, ERR_NULL, any other value). */
+const char *fowt_paper_state_name_q(int code);
 
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);

@@ -270,6 +270,104 @@ int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t
     return FOWT_PAPER_OK;
 }
 
+int fowt_paper_check_state_f32(const fowt_paper_params_f32_t *p, const fowt_paper_state_f32_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return FOWT_PAPER_ERR_NULL;
+    }
+    if (!(s->rotor_speed_last >= 0x0p+0f && s->rotor_speed_last <= 0x1.e000000000000p+4f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 0;
+    }
+    if (!(s->platform_pitch_rate_last >= -0x1.4000000000000p+3f && s->platform_pitch_rate_last <= 0x1.4000000000000p+3f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 1;
+    }
+    if (!(s->blade_pitch_last >= -0x1.4000000000000p+2f && s->blade_pitch_last <= 0x1.7c00000000000p+6f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0x0p+0f && s->bad_count <= 0x1.4000000000000p+3f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 3;
+    }
+    if (!(s->started >= 0x0p+0f && s->started <= 0x1.0000000000000p+0f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 4;
+    }
+    if (!(s->z0 >= -0x1.4000000000000p+5f && s->z0 <= 0x1.4000000000000p+5f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 5;
+    }
+    if (!(s->z1 >= -0x1.9000000000000p+5f && s->z1 <= 0x1.9000000000000p+5f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 6;
+    }
+    if (!(s->z2 >= -0x1.f400000000000p+8f && s->z2 <= 0x1.f400000000000p+8f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 7;
+    }
+    if (!(s->w1 >= -0x1.f400000000000p+9f && s->w1 <= 0x1.f400000000000p+9f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 8;
+    }
+    if (!(s->w1_c >= -0x1.8000000000000p-14f && s->w1_c <= 0x1.8000000000000p-14f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 9;
+    }
+    if (!(s->w2 >= -0x1.f400000000000p+9f && s->w2 <= 0x1.f400000000000p+9f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 10;
+    }
+    if (!(s->w2_c >= -0x1.8000000000000p-14f && s->w2_c <= 0x1.8000000000000p-14f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 11;
+    }
+    if (!(s->w3 >= -0x1.f400000000000p+9f && s->w3 <= 0x1.f400000000000p+9f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 12;
+    }
+    if (!(s->w3_c >= -0x1.8000000000000p-14f && s->w3_c <= 0x1.8000000000000p-14f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 13;
+    }
+    if (!(s->w4 >= -0x1.f400000000000p+9f && s->w4 <= 0x1.f400000000000p+9f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 14;
+    }
+    if (!(s->w4_c >= -0x1.8000000000000p-14f && s->w4_c <= 0x1.8000000000000p-14f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 15;
+    }
+    if (!(s->w5 >= -0x1.f400000000000p+9f && s->w5 <= 0x1.f400000000000p+9f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 16;
+    }
+    if (!(s->w5_c >= -0x1.8000000000000p-14f && s->w5_c <= 0x1.8000000000000p-14f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 17;
+    }
+    if (!(s->rho >= -0x1.0000000000000p+3f && s->rho <= 0x1.0000000000000p+3f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 18;
+    }
+    if (!(s->beta_ref >= 0x0p+0f && s->beta_ref <= 0x1.6800000000000p+6f)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 19;
+    }
+    return FOWT_PAPER_OK;
+}
+
+const char *fowt_paper_state_name_f32(int code)
+{
+    static const char *const names[20] = {
+        "rotor_speed_last",
+        "platform_pitch_rate_last",
+        "blade_pitch_last",
+        "bad_count",
+        "started",
+        "z0",
+        "z1",
+        "z2",
+        "w1",
+        "w1_c",
+        "w2",
+        "w2_c",
+        "w3",
+        "w3_c",
+        "w4",
+        "w4_c",
+        "w5",
+        "w5_c",
+        "rho",
+        "beta_ref",
+    };
+    if (code > FOWT_PAPER_ERR_STATE_BASE || code < FOWT_PAPER_ERR_STATE_BASE - 19) {
+        return NULL;
+    }
+    return names[FOWT_PAPER_ERR_STATE_BASE - code];
+}
+
 void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s,
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out)
 {

@@ -265,6 +265,84 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s)
     return FOWT_PAPER_OK;
 }
 
+int fowt_paper_check_state_q(const fowt_paper_params_q_t *p, const fowt_paper_state_q_t *s)
+{
+    if (p == NULL || s == NULL) {
+        return FOWT_PAPER_ERR_NULL;
+    }
+    if (!(s->rotor_speed_last >= 0 && s->rotor_speed_last <= 2013265920)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 0;
+    }
+    if (!(s->platform_pitch_rate_last >= -1342177280 && s->platform_pitch_rate_last <= 1342177280)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 1;
+    }
+    if (!(s->blade_pitch_last >= -83886080 && s->blade_pitch_last <= 1593835520)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 2;
+    }
+    if (!(s->bad_count >= 0 && s->bad_count <= 1342177280)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 3;
+    }
+    if (!(s->started >= 0 && s->started <= 1073741824)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 4;
+    }
+    if (!(s->z0 >= -1342177280 && s->z0 <= 1342177280)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 5;
+    }
+    if (!(s->z1 >= -1677721600 && s->z1 <= 1677721600)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 6;
+    }
+    if (!(s->z2 >= -2097152000 && s->z2 <= 2097152000)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 7;
+    }
+    if (!(s->w1 >= -INT64_C(4503599627370496000) && s->w1 <= INT64_C(4503599627370496000))) {
+        return FOWT_PAPER_ERR_STATE_BASE - 8;
+    }
+    if (!(s->w2 >= -INT64_C(4503599627370496000) && s->w2 <= INT64_C(4503599627370496000))) {
+        return FOWT_PAPER_ERR_STATE_BASE - 9;
+    }
+    if (!(s->w3 >= -INT64_C(4503599627370496000) && s->w3 <= INT64_C(4503599627370496000))) {
+        return FOWT_PAPER_ERR_STATE_BASE - 10;
+    }
+    if (!(s->w4 >= -INT64_C(4503599627370496000) && s->w4 <= INT64_C(4503599627370496000))) {
+        return FOWT_PAPER_ERR_STATE_BASE - 11;
+    }
+    if (!(s->w5 >= -INT64_C(4503599627370496000) && s->w5 <= INT64_C(4503599627370496000))) {
+        return FOWT_PAPER_ERR_STATE_BASE - 12;
+    }
+    if (!(s->rho >= -1073741824 && s->rho <= 1073741824)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 13;
+    }
+    if (!(s->beta_ref >= 0 && s->beta_ref <= 1509949440)) {
+        return FOWT_PAPER_ERR_STATE_BASE - 14;
+    }
+    return FOWT_PAPER_OK;
+}
+
+const char *fowt_paper_state_name_q(int code)
+{
+    static const char *const names[15] = {
+        "rotor_speed_last",
+        "platform_pitch_rate_last",
+        "blade_pitch_last",
+        "bad_count",
+        "started",
+        "z0",
+        "z1",
+        "z2",
+        "w1",
+        "w2",
+        "w3",
+        "w4",
+        "w5",
+        "rho",
+        "beta_ref",
+    };
+    if (code > FOWT_PAPER_ERR_STATE_BASE || code < FOWT_PAPER_ERR_STATE_BASE - 14) {
+        return NULL;
+    }
+    return names[FOWT_PAPER_ERR_STATE_BASE - code];
+}
+
 void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out)
 {
