@@ -71,32 +71,34 @@ def _u64(x: A) -> A:
     return np.asarray(x, dtype=np.int64).astype(np.uint64)
 
 
+def upshift(m: A, sh: int) -> A:
+    """hosmc_q_upshift of non-negative m: floor right shift, or a left shift that saturates at
+    2^64 - 1 where it would lose bits."""
+    if sh < 0:
+        return _u64(m >> min(-sh, 63))
+    if sh >= 64:
+        return np.where(np.asarray(m) != 0, np.uint64(2**64 - 1), np.uint64(0))
+    u = _u64(m)
+    return np.where(u > np.uint64((2**64 - 1) >> sh), np.uint64(2**64 - 1), u << np.uint64(sh))
+
+
 def sqrt(a: A, s: int) -> A:
     pos = a > 0
     m = np.where(pos, a, 0)
-    xu = _u64(m) << np.uint64(s + 2) if s + 2 >= 0 else _u64(m >> (-(s + 2)))
-    r = (np.asarray(kernels.isqrt_u64(xu), dtype=np.int64) + 1) >> 1
-    return np.where(pos, r, 0)
+    r = (np.asarray(kernels.isqrt_u64(upshift(m, s + 2)), dtype=np.int64) + 1) >> 1
+    return np.where(pos, np.minimum(r, 2**31 - 1), 0)
 
 
 def cbrt(a: A, s: int) -> A:
     m = np.where(a < 0, -a, a)
-    if s + 3 >= 0:
-        xu = _u64(m) << np.uint64(s + 3)
-    else:
-        xu = _u64(m >> (-(s + 3)))
-    r = (np.asarray(kernels.icbrt_u64(xu), dtype=np.int64) + 1) >> 1
+    r = (np.asarray(kernels.icbrt_u64(upshift(m, s + 3)), dtype=np.int64) + 1) >> 1
     return np.where(a < 0, -r, r)
 
 
 def root(a: A, n: int, s: int) -> A:
     pos = a > 0
     m = np.where(pos, a, 0)
-    if s + n >= 0:
-        xu = _u64(m) << np.uint64(s + n)
-    else:
-        xu = _u64(m >> (-(s + n)))
-    r = (np.asarray(kernels.iroot_u64(xu, n), dtype=np.int64) + 1) >> 1
+    r = (np.asarray(kernels.iroot_u64(upshift(m, s + n), n), dtype=np.int64) + 1) >> 1
     return np.where(pos, r, 0)
 
 

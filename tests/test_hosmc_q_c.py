@@ -202,6 +202,16 @@ def cases() -> list[Case]:
         for n, s in ((4, 0), (5, 25), (7, 20), (16, 0)):
             want = round_root(Fraction(a) * 2**s, n) if a > 0 else 0
             out.append(Case(f"hosmc_q_root({lit(a, 'int32_t')}, {n}u, {s})", want))
+    # the whole input domain (issue 12: hosmc_q_cbrt(INT32_MIN, 30) gave 0, the argument 2^64
+    # wrapped): exact while 2^n |a| 2^s < 2^64, INT32_MIN at s = 30 included (2^64 is no
+    # cube); beyond, the argument saturates at 2^64 - 1 and so does the result
+    for a, s in DOMAIN_ROOTS:
+        out.append(Case(f"hosmc_q_cbrt({lit(a, 'int32_t')}, {s})", domain_root(a, s, 3)))
+        out.append(Case(f"hosmc_q_sqrt({lit(a, 'int32_t')}, {s})", domain_root(a, s, 2)))
+        out.append(Case(f"hosmc_q_root({lit(a, 'int32_t')}, 5u, {s})", domain_root(a, s, 5)))
+    for x, sh in [(1, 64), (1, 200), (3, 63), (I64_MAX, 1), (0, 100), (I64_MAX, -63), (I64_MAX, -100)]:
+        u = min(x << sh, 2**64 - 1) if sh >= 0 else x >> min(-sh, 63)
+        out.append(Case(f"hosmc_q_upshift({lit(x, 'int64_t')}, {sh})", u - 2**64 if u >= 2**63 else u))
     # a bound moved into another format: saturated, never flagged
     for v, sh in [(I32_MAX, -1), (I32_MIN, -1), (5, 1), (-5, 1), (-6, 2), (1 << 29, -1)]:
         out.append(Case(f"hosmc_q_bound({lit(v, 'int32_t')}, {sh})", sat32(scaled(v, sh))[0]))
@@ -229,6 +239,25 @@ def cases() -> list[Case]:
         out.append(Case(f"hosmc_q_ratio({lit(a, 'int32_t')}, {lit(b, 'int32_t')}, {sa}, {sb})",
                         ratio(a, b, sa, sb)))
     return out
+
+
+#: (a, s) at and beyond the end of the roots' exact domain
+DOMAIN_ROOTS = [(I32_MIN, 30), (I32_MAX, 30), (I32_MAX, 31), (I32_MIN, 31), (I32_MIN, 40), (1, 61), (1, 62),
+                (I32_MAX, 61), (5, 90), (I32_MIN, 200)]
+
+
+def domain_root(a: int, s: int, n: int) -> int:
+    """hosmc_q_cbrt (n = 3, signed), _sqrt (2) or _root (n), as hosmc_q.h documents them for
+    every a and s: round(root(|a| 2^s)) where 2^n |a| 2^s < 2^64, else the argument saturated."""
+    if n != 3 and a <= 0:
+        return 0
+    x = abs(a) << (s + n)
+    if x >= 2**64:
+        x = 2**64 - 1
+    r = iroot(x, n)
+    r = (r + 1) >> 1
+    r = min(r, I32_MAX) if n == 2 else r
+    return -r if a < 0 else r
 
 
 CASES = cases()
@@ -284,3 +313,19 @@ def test_helpers_give_the_exact_values_and_flags(build: str, source: Path) -> No
     assert len(got) == len(want)
     bad = [(c.call, w, g) for c, w, g in zip(CASES, want, got) if w != g]
     assert not bad, f"{build}: {len(bad)} of {len(CASES)} cases differ, first: {bad[:5]}"
+
+
+def test_roots_exact_at_the_domain_end_and_twin_agrees() -> None:
+    """cbrt(INT32_MIN, 30) is the exact rounded root (it was 0), and codegen.fixedpoint, the
+    reference's twin of these helpers, gives what hosmc_q.h documents on the domain cases."""
+    import numpy as np
+
+    from codegen import fixedpoint as fx
+
+    assert domain_root(I32_MIN, 30, 3) == -round_root(Fraction(2**61), 3) != 0
+    assert domain_root(I32_MAX, 31, 2) == round_root(Fraction(I32_MAX) * 2**31, 2)
+    for a, s in DOMAIN_ROOTS:
+        x = np.array([a], dtype=np.int64)
+        assert int(fx.cbrt(x, s)[0]) == domain_root(a, s, 3), (a, s)
+        assert int(fx.sqrt(x, s)[0]) == domain_root(a, s, 2), (a, s)
+        assert int(fx.root(x, 5, s)[0]) == domain_root(a, s, 5), (a, s)

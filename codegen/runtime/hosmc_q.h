@@ -107,18 +107,30 @@ static inline int32_t hosmc_q_sgn(int32_t a, int32_t one)
     return a > 0 ? one : (a < 0 ? -one : 0);
 }
 
-/** Shift a non-negative int64 left (sh >= 0) or right (sh < 0, floor) into a uint64. */
+/** Shift a non-negative int64 left (sh >= 0) or right (sh < 0, floor) into a uint64; a left
+ *  shift that would lose bits saturates at UINT64_MAX (defined for every sh: no wrap, no
+ *  shift by 64 or more). */
 static inline uint64_t hosmc_q_upshift(int64_t x, int sh)
 {
-    return sh >= 0 ? (uint64_t)x << sh : (uint64_t)(x >> (-sh));
+    if (sh < 0) { return sh <= -63 ? 0u : (uint64_t)(x >> (-sh)); }
+    if (x == 0) { return 0u; }
+    if (sh >= 64 || (uint64_t)x > (UINT64_MAX >> sh)) { return UINT64_MAX; }
+    return (uint64_t)x << sh;
 }
+
+/* The roots below are exact while 2^n |a| 2^s < 2^64 (every int32 a: s <= 31 for sqrt, s <= 30
+ * for cbrt, INT32_MIN included since 2^64 is no cube); beyond, the argument saturates at
+ * UINT64_MAX (hosmc_q_upshift) and so does the result: INT32_MAX for sqrt, the root of 2^64 for
+ * the others. The generator's layouts keep every root argument below 2^64 (codegen.qbounds). */
 
 /** sqrt of a >= 0 (negative -> 0): round(sqrt(a * 2^s)) with s = 2 f_y - f_x, computed
  *  exactly as (isqrt(4 a 2^s) + 1) / 2. */
 static inline int32_t hosmc_q_sqrt(int32_t a, int s)
 {
+    uint64_t r;
     if (a <= 0) { return 0; }
-    return (int32_t)((hosmc_rt_isqrt_u64(hosmc_q_upshift((int64_t)a, s + 2)) + 1u) >> 1);
+    r = ((uint64_t)hosmc_rt_isqrt_u64(hosmc_q_upshift((int64_t)a, s + 2)) + 1u) >> 1;
+    return r > (uint64_t)INT32_MAX ? INT32_MAX : (int32_t)r;
 }
 
 /** Signed cube root: sgn(a) round(cbrt(|a| 2^s)), s = 3 f_y - f_x, via icbrt(8 |a| 2^s). */
