@@ -16,14 +16,11 @@ the SocketCAN ECU runs.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-from typing import Any
 
 from .controller import Controller
 from .emit_c import banner, template_env
 from .generate import write_texts
-from .records import companion
 from .toolchain import SHARED, compile_c
 
 SUBDIR = "discon"
@@ -37,7 +34,6 @@ SCHED_QMAX = 100000
 SCHED_RTOL = "1e-7"
 SWAP_DEFAULT = 500  # records assumed when the host leaves record 129 at 0 (a Bladed array)
 INFILE_MAX = 65536  # bytes of the input file read at most
-STATE_MARGIN = 0.01  # a restored state may lie this fraction of its span outside its range
 # The wrapper is host code (stdio, strtod): the same strict flags, exporting only DISCON.
 HOST_FLAGS = (*SHARED, "-fvisibility=hidden")
 
@@ -50,25 +46,6 @@ def _c_double(x: float) -> str:
     """A double literal that round-trips (repr), always with a decimal point or exponent."""
     s = repr(float(x))
     return s if any(c in s for c in ".eE") else s + ".0"
-
-
-def _state_bounds(prog: Any, ql: Any) -> dict[str, list[Any]]:
-    """Bounds a restored state must meet: each state's declared range widened by STATE_MARGIN of
-    its span, as float literals (f64/f32) and as raw integers of its Q format (q); the Kahan
-    compensations of the float formats need only be finite."""
-    flo, comp, q = [], [], []
-    for v in prog.states:
-        m = STATE_MARGIN * (v.hi - v.lo)
-        lo, hi = v.lo - m, v.hi + m
-        flo.append((v.name, _c_double(lo), _c_double(hi)))
-        f = ql.plan.var_frac[v.name]
-        top = 2**63 - 1 if v.wide else 2**31 - 1
-        rlo = max(-top, math.floor(lo * 2**f))
-        rhi = min(top, math.ceil(hi * 2**f))
-        q.append((v.name, f"{rlo}LL", f"{rhi}LL"))
-        if v.wide:
-            comp.append(companion(v.name))
-    return {"state_float": flo, "state_comp": comp, "state_q": q}
 
 
 def render_wrapper(ctrl: Controller) -> dict[str, str]:
@@ -88,8 +65,7 @@ def render_wrapper(ctrl: Controller) -> dict[str, str]:
            "params": [(v.name, ql.plan.var_frac[v.name]) for v in prog.params],
            "spec_hash": spec.sha256(), "max_catchup": MAX_CATCHUP,
            "max_calls_per_sample": MAX_CALLS_PER_SAMPLE, "sched_qmax": SCHED_QMAX,
-           "sched_rtol": SCHED_RTOL, "swap_default": SWAP_DEFAULT, "infile_max": INFILE_MAX,
-           **_state_bounds(prog, ql)}
+           "sched_rtol": SCHED_RTOL, "swap_default": SWAP_DEFAULT, "infile_max": INFILE_MAX}
     c = template_env().get_template("discon.c.jinja").render(**ctx)
     infile = (f"# {P} DISCON input file (accINFILE). key = value; '#' or '!' start a comment.\n"
               f"format = {DEFAULT_FORMAT}            # f32 | f64 | q\n"

@@ -337,16 +337,18 @@ def test_restart_refuses_a_corrupt_or_foreign_checkpoint(built: Path, tmp_path: 
     assert fail == -1 and "cannot open checkpoint file" in msg and "other30.fowt_hosmc.chkp" in msg
 
 
-def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path) -> None:
-    """The checkpoint holds the controller state byte for byte (the q state struct, the
-    instance's last member, equals the generated C's state after the same samples); with its
-    weight w1 set to INT64_MAX (issue 12: signed overflow in hosmc_q.h) and the checksum redone,
-    the restart is refused: the check is on the values, not only on the bytes."""
+@pytest.mark.parametrize("fmt", ["q", "f64", "f32"])
+def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path, fmt: str) -> None:
+    """The checkpoint holds the controller state byte for byte (the state struct of the format
+    equals the generated C's state after the same samples); with a member corrupted (q: a
+    weight w1, or else the pitch reference, at the type's maximum, issue 12: signed overflow in
+    hosmc_q.h; float: NaN) and the checksum redone, the restart is refused by the generated
+    check_state with one line naming the member: the check is on the values, not the bytes."""
     import struct
 
     from codegen.native import GeneratedLaw
 
-    inf = write_in(tmp_path, "format = q\n")
+    inf = write_in(tmp_path, f"format = {fmt}\n")
     root = str(tmp_path / "run")
     sig = signals(30)
     a = Host(load(built, tmp_path, "a"), inf, root)
@@ -356,15 +358,17 @@ def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path) 
     data = bytearray(chkp.read_bytes())
     head = 8 + 4 + 4 + 64
     payload = data[head:-4]
-    law = GeneratedLaw(CTRL, "q", "c")
-    expected_pitch("q", sig, law)
+    law = GeneratedLaw(CTRL, fmt, "c")
+    expected_pitch(fmt, sig, law)
     state = law.save_state()
-    assert bytes(payload[-len(state):]) == state, "checkpoint does not hold the controller state"
+    start = bytes(payload).find(state)  # the instance holds each format's state struct
+    assert start >= 0, "checkpoint does not hold the controller state"
     # a weight (int64) when the law has a network, else the pitch reference (int32): its maximum
     name = "w1" if hasattr(law.State, "w1") else "beta_ref"
     fld = getattr(law.State, name)
-    at = len(payload) - len(state) + fld.offset
-    payload[at:at + fld.size] = struct.pack("<q" if fld.size == 8 else "<i", 2 ** (8 * fld.size - 1) - 1)
+    at = start + fld.offset
+    code = {"q": "<q" if fld.size == 8 else "<i", "f64": "<d", "f32": "<f"}[fmt]
+    payload[at:at + fld.size] = struct.pack(code, 2 ** (8 * fld.size - 1) - 1 if fmt == "q" else float("nan"))
     data[head:-4] = payload
     # re-sign with the file's own checksum rule (FNV-1a over everything before it)
     h = 2166136261
@@ -373,7 +377,8 @@ def test_restart_refuses_a_state_outside_its_range(built: Path, tmp_path: Path) 
     data[-4:] = struct.pack("<I", h)
     chkp.write_bytes(bytes(data))
     fail, msg = Host(load(built, tmp_path, "b"), inf, root).call(-9.0, 30 * TS)
-    assert fail == -1 and f"controller state {name} outside its declared range" in msg, msg
+    assert fail == -1 and f"controller state {name} not finite or outside its declared range" in msg, msg
+    assert f"fowt_hosmc_check_state_{fmt} returned" in msg and "\n" not in msg, msg
 
 
 def test_checkpoint_of_unknown_instance_and_unwritable_place(lib: ctypes.CDLL, tmp_path: Path) -> None:

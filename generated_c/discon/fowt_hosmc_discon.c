@@ -58,8 +58,9 @@
  * without its extension, n = NINT(record 2 / record 3). A call with status -9 reads that file
  * (same root and n), replaces or starts the instance with it and then runs as a normal call, so
  * the run continues bit for bit as if it had not stopped. The file is this build's binary
- * layout with a checksum and the spec hash; another build, a corrupt file or a state outside
- * its declared ranges (widened by 1 %) is refused. The input file is not read again.
+ * layout with a checksum and the spec hash; another build, a corrupt file or a controller state
+ * that fowt_hosmc_check_state_<t> refuses (a member not finite or outside its declared range: the
+ * message names it) is refused. The input file is not read again.
  *
  * Inputs are clamped to the ranges the controller was verified for (the spec's declared input
  * ranges) and, for Q, rounded half up to the input's Q format, as a CAN codec would.
@@ -1101,135 +1102,27 @@ static int dw_chkp_read(dw_instance_t *in, const char *path, char *msg, size_t m
     return 0;
 }
 
-/* A restored controller state inside its declared ranges widened by 1 % (NaN fails); the
- * name of the first field outside, or NULL. */
-static const char *dw_state_outside(const dw_instance_t *in)
+/* The restored controller state through the generated <p>_check_state_<t> of the instance's
+ * format (every member finite and inside its declared range): 0, or its code, and *name the
+ * member it names. */
+static int dw_state_check(const dw_instance_t *in, const char **name)
 {
+    int code;
     switch (in->fmt) {
     case DW_F64:
-        if (!(in->s64.rotor_speed_last >= -0.3 && in->s64.rotor_speed_last <= 30.3)) {
-            return "rotor_speed_last";
-        }
-        if (!(in->s64.platform_pitch_rate_last >= -10.2 && in->s64.platform_pitch_rate_last <= 10.2)) {
-            return "platform_pitch_rate_last";
-        }
-        if (!(in->s64.blade_pitch_last >= -6.0 && in->s64.blade_pitch_last <= 96.0)) {
-            return "blade_pitch_last";
-        }
-        if (!(in->s64.bad_count >= -0.1 && in->s64.bad_count <= 10.1)) {
-            return "bad_count";
-        }
-        if (!(in->s64.started >= -0.01 && in->s64.started <= 1.01)) {
-            return "started";
-        }
-        if (!(in->s64.lpf_u1 >= -0.3 && in->s64.lpf_u1 <= 30.3)) {
-            return "lpf_u1";
-        }
-        if (!(in->s64.lpf_u2 >= -0.3 && in->s64.lpf_u2 <= 30.3)) {
-            return "lpf_u2";
-        }
-        if (!(in->s64.lpf_y1 >= -7.95 && in->s64.lpf_y1 <= 37.95)) {
-            return "lpf_y1";
-        }
-        if (!(in->s64.lpf_y2 >= -7.95 && in->s64.lpf_y2 <= 37.95)) {
-            return "lpf_y2";
-        }
-        if (!(in->s64.z0 >= -51.0 && in->s64.z0 <= 51.0)) {
-            return "z0";
-        }
-        if (!(in->s64.z1 >= -51.0 && in->s64.z1 <= 51.0)) {
-            return "z1";
-        }
-        if (!(in->s64.rho >= -8.16 && in->s64.rho <= 8.16)) {
-            return "rho";
-        }
-        if (!(in->s64.beta_ref >= -0.9 && in->s64.beta_ref <= 90.9)) {
-            return "beta_ref";
-        }
-        return NULL;
+        code = fowt_hosmc_check_state_f64(&in->p64, &in->s64);
+        *name = fowt_hosmc_state_name_f64(code);
+        break;
     case DW_F32:
-        if (!((double)in->s32.rotor_speed_last >= -0.3 && (double)in->s32.rotor_speed_last <= 30.3)) {
-            return "rotor_speed_last";
-        }
-        if (!((double)in->s32.platform_pitch_rate_last >= -10.2 && (double)in->s32.platform_pitch_rate_last <= 10.2)) {
-            return "platform_pitch_rate_last";
-        }
-        if (!((double)in->s32.blade_pitch_last >= -6.0 && (double)in->s32.blade_pitch_last <= 96.0)) {
-            return "blade_pitch_last";
-        }
-        if (!((double)in->s32.bad_count >= -0.1 && (double)in->s32.bad_count <= 10.1)) {
-            return "bad_count";
-        }
-        if (!((double)in->s32.started >= -0.01 && (double)in->s32.started <= 1.01)) {
-            return "started";
-        }
-        if (!((double)in->s32.lpf_u1 >= -0.3 && (double)in->s32.lpf_u1 <= 30.3)) {
-            return "lpf_u1";
-        }
-        if (!((double)in->s32.lpf_u2 >= -0.3 && (double)in->s32.lpf_u2 <= 30.3)) {
-            return "lpf_u2";
-        }
-        if (!((double)in->s32.lpf_y1 >= -7.95 && (double)in->s32.lpf_y1 <= 37.95)) {
-            return "lpf_y1";
-        }
-        if (!((double)in->s32.lpf_y2 >= -7.95 && (double)in->s32.lpf_y2 <= 37.95)) {
-            return "lpf_y2";
-        }
-        if (!((double)in->s32.z0 >= -51.0 && (double)in->s32.z0 <= 51.0)) {
-            return "z0";
-        }
-        if (!((double)in->s32.z1 >= -51.0 && (double)in->s32.z1 <= 51.0)) {
-            return "z1";
-        }
-        if (!((double)in->s32.rho >= -8.16 && (double)in->s32.rho <= 8.16)) {
-            return "rho";
-        }
-        if (!((double)in->s32.beta_ref >= -0.9 && (double)in->s32.beta_ref <= 90.9)) {
-            return "beta_ref";
-        }
-        return NULL;
+        code = fowt_hosmc_check_state_f32(&in->p32, &in->s32);
+        *name = fowt_hosmc_state_name_f32(code);
+        break;
     default:
-        if (in->sq.rotor_speed_last < -20132660LL || in->sq.rotor_speed_last > 2033398580LL) {
-            return "rotor_speed_last";
-        }
-        if (in->sq.platform_pitch_rate_last < -1369020826LL || in->sq.platform_pitch_rate_last > 1369020826LL) {
-            return "platform_pitch_rate_last";
-        }
-        if (in->sq.blade_pitch_last < -100663296LL || in->sq.blade_pitch_last > 1610612736LL) {
-            return "blade_pitch_last";
-        }
-        if (in->sq.bad_count < -13421773LL || in->sq.bad_count > 1355599053LL) {
-            return "bad_count";
-        }
-        if (in->sq.started < -10737419LL || in->sq.started > 1084479243LL) {
-            return "started";
-        }
-        if (in->sq.lpf_u1 < -20132660LL || in->sq.lpf_u1 > 2033398580LL) {
-            return "lpf_u1";
-        }
-        if (in->sq.lpf_u2 < -20132660LL || in->sq.lpf_u2 > 2033398580LL) {
-            return "lpf_u2";
-        }
-        if (in->sq.lpf_y1 < -266757735LL || in->sq.lpf_y1 > 1273390695LL) {
-            return "lpf_y1";
-        }
-        if (in->sq.lpf_y2 < -266757735LL || in->sq.lpf_y2 > 1273390695LL) {
-            return "lpf_y2";
-        }
-        if (in->sq.z0 < -1711276032LL || in->sq.z0 > 1711276032LL) {
-            return "z0";
-        }
-        if (in->sq.z1 < -1711276032LL || in->sq.z1 > 1711276032LL) {
-            return "z1";
-        }
-        if (in->sq.rho < -1095216661LL || in->sq.rho > 1095216661LL) {
-            return "rho";
-        }
-        if (in->sq.beta_ref < -15099495LL || in->sq.beta_ref > 1525048935LL) {
-            return "beta_ref";
-        }
-        return NULL;
+        code = fowt_hosmc_check_state_q(&in->pq, &in->sq);
+        *name = fowt_hosmc_state_name_q(code);
+        break;
     }
+    return code;
 }
 
 /* Everything a restored instance must satisfy before it runs; 0, or -1 with the message. */
@@ -1238,6 +1131,7 @@ static int dw_restore_check(const dw_instance_t *in, const char *path, char *msg
     dw_instance_t scratch;
     const char *bad = NULL;
     const char *field = NULL;
+    int code = 0;
     int64_t p = 0;
     int64_t q = 0;
     if (in->used != 1 || in->fmt < DW_F64 || in->fmt > DW_Q || in->rate_src < DW_RATE_AUTO ||
@@ -1260,7 +1154,7 @@ static int dw_restore_check(const dw_instance_t *in, const char *path, char *msg
             if (dw_init(&scratch) != FOWT_HOSMC_OK) {
                 bad = "parameter set";
             } else {
-                field = dw_state_outside(in);
+                code = dw_state_check(in, &field);
             }
         }
     }
@@ -1268,9 +1162,10 @@ static int dw_restore_check(const dw_instance_t *in, const char *path, char *msg
         dw_msg(msg, msz, "fowt_hosmc DISCON: restart (status -9): '%s' holds an invalid %s", path, bad);
         return -1;
     }
-    if (field != NULL) {
-        dw_msg(msg, msz, "fowt_hosmc DISCON: restart (status -9): '%s' holds controller state %s outside its "
-               "declared range", path, field);
+    if (code != FOWT_HOSMC_OK) {
+        dw_msg(msg, msz, "fowt_hosmc DISCON: restart (status -9): '%s' holds controller state %s not finite or "
+               "outside its declared range (fowt_hosmc_check_state_%s returned %d)", path,
+               field != NULL ? field : "?", dw_fmt_name(in->fmt), code);
         return -1;
     }
     return 0;
