@@ -15,6 +15,7 @@ simulator's clock (:meth:`EcuNode.poll`, deterministic fault runs on the virtual
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -29,6 +30,7 @@ from can_bridge.codec import Command, E2EStatus, Fault, Heartbeat, Mode, Sensors
 from can_bridge.log import CanLog
 from can_bridge.nodes import ControllerNode
 from can_bridge.signals import bus_map
+from codegen import safe_path
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
 from codegen.rounding import round_half_up, shift_round
 
@@ -49,8 +51,8 @@ class WatchdogConfig:
 
     period_ms: int = 10  #: tick [-p]: the controller's sample time
     timeout_ms: int = 200  #: no good sample this long -> HOLD [-T]
-    hold_ms: int = 500  #: HOLD keeps the last command this long [-H]
-    rate_dps: float = 8.0  #: then ramp to the safe pitch at this rate [-r]
+    hold_ms: int = round(safe_path.HOLD_S * 1000)  #: HOLD keeps the last command this long [-H]
+    rate_dps: float = safe_path.RATE_DPS  #: then ramp to the safe pitch at this rate [-r]
     recover_n: int = 3  #: good samples in a row back to NORMAL [-R]
     wait_first: bool = True  #: watchdog armed by the first good sample [-w 1]
 
@@ -139,9 +141,16 @@ class GeneratedStep:
         self.layout = layout(ctrl)
         self.law = GeneratedLaw(ctrl, fmt, impl)
         self._map = [(i.name, i.measurement, i.frac) for i in bus_map(ctrl).inputs]
+        self.state_resets = 0  #: steps refused because check_state refused the state (then reset)
 
     def __call__(self, s: Sensors) -> tuple[int | None, int]:
-        """One step: (PITCH_CMD raw or None for NaN, controller flags)."""
+        """One step: (PITCH_CMD raw or None for NaN, controller flags). As the C binding, the
+        state is checked first: a state check_state refuses (corrupted RAM) gives no command, a
+        fresh controller and a count in ``state_resets``."""
+        if self.law.check_state() != 0:
+            self.law.reset()
+            self.state_resets += 1
+            return None, 0
         ins: dict[str, Any] = {}
         for name, field, k in self._map:
             raw = round_half_up(getattr(s, field), k)  # exact: the value came off the bus as raw * 2^-k
@@ -185,10 +194,25 @@ class GeneratedStep:
 EcuLaw = Callable[[Sensors], "tuple[int | None, int]"]
 
 
+@functools.cache
+def in_fault_flag(ctrl: Controller | None = None) -> int:
+    """The controller's FLAG_IN_FAULT bit (ECU_CTRL_FLAG_IN_FAULT in the C, generated from the
+    default FOWT controller like the rest of ecu_ctrl.h)."""
+    return 1 << (ctrl or shipped(DEFAULT_FOWT_SPEC)).program.flag_bit("IN_FAULT")
+
+
+#: the pass-through's test hook: a measured platform pitch in this band [deg] reports the
+#: controller's IN_FAULT bit (FAULT_PITCH_LO/HI in ecu_ctrl_passthrough.c)
+PASSTHROUGH_FAULT_DEG = (20.0, 25.0)
+
+
 def passthrough(s: Sensors) -> tuple[int | None, int]:
     """The twin of ``ecu_template/ecu_ctrl_passthrough.c``: the command is the measured blade
-    pitch (as PITCH_CMD raw, rounded half up; exact, the sensor's scale is finer), flags 0."""
-    return round_half_up(s.blade_pitch_deg, CMD.frac), 0
+    pitch (as PITCH_CMD raw, rounded half up; exact, the sensor's scale is finer); flags 0, or
+    the controller's IN_FAULT bit for a platform pitch in PASSTHROUGH_FAULT_DEG (the watchdog's
+    test hook: the FOWT controller cannot raise it behind the ECU's DBC range checks)."""
+    lo, hi = PASSTHROUGH_FAULT_DEG
+    return round_half_up(s.blade_pitch_deg, CMD.frac), in_fault_flag() if lo <= s.platform_pitch_deg <= hi else 0
 
 
 def _in_range(name: str, signal: str, raw: int) -> bool:
@@ -330,6 +354,10 @@ class EcuNode(ControllerNode):
         s = Sensors(seq, **{a: raw[sig] / (1 << codec.scale_bits(msg, sig)) for a, msg, sig in codec.SENSOR_SIGNALS})
         cmd, flags = self.law(s)
         if cmd is None:
+            self._bad_sample(Fault.OUT_OF_RANGE, t)
+            return
+        if flags & in_fault_flag():
+            self.flags = flags  # CTRL_STATUS shows the controller's fault flag
             self._bad_sample(Fault.OUT_OF_RANGE, t)
             return
         cmd = CMD.clamp(cmd)

@@ -82,7 +82,7 @@ def header_context(ctrl: Controller) -> dict[str, Any]:
                         "unit": s.unit, "lo": f"{s.minimum:g}", "hi": f"{s.maximum:g}"})
     wd = WatchdogConfig.for_sample_time(ctrl.sample_time)
     return {"dbc_name": codec.DBC_NAME, "dbc_sha": _dbc_sha(), "cmd": cmd, "sensors": sensors, "wd": wd,
-            "heartbeat_ms": HEARTBEAT_MS,
+            "heartbeat_ms": HEARTBEAT_MS, "prefix": ctrl.name, "in_fault_bit": ctrl.program.flag_bit("IN_FAULT"),
             "cmd_min_deg": _deg(cmd.min_raw, cmd.frac), "cmd_max_deg": _deg(cmd.max_raw, cmd.frac),
             "cmd_safe_deg": _deg(cmd.safe_raw, cmd.frac)}
 

@@ -93,12 +93,34 @@ class GeneratedLaw:
         self.c_state, self.c_in, self.c_out = self.State(), self.Input(), self.Output()
         self._step = getattr(lib, f"{P}_step_{f}")
         self._step.restype = None
+        self._check = getattr(lib, f"{P}_check_state_{f}")
+        self._check.restype = ctypes.c_int
+        self._reset = getattr(lib, f"{P}_reset_{f}")
+        self._reset.restype = None
         init = getattr(lib, f"{P}_init_{f}")
         init.restype = ctypes.c_int
         rc = init(ctypes.byref(self.c_params), ctypes.byref(self.c_state))
         if rc != 0:
             raise RuntimeError(f"{P}_init_{f} returned {rc}")
         self._lib = lib
+
+    # ---------------------------------------------------------------- state
+    def check_state(self) -> int:
+        """<p>_check_state_<t> of the current state: 0, or the code naming the first bad member."""
+        if self.impl == "python":
+            return int(self.ref.check_state(self.params, self.state)[0])
+        return int(self._check(ctypes.byref(self.c_params), ctypes.byref(self.c_state)))
+
+    def state_name(self, code: int) -> str | None:
+        """The state member a check_state code names."""
+        return self.ctrl.reference(self.fmt).state_name(code)
+
+    def reset(self) -> None:
+        """<p>_reset_<t>: the state back to its initial values."""
+        if self.impl == "python":
+            self.state = self.ref.init_state(1)
+        else:
+            self._reset(ctypes.byref(self.c_params), ctypes.byref(self.c_state))
 
     # ---------------------------------------------------------------- quantisation
     def quantise(self, name: str, x: float) -> Any:

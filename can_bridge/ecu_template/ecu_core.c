@@ -234,6 +234,11 @@ static void good_sample(ecu_core_t *e, const struct fowt_can_sensors_b_t *b, int
         bad_sample(e, ECU_F_RANGE, t);
         return;
     }
+    if ((flags & ECU_CTRL_FLAG_IN_FAULT) != 0u) {
+        e->flags = flags; /* CTRL_STATUS shows the controller's fault flag */
+        bad_sample(e, ECU_F_RANGE, t);
+        return;
+    }
     e->samples++;
     e->last_seq = b->seq;
     e->have_seq = 1;

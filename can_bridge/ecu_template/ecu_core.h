@@ -16,8 +16,9 @@
  *    controller's step, then PITCH_CMD (SEQ echoed) and CTRL_STATUS;
  *  - a sample is bad when a frame fails its CRC or has the wrong length, repeats its alive
  *    counter, is out of the DBC range, its SEQ repeats the last good one or lacks its other
- *    half (stale), or the controller step fails/returns NaN; an alive jump (lost frames) is
- *    reported but the fresh sample is used;
+ *    half (stale), the controller step fails/returns NaN, or the controller raises its fault
+ *    flag (ECU_CTRL_FLAG_IN_FAULT: a run of invalid inputs; FAULT_OUT_OF_RANGE, CTRL_FLAGS show
+ *    it); an alive jump (lost frames) is reported but the fresh sample is used;
  *  - no good sample for timeout_ms is a timeout (seen at a tick);
  *  - a bad sample or a timeout enters HOLD: the last good command for hold_ms, then
  *    RAMP_TO_SAFE towards ECU_CMD_SAFE_RAW (the DBC start value of PITCH_CMD, feathered) by

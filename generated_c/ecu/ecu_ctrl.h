@@ -26,6 +26,11 @@
 #define ECU_SCALE_PLATFORM_PITCH 0x1p-14f /**< SENSORS_B.PLATFORM_PITCH: value = raw * 2^-14 */
 #define ECU_SCALE_BLADE_PITCH 0x1p-12f /**< SENSORS_B.BLADE_PITCH: value = raw * 2^-12 */
 
+/* The controller's fault flag (FOWT_HOSMC_FLAG_IN_FAULT: io.fault_after consecutive samples with
+   an invalid input): the ECU answers such a sample as a bad one (HOLD, RAMP_TO_SAFE, SAFE, the
+   way it answers a timeout) until valid samples return. */
+#define ECU_CTRL_FLAG_IN_FAULT (1u << 2)
+
 /* The ECU's default options (can_bridge.ecu.WatchdogConfig; the period is the controller's
    sample time). */
 #define ECU_DEFAULT_PERIOD_MS 10
@@ -56,7 +61,7 @@ typedef struct {
 
 /**
  * A controller bound to the ECU. step() returns 0 on success (negative: no command this
- * sample, the ECU holds); *pitch_cmd_deg must be finite (the ECU clamps it to the PITCH_CMD range
+ * sample, the ECU holds; e.g. the binding found the controller's state corrupted and reset it); *pitch_cmd_deg must be finite (the ECU clamps it to the PITCH_CMD range
  * and treats NaN as a failed step); *flags is reported in CTRL_STATUS (low 16 bits).
  */
 typedef struct {

@@ -17,6 +17,9 @@
  * |w| for CTRL_STATUS: sqrt(w1^2 + ... + w0^2) in double with
  * hosmc_rt_sqrt_f64 (no libm), as W_NORM raw Q.12 rounded half up, saturated at 2^24 - 1.
  * One controller instance, owned by this ECU program (a static here, not in the library).
+ * RAM guard: before every step the state goes through fowt_hosmc_check_state_f64; a state no
+ * step can write (a corrupted member) gives no command this sample (the ECU holds, then goes
+ * safe, FAULT_OUT_OF_RANGE in CTRL_STATUS) and the controller starts afresh from init().
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -62,6 +65,11 @@ static int ctrl_step_raw(void *ctx, const sensors_t *s, int32_t *pitch_cmd_raw, 
     fowt_hosmc_input_f64_t in;
     double v;
 
+    if (fowt_hosmc_check_state_f64(&c->p, &c->s) != FOWT_HOSMC_OK) {
+        (void)ctrl_init(c);
+        *flags = 0u;
+        return -1;
+    }
     in.rotor_speed = (double)s->rotor_speed_raw * 0x1p-16;
     in.platform_pitch_rate = (double)s->platform_pitch_rate_raw * 0x1p-14;
     in.blade_pitch = (double)s->blade_pitch_raw * 0x1p-12;
