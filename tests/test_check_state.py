@@ -186,7 +186,7 @@ def test_every_state_a_step_writes_passes(spec: str, fmt: str, drivers: dict[tup
     st = random_states(ctrl, fmt, 2 * n, rng)
     st = {k: (np.array([int(x) for x in a[:n]], dtype=np.int64) if fmt == "q" else a[:n]) for k, a in st.items()}
     edges = {}
-    for j, (m, lo, hi) in enumerate(state_bounds(ctrl.program, fmt, ctrl.q if fmt == "q" else None)):
+    for m, lo, hi in state_bounds(ctrl.program, fmt, ctrl.q if fmt == "q" else None):
         side = np.where(rng.random(n) < 0.5, lo, hi)
         edges[m.name] = (side.astype(np.int64) if fmt == "q" else side.astype(st[m.name].dtype))
     start = {k: np.concatenate([st[k], edges[k]]) for k in st}

@@ -26,7 +26,8 @@ import pytest
 
 from can_bridge import codec, prebuild
 from can_bridge.codec import Fault, Mode, Sensors
-from can_bridge.ecu import CMD, HEARTBEAT_MS, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig, layout, passthrough
+from can_bridge.ecu import (CMD, HEARTBEAT_MS, PASSTHROUGH_FAULT_DEG, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig,
+                            in_fault_flag, layout, passthrough)
 from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from codegen.rounding import round_half_up
 
@@ -549,3 +550,133 @@ def test_watchdog_config_limits_are_the_c_limits() -> None:
     with pytest.raises(ValueError):
         WatchdogConfig(recover_n=0)
 
+
+
+# ---- the controller's fault flag and the state guard (issue 12 items 1-2) -----------------------
+
+def fault_raws(k: int) -> dict[str, int]:
+    """Sample k with the platform pitch in the pass-through's fault band: IN_FAULT raised."""
+    lo, hi = PASSTHROUGH_FAULT_DEG
+    return dict(sensor_raws(k), PLATFORM_PITCH=round_half_up((lo + hi) / 2, codec.scale_bits(codec.SENSORS_B,
+                                                                                            "PLATFORM_PITCH")))
+
+
+@pytest.mark.parametrize("cfg", [WatchdogConfig(), WatchdogConfig(hold_ms=120, rate_dps=50.0, recover_n=4)],
+                         ids=["documented", "short"])
+def test_in_fault_holds_ramps_to_safe_and_recovers(programs: dict[str, Path], cfg: WatchdogConfig) -> None:
+    """Samples keep arriving, but the controller reports IN_FAULT: the ECU answers as after a
+    timeout (HOLD the last good command for hold_ms, ramp at rate_dps, SAFE), the status frames
+    say FAULT_OUT_OF_RANGE with IN_FAULT in CTRL_FLAGS; valid samples bring it back after
+    recover_n. C == Python frame for frame."""
+    p = cfg.period_ms
+    n_good = 40
+    s = lockstep(n_good, p)
+    t = n_good * p
+    k_bp = codec.scale_bits(codec.SENSORS_B, "BLADE_PITCH")
+    held_raw = round_half_up(sensor_raws(n_good - 1)["BLADE_PITCH"] / (1 << k_bp), CMD.frac)
+    n_ramp = math.ceil(abs(CMD.safe_raw - held_raw) / cfg.ramp_step_raw)
+    n_fault = (cfg.hold_ms + (n_ramp + 5) * p) // p
+    for _ in range(n_fault):
+        t += p
+        s.sample(t, fault_raws(s.k))
+    t_back = t + p
+    for _ in range(cfg.recover_n + 3):
+        t += p
+        s.sample(t)
+    run = both(programs, "passthrough", s, cfg)
+    t_fault = (n_good + 1) * p
+    cmds = run.commands()
+    assert [c.mode for tt, c in cmds if tt < t_fault] == [Mode.NORMAL] * n_good
+    t_hold, t_ramp, t_safe = run.first(Mode.HOLD), run.first(Mode.RAMP_TO_SAFE), run.first(Mode.SAFE)
+    assert t_hold == t_fault  # the first sample in fault is answered with HOLD
+    held = [c for tt, c in cmds if c.mode is Mode.HOLD]
+    assert {round_half_up(c.pitch_cmd_deg, CMD.frac) for c in held} == {held_raw}  # the last good command
+    assert t_hold + cfg.hold_ms <= t_ramp < t_hold + cfg.hold_ms + p
+    # bounded rate: the command moves by at most one ramp step per tick, and lands on SAFE in time
+    traj = [(tt, round_half_up(c.pitch_cmd_deg, CMD.frac)) for tt, c in cmds if t_hold <= tt <= t_safe]
+    for (ta, a), (tb, b) in zip(traj, traj[1:]):
+        assert abs(b - a) <= cfg.ramp_step_raw * max(1, (tb - ta) // p), (ta, tb, a, b)
+    assert traj[-1][1] == CMD.safe_raw
+    assert t_safe == t_ramp + (n_ramp - 1) * p
+    assert (t_safe - t_hold) / 1000 <= cfg.safe_bound_s(held[0].pitch_cmd_deg) - cfg.timeout_ms / 1000
+    faulted = [st for tt, st in run.statuses() if t_fault <= tt < t_back and st.faults & Fault.OUT_OF_RANGE]
+    assert faulted and all(st.ctrl_flags & in_fault_flag() for st in faulted)
+    # valid samples: recover_n - 1 answered with the fallback (SAFE), then NORMAL
+    back = [c for tt, c in run.answers() if tt >= t_back]
+    assert [c.mode for c in back[:cfg.recover_n - 1]] == [Mode.SAFE] * (cfg.recover_n - 1)
+    assert back[cfg.recover_n - 1].mode is Mode.NORMAL and back[-1].mode is Mode.NORMAL
+    assert run.summary["bad"] == n_fault and run.summary["mode"] == int(Mode.NORMAL)
+
+
+@pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
+@pytest.mark.parametrize("impl", ["c", "python"])
+def test_generated_step_resets_a_corrupted_state(fmt: str, impl: str) -> None:
+    """GeneratedStep (the binding's twin): a state check_state refuses (a member NaN / at the
+    type's maximum, as corrupted RAM) gives no command, counts a reset and starts afresh: the
+    next commands equal a fresh controller's."""
+    law, fresh = GeneratedStep(fmt, impl), GeneratedStep(fmt, impl)
+    samples = [Sensors(k, 12.1 + 0.25 * k, 1.0, 0.5, 8.0) for k in range(6)]
+    for s_ in samples[:4]:
+        assert law(s_)[0] is not None
+    name = "beta_ref"
+    bad = 2**31 - 1 if fmt == "q" else float("nan")
+    if impl == "c":
+        setattr(law.law.c_state, name, bad)
+    else:
+        law.law.state[name][0] = bad
+    assert law.law.check_state() != 0 and law.law.state_name(law.law.check_state()) == name
+    assert law(samples[4]) == (None, 0) and law.state_resets == 1
+    assert law.law.check_state() == 0
+    assert law(samples[5]) == fresh(samples[5])
+
+
+GUARD_DRIVER = r"""
+#include <stdio.h>
+#include <string.h>
+#include "ecu_ctrl.h"
+#include "fowt_hosmc.h"
+
+/* the binding's context as ecu_ctrl_fowt_<t>.c lays it out: params, state, outputs */
+typedef struct { fowt_hosmc_params_%(f)s_t p; fowt_hosmc_state_%(f)s_t s; fowt_hosmc_output_%(f)s_t out; } mirror_t;
+
+int main(void)
+{
+    const ecu_controller_t *c = &ECU_CONTROLLER;
+    mirror_t *m = (mirror_t *)c->ctx;
+    fowt_hosmc_state_%(f)s_t fresh;
+    sensors_t s;
+    int32_t raw = 0;
+    uint32_t fl = 0u;
+    int k;
+    if (c->init(c->ctx) != 0) { return 3; }
+    fresh = m->s;
+    memset(&s, 0, sizeof s);
+    s.rotor_speed_raw = 12u << 16; s.blade_pitch_raw = 8 << 12; s.platform_pitch_rate_raw = 1 << 13;
+    s.rotor_speed_rpm = 12.0f; s.blade_pitch_deg = 8.0f; s.platform_pitch_rate_deg_s = 0.5f;
+    for (k = 0; k < 4; k++) { printf("%%d\n", c->step_raw(c->ctx, &s, &raw, &fl)); }
+    printf("%%d\n", memcmp(&m->s, &fresh, sizeof fresh) != 0); /* the state moved */
+    m->s.beta_ref = %(bad)s;
+    printf("%%d\n", c->step_raw(c->ctx, &s, &raw, &fl)); /* refused: no command */
+    printf("%%d\n", memcmp(&m->s, &fresh, sizeof fresh) == 0); /* and reset */
+    printf("%%d\n", c->step_raw(c->ctx, &s, &raw, &fl));
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
+def test_c_binding_guards_the_controller_state(fmt: str, tmp_path: Path) -> None:
+    """ecu_ctrl_fowt_<t>.c itself: a corrupted pitch reference (q: INT32_MAX, float: NaN) gives
+    no command (-1) and the controller state is back at init's; the next step runs again."""
+    from codegen.controller import DEFAULT_FOWT_SPEC
+    from codegen.toolchain import compile_c
+
+    gen = Path(__file__).resolve().parents[1] / "generated_c"
+    law = gen / Path(DEFAULT_FOWT_SPEC).stem
+    bad = {"q": "INT32_MAX", "f64": "(0.0 / 0.0)", "f32": "(0.0f / 0.0f)"}[fmt]
+    src = tmp_path / "guard.c"
+    src.write_text(GUARD_DRIVER % {"f": fmt, "bad": bad})
+    exe = compile_c([src, gen / "ecu" / f"ecu_ctrl_fowt_{fmt}.c", law / f"fowt_hosmc_{fmt}.c"], tmp_path / "guard",
+                    include=[gen / "ecu", law])
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["0", "0", "0", "0", "1", "-1", "1", "0"], out
