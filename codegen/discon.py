@@ -17,7 +17,9 @@ the SocketCAN ECU runs.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+from . import safe_path
 from .controller import Controller
 from .emit_c import banner, template_env
 from .generate import write_texts
@@ -48,6 +50,14 @@ def _c_double(x: float) -> str:
     return s if any(c in s for c in ".eE") else s + ".0"
 
 
+def fault_response(ts: float, fault_after: int) -> dict[str, Any]:
+    """The template's numbers of the fault response, from codegen.safe_path (the ECU's too):
+    the hold in whole samples, the ramp's step per sample [deg]."""
+    n = round(safe_path.HOLD_S / ts)
+    return {"fault_after": fault_after, "fault_hold_s": f"{safe_path.HOLD_S:g}", "fault_hold_n": n,
+            "fault_rate_dps": f"{safe_path.RATE_DPS:g}", "fault_step_deg": _c_double(safe_path.RATE_DPS * ts)}
+
+
 def render_wrapper(ctrl: Controller) -> dict[str, str]:
     """File name -> text of the wrapper and its example input file."""
     spec, prog, ql = ctrl.spec, ctrl.program, ctrl.q
@@ -65,7 +75,8 @@ def render_wrapper(ctrl: Controller) -> dict[str, str]:
            "params": [(v.name, ql.plan.var_frac[v.name]) for v in prog.params],
            "spec_hash": spec.sha256(), "max_catchup": MAX_CATCHUP,
            "max_calls_per_sample": MAX_CALLS_PER_SAMPLE, "sched_qmax": SCHED_QMAX,
-           "sched_rtol": SCHED_RTOL, "swap_default": SWAP_DEFAULT, "infile_max": INFILE_MAX}
+           "sched_rtol": SCHED_RTOL, "swap_default": SWAP_DEFAULT, "infile_max": INFILE_MAX,
+           **fault_response(spec.controller.sample_time, spec.io.fault_after)}
     c = template_env().get_template("discon.c.jinja").render(**ctx)
     infile = (f"# {P} DISCON input file (accINFILE). key = value; '#' or '!' start a comment.\n"
               f"format = {DEFAULT_FORMAT}            # f32 | f64 | q\n"

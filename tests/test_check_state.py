@@ -205,3 +205,27 @@ def test_every_state_a_step_writes_passes(spec: str, fmt: str, drivers: dict[tup
         f"{ref.state_name(int(py[bad[0]]))} = {written[ref.state_name(int(py[bad[0]]))][bad[0]]!r}"
     c = run_c(drivers[spec, fmt], ctrl, fmt, written)
     assert all(code == 0 for code, _ in c)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_fuzz_step_harness_turns_its_restored_state_tier_on(fmt: str) -> None:
+    """tests/fuzz/run.py finds the check_state prototype in the committed header (so fuzz_step.c
+    hands raw restored states to it), and the C refuses the corpus' poisoned state and accepts
+    its edge state (both built by tests/fuzz/make_corpus.py from the spec JSON)."""
+    from codegen.controller import DEFAULT_FOWT_SPEC
+    from codegen.native import GeneratedLaw
+    from tests.fuzz import make_corpus
+    from tests.fuzz import run as fuzz
+
+    ranges = fuzz.ranges_header(fuzz.GEN, fuzz.STEP_FOLDER)
+    assert f"#define FUZZ_HAVE_CHECK_STATE_{fmt.upper()} 1" in ranges
+    law = GeneratedLaw(shipped(DEFAULT_FOWT_SPEC), fmt, "c")
+    for blob, refused in ((make_corpus.poisoned_state(fmt), True), (make_corpus.edge_state(fmt), False)):
+        law.load_state(blob[:ctypes_size(law)])
+        assert (law.check_state() != 0) is refused, (fmt, refused, law.state_name(law.check_state()))
+
+
+def ctypes_size(law: object) -> int:
+    import ctypes
+
+    return ctypes.sizeof(law.c_state)  # type: ignore[attr-defined]

@@ -399,3 +399,59 @@ def test_message_buffer_of_rosco_size(lib: ctypes.CDLL, tmp_path: Path) -> None:
     host.sw[128] = 0.0
     fail, msg = host.call(0.0)
     assert fail == 1 and 0 < len(msg) < 500 and len(msg) < MSG_LEN, msg
+
+
+@pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
+def test_in_fault_holds_then_ramps_to_safe_and_back(lib: ctypes.CDLL, tmp_path: Path, fmt: str) -> None:
+    """The rotor speed record turns invalid (far beyond its range and margin) for a long run:
+    after io.fault_after samples the controller raises IN_FAULT and the DISCON, through its real
+    ABI, holds the last command for safe_path.HOLD_S, then moves to pitch_max by at most
+    RATE_DPS Ts a sample, says so once (aviFAIL 1); valid samples clear it (said once) and the
+    command returns to the controller's at the same rate, then follows it bit for bit. The
+    numbers are the ECU watchdog's defaults (one source, codegen.safe_path)."""
+    from can_bridge.ecu import WatchdogConfig
+    from codegen import safe_path
+    from codegen.native import GeneratedLaw
+
+    assert WatchdogConfig().hold_ms == round(1000 * safe_path.HOLD_S)
+    assert WatchdogConfig().rate_dps == safe_path.RATE_DPS
+    n_after = CTRL.spec.io.fault_after
+    hold_n = round(safe_path.HOLD_S / TS)
+    step = safe_path.RATE_DPS * TS
+    pitch_max = float(CTRL.program.params[[v.name for v in CTRL.program.params].index("pitch_max")].default)
+    n_good, n_bad, n_back = 300, 1400, 1400
+    sig = signals(n_good + n_bad + n_back, seed=8)
+    sig = [(1.267, p, r) for _, p, r in sig]  # a steady speed: no invalid sample outside the run
+    sig[n_good:n_good + n_bad] = [(1000.0, p, r) for _, p, r in sig[n_good:n_good + n_bad]]  # 9549 rpm
+    host = Host(lib, write_in(tmp_path, f"format = {fmt}\n"), "fault")
+    law = GeneratedLaw(CTRL, fmt, "c")  # the controller on the same samples: what it commands
+    rad, want, events = [], [], []
+    for k, (rot, pitch, rate) in enumerate(sig):
+        fail, msg = host.call(0.0 if k == 0 else 1.0, k * TS, rot, pitch, rate)
+        assert fail >= 0, msg
+        if k > 0 and fail == 1:
+            events.append((k, msg))
+        rad.append(host.pitch)
+        ins = {"rotor_speed": float(np.float32(rot)) * (30.0 / math.pi),
+               "platform_pitch_rate": float(np.float32(rate)) * (180.0 / math.pi),
+               "blade_pitch": float(np.float32(pitch)) * (180.0 / math.pi)}
+        o = law.raw_step({n: law.quantise(n, v) for n, v in ins.items()})
+        want.append(float(np.float32(law.dequantise("pitch_cmd", o["pitch_cmd"]) * (math.pi / 180.0))))
+    deg = np.degrees(np.array(rad, dtype=np.float64))
+    k_fault = n_good + n_after - 1  # the n_after-th invalid sample raises IN_FAULT
+    assert [k for k, _ in events] == [k_fault, n_good + n_bad], events
+    assert "reports IN_FAULT" in events[0][1] and "holding" in events[0][1] and "\n" not in events[0][1]
+    assert "IN_FAULT cleared" in events[1][1]
+    assert rad[:k_fault] == want[:k_fault]  # the controller's own commands until the fault
+    held = rad[k_fault - 1]
+    assert rad[k_fault:k_fault + hold_n] == [held] * hold_n  # held for HOLD_S
+    ramp = deg[k_fault + hold_n - 1:n_good + n_bad]
+    tol = 1e-5  # float32 radians of the record
+    assert np.all(np.diff(ramp) <= step + tol) and np.all(np.diff(ramp) >= -tol)  # bounded rate, to safe
+    n_ramp = math.ceil((pitch_max - deg[k_fault - 1]) / step)
+    assert abs(deg[k_fault + hold_n - 1 + n_ramp] - pitch_max) < tol  # reaches pitch_max within its bound
+    back = deg[n_good + n_bad - 1:]
+    assert np.all(np.abs(np.diff(back)) <= step + tol)  # back at the same bounded rate
+    met = next(k for k in range(n_good + n_bad, len(sig)) if rad[k] == want[k])
+    assert rad[met:] == want[met:]  # then the controller's commands again, bit for bit
+    assert met - (n_good + n_bad) <= math.ceil(pitch_max / step) + 1

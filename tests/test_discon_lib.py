@@ -102,7 +102,7 @@ def signals(n: int, seed: int = 3) -> list[tuple[float, float, float]]:
     rot = 1.267 + 0.05 * np.sin(0.7 * t) + 0.01 * rng.standard_normal(n)
     pitch = np.radians(14.9 + 2.0 * np.sin(0.3 * t))
     rate = np.radians(1.5 * np.sin(0.2 * t + 0.4))
-    rot[n // 2] = 4.0  # 38 rpm: above the declared 30 rpm, clamped by the wrapper
+    rot[n // 2] = 4.0  # 38 rpm: beyond the declared 30 rpm and its margin: an invalid sample (IN_BAD)
     rate[n // 3] = math.radians(20.0)
     return [(float(a), float(b), float(c)) for a, b, c in zip(rot, pitch, rate)]
 
@@ -110,18 +110,18 @@ def signals(n: int, seed: int = 3) -> list[tuple[float, float, float]]:
 def expected_pitch(fmt: str, sig: list[tuple[float, float, float]],
                    law: GeneratedLaw | None = None) -> list[float]:
     """What the wrapper must return: the generated C stepped on the same conversions
-    (float32 record -> double, unit factor, clamp to the declared range, round to the format).
-    ``law``: step this one (its state is left after the last sample) instead of a fresh one."""
+    (float32 record -> double, unit factor, round to the format; no clamp: the step validates
+    its inputs). ``law``: step this one (its state is left after the last sample) instead of a
+    fresh one. No run of invalid samples long enough for IN_FAULT (the fault response)."""
     law = law or GeneratedLaw(CTRL, fmt, "c")
-    rng = {"rotor_speed": (0.0, 30.0), "platform_pitch_rate": (-10.0, 10.0),
-           "blade_pitch": (-5.0, 95.0)}
     out = []
     for rot, pitch, rate in sig:
         phys = {"rotor_speed": float(np.float32(rot)) * (30.0 / math.pi),
                 "platform_pitch_rate": float(np.float32(rate)) * (180.0 / math.pi),
                 "blade_pitch": float(np.float32(pitch)) * (180.0 / math.pi)}
-        raw = {k: law.quantise(k, min(max(v, rng[k][0]), rng[k][1])) for k, v in phys.items()}
+        raw = {k: law.quantise(k, v) for k, v in phys.items()}
         o = law.raw_step(raw)
+        assert not int(o["flags"]) & (1 << CTRL.program.flag_bit("IN_FAULT")), "the signals raise IN_FAULT"
         deg = law.dequantise("pitch_cmd", o["pitch_cmd"])
         out.append(float(np.float32(deg * (math.pi / 180.0))))
     return out

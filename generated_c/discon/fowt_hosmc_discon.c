@@ -62,8 +62,17 @@
  * that fowt_hosmc_check_state_<t> refuses (a member not finite or outside its declared range: the
  * message names it) is refused. The input file is not read again.
  *
- * Inputs are clamped to the ranges the controller was verified for (the spec's declared input
- * ranges) and, for Q, rounded half up to the input's Q format, as a CAN codec would.
+ * Inputs go to the controller as measured (unit factor; for Q rounded half up to the input's Q
+ * format and saturated to int32, NaN as INT32_MIN): the generated step checks each against its
+ * declared range (within io.margin: clamped, IN_CLAMP; beyond or not finite: the last valid
+ * sample, IN_BAD) and raises IN_FAULT after 10 invalid samples in a row (io.fault_after).
+ *
+ * Fault response (codegen/safe_path.py, the numbers the ECU's watchdog uses too): while the
+ * controller reports IN_FAULT the last command is held for 0.5 s (50 samples), then
+ * moves towards the safe pitch (the parameter pitch_max, feathered) by at most
+ * 8 deg/s; when IN_FAULT clears, the command returns to the controller's at the same rate
+ * (then follows it again). The call at which the fault begins, and the one at which it clears,
+ * say so once in avcMSG with aviFAIL = 1.
  *
  * Errors never abort the host: aviFAIL = -1 and a one-line avcMSG (truncated to record 49)
  * naming the record, the value the host sent and the rule. A positive aviFAIL is a warning
@@ -122,7 +131,7 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
 #define DW_TORQUE_RATED 43093.55 /* OC3 baseline region 3: 5296610 W / 122.9096 rad/s [N m] */
 #define DW_N_PARAMS 57
 #define DW_CHKP_MAGIC "HOSMCDW1"
-#define DW_CHKP_VERSION 1u
+#define DW_CHKP_VERSION 2u
 #define DW_SPEC_HASH "0442cac523e0d6e0c8d7fc870f72c5544da99291f4efbfbc520a55668feea141"
 #define DW_CHKP_EXT ".fowt_hosmc.chkp"
 
@@ -142,6 +151,11 @@ enum { DW_SPEED_ROTOR = 0, DW_SPEED_GEN = 1 };
 #define DW_BLADE_PITCH_FRAC 12
 #define DW_PITCH_CMD_FRAC 24
 
+/* The fault response (codegen.safe_path): hold, then the ramp's step per controller sample. */
+#define DW_FAULT_HOLD_N 50LL /* 0.5 s / Ts */
+#define DW_FAULT_STEP_DEG 0.08 /* 8 deg/s * Ts [deg] */
+enum { DW_FAULT_NONE = 0, DW_FAULT_ON = 1, DW_FAULT_BACK = 2 };
+
 typedef struct {
     int used;
     char infile[DW_NAME_MAX];
@@ -158,6 +172,11 @@ typedef struct {
     int64_t calls; /* calls run since the first call */
     int64_t samples; /* controller samples run */
     float pitch_rad; /* held command */
+    double cmd_deg; /* the last command [deg] (what a fault holds) */
+    int fault; /* DW_FAULT_*: in fault (hold, then to the safe pitch), or returning to the controller */
+    int64_t fault_n; /* samples held since the fault began, 0..DW_FAULT_HOLD_N */
+    double fault_deg; /* the command while in fault or returning [deg] */
+    int64_t fault_event; /* 1 + the sample at which the fault began (> 0) or cleared (< 0), this call; 0: none */
     int q_bad; /* 1 + index of an override that does not fit its Q format, else 0 */
     fowt_hosmc_params_f64_t p64;
     fowt_hosmc_state_f64_t s64;
@@ -282,11 +301,15 @@ static int dw_to_q(double x, int frac, int32_t *raw)
     return 0;
 }
 
-/* Input quantisation: round half up, saturated to int32 (inputs are range-clamped first). */
+/* Input quantisation: round half up, saturated to int32; NaN gives INT32_MIN, a raw outside
+   every declared range, so the controller treats it as the invalid sample it is. */
 static int32_t dw_q_sat(double x, int frac)
 {
     int32_t raw = 0;
     double y = dw_ldexp(x, frac);
+    if (!(y == y)) {
+        return INT32_MIN;
+    }
     if (y >= 2147483647.0) {
         return INT32_MAX;
     }
@@ -295,11 +318,6 @@ static int32_t dw_q_sat(double x, int frac)
     }
     (void)dw_to_q(x, frac, &raw);
     return raw;
-}
-
-static double dw_clamp(double x, double lo, double hi)
-{
-    return x < lo ? lo : (x > hi ? hi : x);
 }
 
 /* Copy a host string of at most n chars (n = the record's length incl. the null). */
@@ -827,12 +845,16 @@ static int dw_init(dw_instance_t *in)
     }
 }
 
-/* One controller sample from physical inputs; returns the pitch command [deg]. */
-static double dw_step(dw_instance_t *in, double rpm, double rate_dps, double pitch_deg)
+/* A double as float without an out-of-range conversion (saturated at +-FLT_MAX; NaN stays). */
+static float dw_f32(double x)
 {
-    rpm = dw_clamp(rpm, DW_ROTOR_SPEED_LO, DW_ROTOR_SPEED_HI);
-    rate_dps = dw_clamp(rate_dps, DW_PLATFORM_PITCH_RATE_LO, DW_PLATFORM_PITCH_RATE_HI);
-    pitch_deg = dw_clamp(pitch_deg, DW_BLADE_PITCH_LO, DW_BLADE_PITCH_HI);
+    return x > 3.4028234663852886e38 ? 3.4028234663852886e38f : (x < -3.4028234663852886e38 ? -3.4028234663852886e38f : (float)x);
+}
+
+/* One controller sample from physical inputs (as measured: the step validates them); returns
+ * the pitch command [deg] and the step's flags. */
+static double dw_step(dw_instance_t *in, double rpm, double rate_dps, double pitch_deg, uint32_t *flags)
+{
     if (in->fmt == DW_F64) {
         fowt_hosmc_input_f64_t u;
         fowt_hosmc_output_f64_t y;
@@ -840,15 +862,17 @@ static double dw_step(dw_instance_t *in, double rpm, double rate_dps, double pit
         u.platform_pitch_rate = rate_dps;
         u.blade_pitch = pitch_deg;
         fowt_hosmc_step_f64(&in->p64, &in->s64, &u, &y);
+        *flags = y.flags;
         return y.pitch_cmd;
     }
     if (in->fmt == DW_F32) {
         fowt_hosmc_input_f32_t u;
         fowt_hosmc_output_f32_t y;
-        u.rotor_speed = (float)rpm;
-        u.platform_pitch_rate = (float)rate_dps;
-        u.blade_pitch = (float)pitch_deg;
+        u.rotor_speed = dw_f32(rpm);
+        u.platform_pitch_rate = dw_f32(rate_dps);
+        u.blade_pitch = dw_f32(pitch_deg);
         fowt_hosmc_step_f32(&in->p32, &in->s32, &u, &y);
+        *flags = y.flags;
         return (double)y.pitch_cmd;
     }
     {
@@ -858,8 +882,54 @@ static double dw_step(dw_instance_t *in, double rpm, double rate_dps, double pit
         u.platform_pitch_rate = dw_q_sat(rate_dps, DW_PLATFORM_PITCH_RATE_FRAC);
         u.blade_pitch = dw_q_sat(pitch_deg, DW_BLADE_PITCH_FRAC);
         fowt_hosmc_step_q(&in->pq, &in->sq, &u, &y);
+        *flags = y.flags;
         return dw_ldexp((double)y.pitch_cmd, -DW_PITCH_CMD_FRAC);
     }
+}
+
+/* The command of one sample under the fault response: the controller's y unless it reports
+ * IN_FAULT (then the last command held DW_FAULT_HOLD_N samples, then towards pitch_max by at
+ * most DW_FAULT_STEP_DEG a sample), or it has just cleared (then back towards y at that rate
+ * until they meet). Notes the sample where a fault begins or clears in fault_event. */
+static double dw_fault_cmd(dw_instance_t *in, double y, uint32_t flags)
+{
+    double target;
+    if ((flags & FOWT_HOSMC_FLAG_IN_FAULT) != 0u) {
+        if (in->fault != DW_FAULT_ON) {
+            if (in->fault == DW_FAULT_NONE) {
+                in->fault_deg = in->cmd_deg;
+                in->fault_n = 0;
+            } else {
+                in->fault_n = DW_FAULT_HOLD_N; /* back in fault while returning: no second hold */
+            }
+            in->fault = DW_FAULT_ON;
+            in->fault_event = in->samples + 1;
+        }
+        if (in->fault_n < DW_FAULT_HOLD_N) {
+            in->fault_n++;
+            return in->fault_deg;
+        }
+        target = in->p64.pitch_max;
+    } else if (in->fault != DW_FAULT_NONE) {
+        if (in->fault == DW_FAULT_ON) {
+            in->fault = DW_FAULT_BACK;
+            in->fault_event = -(in->samples + 1);
+        }
+        target = y;
+    } else {
+        return y;
+    }
+    if (target - in->fault_deg > DW_FAULT_STEP_DEG) {
+        in->fault_deg += DW_FAULT_STEP_DEG;
+    } else if (in->fault_deg - target > DW_FAULT_STEP_DEG) {
+        in->fault_deg -= DW_FAULT_STEP_DEG;
+    } else {
+        in->fault_deg = target;
+        if (in->fault == DW_FAULT_BACK) {
+            in->fault = DW_FAULT_NONE;
+        }
+    }
+    return in->fault_deg;
 }
 
 static void dw_write_outputs(float *sw, const dw_instance_t *in)
@@ -1137,7 +1207,9 @@ static int dw_restore_check(const dw_instance_t *in, const char *path, char *msg
     if (in->used != 1 || in->fmt < DW_F64 || in->fmt > DW_Q || in->rate_src < DW_RATE_AUTO ||
         in->rate_src > DW_RATE_ZERO || in->speed_src < DW_SPEED_ROTOR || in->speed_src > DW_SPEED_GEN ||
         !(in->gearbox > 0.0 && in->gearbox <= 1000.0) || !(in->torque >= 0.0 && in->torque <= 1e6) ||
-        !dw_finite((double)in->pitch_rad) || in->q_bad != 0) {
+        !dw_finite((double)in->pitch_rad) || in->q_bad != 0 || !dw_finite(in->cmd_deg) ||
+        !dw_finite(in->fault_deg) || in->fault < DW_FAULT_NONE || in->fault > DW_FAULT_BACK ||
+        in->fault_n < 0 || in->fault_n > DW_FAULT_HOLD_N || in->fault_event != 0) {
         bad = "settings";
     } else if (!((double)in->dt >= DW_TS / DW_MAX_CALLS_PER_SAMPLE * (1.0 - 1e-6) &&
                  (double)in->dt <= DW_TS * DW_MAX_CATCHUP * (1.0 + 1e-6))) {
@@ -1214,12 +1286,29 @@ static int dw_run(dw_instance_t *in, float *sw, long size, char *msg, size_t msz
         double rate = in->rate_available ? (double)sw[1010] * DW_RAD2DEG : 0.0;
         double pitch = (double)sw[3] * DW_RAD2DEG;
         for (; steps > 0; steps--) {
-            in->pitch_rad = (float)(dw_step(in, rpm, rate, pitch) * DW_DEG2RAD);
+            uint32_t flags = 0u;
+            const double y = dw_step(in, rpm, rate, pitch, &flags);
+            in->cmd_deg = dw_fault_cmd(in, y, flags);
+            in->pitch_rad = (float)(in->cmd_deg * DW_DEG2RAD);
             in->samples++;
         }
     }
     in->calls++;
     dw_write_outputs(sw, in);
+    if (in->fault_event > 0) {
+        dw_msg(msg, msz, "fowt_hosmc DISCON: the controller reports IN_FAULT at sample %.0f (t = %g s; 10 "
+               "invalid input samples in a row): holding %g deg for %g s, then to %g deg at %g deg/s",
+               (double)(in->fault_event - 1), (double)(in->fault_event - 1) * DW_TS, in->fault_deg,
+               (double)DW_FAULT_HOLD_N * DW_TS, in->p64.pitch_max, DW_FAULT_STEP_DEG / DW_TS);
+    } else if (in->fault_event < 0) {
+        dw_msg(msg, msz, "fowt_hosmc DISCON: IN_FAULT cleared at sample %.0f (t = %g s): back to the controller's "
+               "command at %g deg/s", (double)(-in->fault_event - 1), (double)(-in->fault_event - 1) * DW_TS,
+               DW_FAULT_STEP_DEG / DW_TS);
+    }
+    if (in->fault_event != 0) {
+        in->fault_event = 0;
+        return 1;
+    }
     return 0;
 }
 
@@ -1368,7 +1457,7 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
             *aviFAIL = -1;
             return;
         }
-        if (dw_run(in, avrSWAP, size, avcMSG, msz) != 0) {
+        if (dw_run(in, avrSWAP, size, avcMSG, msz) < 0) {
             *aviFAIL = -1;
             return; /* the slot stays free */
         }
@@ -1418,7 +1507,7 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
         (void)strcpy(restored.outname, outname);
         *slot = restored;
         in = slot;
-        if (dw_run(in, avrSWAP, size, avcMSG, msz) != 0) {
+        if (dw_run(in, avrSWAP, size, avcMSG, msz) < 0) {
             *aviFAIL = -1;
             return;
         }
@@ -1443,11 +1532,15 @@ DISCON_EXPORT void DISCON(float *avrSWAP, int *aviFAIL, const char *accINFILE, c
             return;
         }
     }
-    if (dw_run(in, avrSWAP, size, avcMSG, msz) != 0) {
+    rc = dw_run(in, avrSWAP, size, avcMSG, msz);
+    if (rc < 0) {
         *aviFAIL = -1;
         return;
     }
-    if (status == -8.0) {
+    if (rc > 0) {
+        *aviFAIL = 1; /* the fault response began or ended: said once, in avcMSG */
+    }
+    if (status == -8.0 && rc == 0) {
         dw_msg(avcMSG, msz, "fowt_hosmc DISCON: checkpoint written to '%s'", path);
     }
 }
