@@ -142,7 +142,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from codegen.controller import load_controller
     from codegen.generate import write_texts
-    from codegen.replay import ParseError, build_c, parse_inputs, run_python
+    from codegen.replay import ParseError, StateRefused, build_c, parse_records, run_python
 
     ctrl = load_controller(args.spec)
     if args.describe:
@@ -155,10 +155,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 0
     if args.impl == "python":
         try:
-            rows = parse_inputs(ctrl, args.format, sys.stdin)
-        except ParseError as e:
+            rows = parse_records(ctrl, args.format, sys.stdin)
+            run_python(ctrl, args.format, rows, sys.stdout)
+        except (ParseError, StateRefused) as e:
             raise UserError(str(e)) from None
-        run_python(ctrl, args.format, rows, sys.stdout)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         gen = Path(args.gen_dir) if args.gen_dir else Path(tmp) / "gen"

@@ -229,3 +229,55 @@ def ctypes_size(law: object) -> int:
     import ctypes
 
     return ctypes.sizeof(law.c_state)  # type: ignore[attr-defined]
+
+
+def hosmc(*args: str, stdin: str = "") -> subprocess.CompletedProcess[str]:
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "hosmc.cli", *args], input=stdin, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_replay_restores_a_checked_state(fmt: str) -> None:
+    """`hosmc replay` (both impls): a `state` record (the state part of an output record)
+    resumes the trajectory exactly where it was; the same record with a member corrupted is
+    refused with one line naming it, exit 2, no traceback. C == Python."""
+    from codegen.replay import encode_inputs
+    from codegen.spec import shipped_spec
+
+    spec_name = "fowt_r3.toml"  # a network (int64 weights in q, Kahan companions in float)
+    ctrl = shipped(spec_name)
+    spec = str(shipped_spec(spec_name))
+    gen = str(Path(__file__).resolve().parents[1] / "generated_c" / "fowt_r3")  # committed, current (check-gen)
+
+    def replay(impl: str, stdin: str) -> subprocess.CompletedProcess[str]:
+        extra = ["--gen-dir", gen] if impl == "c" else []
+        return hosmc("replay", "--spec", spec, "--format", fmt, "--impl", impl, *extra, stdin=stdin)
+
+    rng = np.random.default_rng(3)
+    ins = bad_inputs(ctrl, fmt, 40, rng)
+    rows = np.stack([ins[v.name] for v in ctrl.program.inputs], axis=1)
+    text = encode_inputs(ctrl, fmt, rows)
+    lines = text.splitlines(keepends=True)
+    n_out = len(ctrl.fields(fmt)) - len(ctrl.reference(fmt).state_fields()) - len(ctrl.program.inputs)
+    whole = {impl: replay(impl, text) for impl in ("python", "c")}
+    assert all(r.returncode == 0 for r in whole.values()), {k: r.stderr for k, r in whole.items()}
+    assert whole["python"].stdout == whole["c"].stdout
+    out = whole["c"].stdout.splitlines()
+    saved = " ".join(out[19].split()[n_out:])  # the state after record 20
+    resumed = "state " + saved + "\n" + "".join(lines[20:])
+    for impl in ("python", "c"):
+        r = replay(impl, resumed)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.splitlines() == out[20:], impl  # resumes bit for bit
+    fields = saved.split()
+    names = [n for n, _ in ctrl.reference(fmt).state_fields()]
+    i = names.index("w2")
+    fields[i] = "7fffffffffffffff" if fmt != "f32" else "7fc00000"  # q: INT64_MAX; f64: a NaN; f32: NaN
+    bad = "".join(lines[:5]) + "state " + " ".join(fields) + "\n" + "".join(lines[5:])
+    for impl in ("python", "c"):
+        r = replay(impl, bad)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "line 6" in r.stderr, r.stderr
+        assert "restored state refused: w2 is not finite or outside its declared range" in r.stderr, r.stderr
+        assert r.stdout.splitlines() == out[:5]  # the records before it ran

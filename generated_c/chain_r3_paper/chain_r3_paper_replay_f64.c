@@ -6,8 +6,11 @@
  * stdin: one record per line, the input fields in header order as raw bits in hex;
  * stdout: one record per input record, the output fields then the state fields in header
  * order. State carries over from line to line, starting from init() with the default
- * parameters, so a file is a trajectory. Empty lines and lines starting with '#' are skipped.
- * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed.
+ * parameters, so a file is a trajectory. A line "state <fields>" restores the state: its
+ * members in header order as raw bits in hex (the state part of an output record), checked by
+ * chain_r3_paper_check_state_f64 first. Empty lines and lines starting with '#' are skipped.
+ * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed, 4 a restored state refused
+ * (the message names the member).
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -52,7 +55,7 @@ int main(void)
     chain_r3_paper_output_f64_t out;
     char line[8192];
     unsigned long lineno = 0ul;
-    if (chain_r3_paper_init_f64(&p, &s) != CHAIN_R3_PAPER_OK) {
+    if (chain_r3_paper_init_f64(&p, &s) != CHAIN_R3_PAPER_OK || chain_r3_paper_check_state_f64(&p, &s) != CHAIN_R3_PAPER_OK) {
         fprintf(stderr, "replay: init failed\n");
         return 3;
     }
@@ -63,6 +66,95 @@ int main(void)
         size_t k = strspn(line, " \t\r\n");
         lineno++;
         if (line[k] == '\0' || line[k] == '#') {
+            continue;
+        }
+        if (strncmp(line + k, "state", 5) == 0 && (line[k + 5] == ' ' || line[k + 5] == '\t')) {
+            chain_r3_paper_state_f64_t r;
+            int code;
+            memset(&r, 0, sizeof r);
+            save = line + k + 5;
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field sigma1_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.sigma1_last, &u, sizeof r.sigma1_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field sigma2_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.sigma2_last, &u, sizeof r.sigma2_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field sigma3_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.sigma3_last, &u, sizeof r.sigma3_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field bad_count: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.bad_count, &u, sizeof r.bad_count);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w1: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w1, &u, sizeof r.w1);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w1_c: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w1_c, &u, sizeof r.w1_c);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w2: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w2, &u, sizeof r.w2);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w2_c: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w2_c, &u, sizeof r.w2_c);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w3: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w3, &u, sizeof r.w3);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w3_c: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w3_c, &u, sizeof r.w3_c);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w4: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w4, &u, sizeof r.w4);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w4_c: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w4_c, &u, sizeof r.w4_c);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w5: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w5, &u, sizeof r.w5);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w5_c: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.w5_c, &u, sizeof r.w5_c);
+            if (strtok(NULL, " \t\r\n") != NULL) {
+                fprintf(stderr, "replay: line %lu: a state record has 14 fields\n", lineno);
+                return 2;
+            }
+            code = chain_r3_paper_check_state_f64(&p, &r);
+            if (code != CHAIN_R3_PAPER_OK) {
+                const char *name = chain_r3_paper_state_name_f64(code);
+                fprintf(stderr, "replay: line %lu: restored state refused: %s is not finite or outside its declared "
+                        "range (chain_r3_paper_check_state_f64 returned %d)\n", lineno, name != NULL ? name : "?", code);
+                return 4;
+            }
+            s = r;
             continue;
         }
         if (!next_field(&save, 16u, &u)) {

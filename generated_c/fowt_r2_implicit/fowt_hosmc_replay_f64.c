@@ -6,8 +6,11 @@
  * stdin: one record per line, the input fields in header order as raw bits in hex;
  * stdout: one record per input record, the output fields then the state fields in header
  * order. State carries over from line to line, starting from init() with the default
- * parameters, so a file is a trajectory. Empty lines and lines starting with '#' are skipped.
- * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed.
+ * parameters, so a file is a trajectory. A line "state <fields>" restores the state: its
+ * members in header order as raw bits in hex (the state part of an output record), checked by
+ * fowt_hosmc_check_state_f64 first. Empty lines and lines starting with '#' are skipped.
+ * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed, 4 a restored state refused
+ * (the message names the member).
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -52,7 +55,7 @@ int main(void)
     fowt_hosmc_output_f64_t out;
     char line[8192];
     unsigned long lineno = 0ul;
-    if (fowt_hosmc_init_f64(&p, &s) != FOWT_HOSMC_OK) {
+    if (fowt_hosmc_init_f64(&p, &s) != FOWT_HOSMC_OK || fowt_hosmc_check_state_f64(&p, &s) != FOWT_HOSMC_OK) {
         fprintf(stderr, "replay: init failed\n");
         return 3;
     }
@@ -63,6 +66,90 @@ int main(void)
         size_t k = strspn(line, " \t\r\n");
         lineno++;
         if (line[k] == '\0' || line[k] == '#') {
+            continue;
+        }
+        if (strncmp(line + k, "state", 5) == 0 && (line[k + 5] == ' ' || line[k + 5] == '\t')) {
+            fowt_hosmc_state_f64_t r;
+            int code;
+            memset(&r, 0, sizeof r);
+            save = line + k + 5;
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field rotor_speed_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.rotor_speed_last, &u, sizeof r.rotor_speed_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field platform_pitch_rate_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.platform_pitch_rate_last, &u, sizeof r.platform_pitch_rate_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field blade_pitch_last: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.blade_pitch_last, &u, sizeof r.blade_pitch_last);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field bad_count: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.bad_count, &u, sizeof r.bad_count);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field started: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.started, &u, sizeof r.started);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field lpf_u1: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.lpf_u1, &u, sizeof r.lpf_u1);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field lpf_u2: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.lpf_u2, &u, sizeof r.lpf_u2);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field lpf_y1: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.lpf_y1, &u, sizeof r.lpf_y1);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field lpf_y2: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.lpf_y2, &u, sizeof r.lpf_y2);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field z0: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.z0, &u, sizeof r.z0);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field z1: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.z1, &u, sizeof r.z1);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field rho: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.rho, &u, sizeof r.rho);
+            if (!next_field(&save, 16u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field beta_ref: expected 16 hex digits\n", lineno);
+                return 2;
+            }
+            memcpy(&r.beta_ref, &u, sizeof r.beta_ref);
+            if (strtok(NULL, " \t\r\n") != NULL) {
+                fprintf(stderr, "replay: line %lu: a state record has 13 fields\n", lineno);
+                return 2;
+            }
+            code = fowt_hosmc_check_state_f64(&p, &r);
+            if (code != FOWT_HOSMC_OK) {
+                const char *name = fowt_hosmc_state_name_f64(code);
+                fprintf(stderr, "replay: line %lu: restored state refused: %s is not finite or outside its declared "
+                        "range (fowt_hosmc_check_state_f64 returned %d)\n", lineno, name != NULL ? name : "?", code);
+                return 4;
+            }
+            s = r;
             continue;
         }
         if (!next_field(&save, 16u, &u)) {

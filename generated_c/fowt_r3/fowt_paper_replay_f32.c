@@ -6,8 +6,11 @@
  * stdin: one record per line, the input fields in header order as raw bits in hex;
  * stdout: one record per input record, the output fields then the state fields in header
  * order. State carries over from line to line, starting from init() with the default
- * parameters, so a file is a trajectory. Empty lines and lines starting with '#' are skipped.
- * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed.
+ * parameters, so a file is a trajectory. A line "state <fields>" restores the state: its
+ * members in header order as raw bits in hex (the state part of an output record), checked by
+ * fowt_paper_check_state_f32 first. Empty lines and lines starting with '#' are skipped.
+ * Exit codes: 0 ok, 2 bad record (message on stderr), 3 init failed, 4 a restored state refused
+ * (the message names the member).
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -52,7 +55,7 @@ int main(void)
     fowt_paper_output_f32_t out;
     char line[8192];
     unsigned long lineno = 0ul;
-    if (fowt_paper_init_f32(&p, &s) != FOWT_PAPER_OK) {
+    if (fowt_paper_init_f32(&p, &s) != FOWT_PAPER_OK || fowt_paper_check_state_f32(&p, &s) != FOWT_PAPER_OK) {
         fprintf(stderr, "replay: init failed\n");
         return 3;
     }
@@ -63,6 +66,125 @@ int main(void)
         size_t k = strspn(line, " \t\r\n");
         lineno++;
         if (line[k] == '\0' || line[k] == '#') {
+            continue;
+        }
+        if (strncmp(line + k, "state", 5) == 0 && (line[k + 5] == ' ' || line[k + 5] == '\t')) {
+            fowt_paper_state_f32_t r;
+            int code;
+            memset(&r, 0, sizeof r);
+            save = line + k + 5;
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field rotor_speed_last: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.rotor_speed_last, &u32, sizeof r.rotor_speed_last); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field platform_pitch_rate_last: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.platform_pitch_rate_last, &u32, sizeof r.platform_pitch_rate_last); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field blade_pitch_last: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.blade_pitch_last, &u32, sizeof r.blade_pitch_last); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field bad_count: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.bad_count, &u32, sizeof r.bad_count); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field started: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.started, &u32, sizeof r.started); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field z0: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.z0, &u32, sizeof r.z0); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field z1: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.z1, &u32, sizeof r.z1); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field z2: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.z2, &u32, sizeof r.z2); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w1: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w1, &u32, sizeof r.w1); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w1_c: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w1_c, &u32, sizeof r.w1_c); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w2: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w2, &u32, sizeof r.w2); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w2_c: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w2_c, &u32, sizeof r.w2_c); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w3: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w3, &u32, sizeof r.w3); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w3_c: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w3_c, &u32, sizeof r.w3_c); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w4: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w4, &u32, sizeof r.w4); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w4_c: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w4_c, &u32, sizeof r.w4_c); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w5: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w5, &u32, sizeof r.w5); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field w5_c: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.w5_c, &u32, sizeof r.w5_c); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field rho: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.rho, &u32, sizeof r.rho); }
+            if (!next_field(&save, 8u, &u)) {
+                fprintf(stderr, "replay: line %lu: state field beta_ref: expected 8 hex digits\n", lineno);
+                return 2;
+            }
+            { uint32_t u32 = (uint32_t)u; memcpy(&r.beta_ref, &u32, sizeof r.beta_ref); }
+            if (strtok(NULL, " \t\r\n") != NULL) {
+                fprintf(stderr, "replay: line %lu: a state record has 20 fields\n", lineno);
+                return 2;
+            }
+            code = fowt_paper_check_state_f32(&p, &r);
+            if (code != FOWT_PAPER_OK) {
+                const char *name = fowt_paper_state_name_f32(code);
+                fprintf(stderr, "replay: line %lu: restored state refused: %s is not finite or outside its declared "
+                        "range (fowt_paper_check_state_f32 returned %d)\n", lineno, name != NULL ? name : "?", code);
+                return 4;
+            }
+            s = r;
             continue;
         }
         if (!next_field(&save, 8u, &u)) {
