@@ -29,7 +29,7 @@ PLANTED = {
     "repeat-accepted": ("can", "can/fowt_can_e2e.c", "if (delta == 0u) {", "if (delta == 16u) {"),
     # a restart file's controller state is no longer range-checked: "the running state stays in
     # its declared ranges" (the corrupt_restart seed flips z0's top byte and redoes the checksum)
-    "restart-unchecked": ("discon", "discon/fowt_hosmc_discon.c", "field = dw_state_outside(in);", "field = NULL;"),
+    "restart-unchecked": ("discon", "discon/fowt_hosmc_discon.c", "code = dw_state_check(in, &field);", "code = 0;"),
     # the differentiator's derivative estimate loses its upper clamp, per format: "the state stays in
     # its declared ranges" (the restored seed starts at the projected range ends)
     # (the generated temporaries' numbers move with the op list: these three are patterns)

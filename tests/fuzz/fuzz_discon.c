@@ -30,8 +30,8 @@
  *   - a successful call that computed (status 0, 1, -8, -9) wrote records 35-48, 55, 56, 65
  *     sensibly: the collective pitch (45) finite and inside the instance's [pitch_min,
  *     pitch_max], 42-44 equal to it, the torque (47) finite in [0, 1e6], the contactor 1;
- *   - the running instance's controller state stays inside its declared ranges widened by 1 %
- *     (dw_state_outside, what a restart checks) after every successful call;
+ *   - the running instance's controller state passes the generated check_state of its format
+ *     (dw_state_check, what a restart checks) after every call;
  *   - no record at or above the array's end is touched (the allocation ends there).
  * Every input starts with an empty instance table; files live in a private folder in /dev/shm
  * (or /tmp), removed at exit.
@@ -331,7 +331,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             check_outputs(sw, inst);
         }
         if (inst != NULL) {
-            CHECK(dw_state_outside(inst) == NULL);
+            const char *bad = NULL;
+            CHECK(dw_state_check(inst, &bad) == 0);
         }
         free(sw);
         free(msg);
