@@ -240,7 +240,8 @@ int chain_r3_paper_check_state_f32(const chain_r3_paper_params_f32_t *p, const c
 
 const char *chain_r3_paper_state_name_f32(int code)
 {
-    static const char *const names[14] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[14][12] = {
         "sigma1_last",
         "sigma2_last",
         "sigma3_last",

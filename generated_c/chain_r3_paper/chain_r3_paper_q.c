@@ -220,7 +220,8 @@ int chain_r3_paper_check_state_q(const chain_r3_paper_params_q_t *p, const chain
 
 const char *chain_r3_paper_state_name_q(int code)
 {
-    static const char *const names[9] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[9][12] = {
         "sigma1_last",
         "sigma2_last",
         "sigma3_last",

@@ -240,7 +240,8 @@ int chain_r3_stable_check_state_f64(const chain_r3_stable_params_f64_t *p, const
 
 const char *chain_r3_stable_state_name_f64(int code)
 {
-    static const char *const names[14] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[14][12] = {
         "sigma1_last",
         "sigma2_last",
         "sigma3_last",

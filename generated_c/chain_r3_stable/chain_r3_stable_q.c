@@ -220,7 +220,8 @@ int chain_r3_stable_check_state_q(const chain_r3_stable_params_q_t *p, const cha
 
 const char *chain_r3_stable_state_name_q(int code)
 {
-    static const char *const names[9] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[9][12] = {
         "sigma1_last",
         "sigma2_last",
         "sigma3_last",

@@ -336,7 +336,8 @@ int fowt_hosmc_check_state_f64(const fowt_hosmc_params_f64_t *p, const fowt_hosm
 
 const char *fowt_hosmc_state_name_f64(int code)
 {
-    static const char *const names[13] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[13][25] = {
         "rotor_speed_last",
         "platform_pitch_rate_last",
         "blade_pitch_last",

@@ -340,7 +340,8 @@ int fowt_paper_check_state_f64(const fowt_paper_params_f64_t *p, const fowt_pape
 
 const char *fowt_paper_state_name_f64(int code)
 {
-    static const char *const names[20] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[20][25] = {
         "rotor_speed_last",
         "platform_pitch_rate_last",
         "blade_pitch_last",

@@ -320,7 +320,8 @@ int fowt_paper_check_state_q(const fowt_paper_params_q_t *p, const fowt_paper_st
 
 const char *fowt_paper_state_name_q(int code)
 {
-    static const char *const names[15] = {
+    /* a char table, not pointers: read-only data with no relocation */
+    static const char names[15][25] = {
         "rotor_speed_last",
         "platform_pitch_rate_last",
         "blade_pitch_last",
