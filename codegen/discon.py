@@ -16,14 +16,13 @@ the SocketCAN ECU runs.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
+from . import safe_path
 from .controller import Controller
 from .emit_c import banner, template_env
 from .generate import write_texts
-from .records import companion
 from .toolchain import SHARED, compile_c
 
 SUBDIR = "discon"
@@ -37,7 +36,6 @@ SCHED_QMAX = 100000
 SCHED_RTOL = "1e-7"
 SWAP_DEFAULT = 500  # records assumed when the host leaves record 129 at 0 (a Bladed array)
 INFILE_MAX = 65536  # bytes of the input file read at most
-STATE_MARGIN = 0.01  # a restored state may lie this fraction of its span outside its range
 # The wrapper is host code (stdio, strtod): the same strict flags, exporting only DISCON.
 HOST_FLAGS = (*SHARED, "-fvisibility=hidden")
 
@@ -52,23 +50,12 @@ def _c_double(x: float) -> str:
     return s if any(c in s for c in ".eE") else s + ".0"
 
 
-def _state_bounds(prog: Any, ql: Any) -> dict[str, list[Any]]:
-    """Bounds a restored state must meet: each state's declared range widened by STATE_MARGIN of
-    its span, as float literals (f64/f32) and as raw integers of its Q format (q); the Kahan
-    compensations of the float formats need only be finite."""
-    flo, comp, q = [], [], []
-    for v in prog.states:
-        m = STATE_MARGIN * (v.hi - v.lo)
-        lo, hi = v.lo - m, v.hi + m
-        flo.append((v.name, _c_double(lo), _c_double(hi)))
-        f = ql.plan.var_frac[v.name]
-        top = 2**63 - 1 if v.wide else 2**31 - 1
-        rlo = max(-top, math.floor(lo * 2**f))
-        rhi = min(top, math.ceil(hi * 2**f))
-        q.append((v.name, f"{rlo}LL", f"{rhi}LL"))
-        if v.wide:
-            comp.append(companion(v.name))
-    return {"state_float": flo, "state_comp": comp, "state_q": q}
+def fault_response(ts: float, fault_after: int) -> dict[str, Any]:
+    """The template's numbers of the fault response, from codegen.safe_path (the ECU's too):
+    the hold in whole samples, the ramp's step per sample [deg]."""
+    n = round(safe_path.HOLD_S / ts)
+    return {"fault_after": fault_after, "fault_hold_s": f"{safe_path.HOLD_S:g}", "fault_hold_n": n,
+            "fault_rate_dps": f"{safe_path.RATE_DPS:g}", "fault_step_deg": _c_double(safe_path.RATE_DPS * ts)}
 
 
 def render_wrapper(ctrl: Controller) -> dict[str, str]:
@@ -89,7 +76,7 @@ def render_wrapper(ctrl: Controller) -> dict[str, str]:
            "spec_hash": spec.sha256(), "max_catchup": MAX_CATCHUP,
            "max_calls_per_sample": MAX_CALLS_PER_SAMPLE, "sched_qmax": SCHED_QMAX,
            "sched_rtol": SCHED_RTOL, "swap_default": SWAP_DEFAULT, "infile_max": INFILE_MAX,
-           **_state_bounds(prog, ql)}
+           **fault_response(spec.controller.sample_time, spec.io.fault_after)}
     c = template_env().get_template("discon.c.jinja").render(**ctx)
     infile = (f"# {P} DISCON input file (accINFILE). key = value; '#' or '!' start a comment.\n"
               f"format = {DEFAULT_FORMAT}            # f32 | f64 | q\n"
