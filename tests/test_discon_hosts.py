@@ -201,7 +201,7 @@ def test_nan_generator_speed_is_ignored_when_rotor_speed_is_used(lib: ctypes.CDL
         assert fail >= 0, msg
         out.append(rotor.pitch)
     assert out == expected_pitch("f64", sig)
-    # the signal in use is still checked
+    # the signal in use is still checked at the first call (nothing valid to hold yet)
     gen = Host(lib, write_in(tmp_path, "format = f64\nspeed_signal = generator\n", "b.in"), "gen")
     fail, msg = gen.call(0.0, 0.0, math.nan, 0.25, 0.0, gen=math.nan)
     assert fail == -1 and "record 20 is not a finite number (nan; generator speed" in msg, msg

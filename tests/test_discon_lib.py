@@ -363,11 +363,22 @@ def test_status_0_twice_is_refused_and_running_instance_survives(lib: ctypes.CDL
     assert host.call(1.0, TS)[0] == 0
 
 
-def test_nan_during_the_run_is_an_error_not_a_crash(lib: ctypes.CDLL, tmp_path: Path) -> None:
-    host = Host(lib, write_in(tmp_path, ""))
-    assert host.call(0.0)[0] == 0
-    fail, msg = host.call(1.0, TS, rot=math.nan, gen=122.0)
-    assert fail == -1 and "record 21" in msg
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_speed_during_the_run_is_held_not_fatal(lib: ctypes.CDLL, tmp_path: Path,
+                                                              bad: float) -> None:
+    """A short run of non-finite speed samples (shorter than io.fault_after) goes to the
+    controller, which holds the last valid sample: the commands equal those of a run in which
+    the host repeated the last valid speed, and the call succeeds."""
+    sig = signals(60)
+    spoiled = [(bad, p, r) if 20 <= k < 24 else (w, p, r) for k, (w, p, r) in enumerate(sig)]
+    held = [(sig[19][0], p, r) if 20 <= k < 24 else (w, p, r) for k, (w, p, r) in enumerate(sig)]
+    host = Host(lib, write_in(tmp_path, "format = f64\n"))
+    out = []
+    for k, (rot, pitch, rate) in enumerate(spoiled):
+        fail, msg = host.call(0.0 if k == 0 else 1.0, k * TS, rot, pitch, rate)
+        assert fail == 0, msg
+        out.append(host.pitch)
+    assert out == expected_pitch("f64", held)
     assert host.call(1.0, 2 * TS)[0] == 0  # the instance is still there
 
 

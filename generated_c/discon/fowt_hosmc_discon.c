@@ -66,6 +66,7 @@
  * format and saturated to int32, NaN as INT32_MIN): the generated step checks each against its
  * declared range (within io.margin: clamped, IN_CLAMP; beyond or not finite: the last valid
  * sample, IN_BAD) and raises IN_FAULT after 10 invalid samples in a row (io.fault_after).
+ * A non-finite speed or platform pitch rate is refused (aviFAIL -1) only at the first call.
  *
  * Fault response (codegen/safe_path.py, the numbers the ECU's watchdog uses too): while the
  * controller reports IN_FAULT the last command is held for 0.5 s (50 samples), then
@@ -1256,7 +1257,10 @@ static int dw_run(dw_instance_t *in, float *sw, long size, char *msg, size_t msz
                "first call; the host must keep it constant", (double)sw[2], (double)in->dt);
         return -1;
     }
-    if (!dw_finite((double)sw[rec - 1])) {
+    /* Only the first call refuses a non-finite measurement (nothing valid to hold yet); later
+     * ones go to the controller, whose input check holds the last valid sample (IN_BAD) and,
+     * after 10 in a row, raises IN_FAULT: the fault response below, not a stopped run. */
+    if (in->calls == 0 && !dw_finite((double)sw[rec - 1])) {
         dw_msg(msg, msz, "fowt_hosmc DISCON: record %d is not a finite number (%g; %s speed, the speed_signal in use)",
                rec, (double)sw[rec - 1], rec == 20 ? "generator" : "rotor");
         return -1;
@@ -1267,7 +1271,7 @@ static int dw_run(dw_instance_t *in, float *sw, long size, char *msg, size_t msz
                    "read at the first call", size);
             return -1;
         }
-        if (!dw_finite((double)sw[1010])) {
+        if (in->calls == 0 && !dw_finite((double)sw[1010])) {
             dw_msg(msg, msz, "fowt_hosmc DISCON: record 1011 is not a finite number (%g; platform pitch rate)",
                    (double)sw[1010]);
             return -1;
