@@ -1,6 +1,7 @@
 """`make bench-target`: cycles per step on Cortex-M, the generated C beside CasADi's and SymPy's.
 
-Run: ``.venv/bin/python -m bench.target [--steps 200] [--out out/bench-target]``.
+Run: ``.venv/bin/python -m bench.target [--steps 200] [--out out/bench-target]``; a quick loop on
+one build: ``--only chain_r3_stable --formats q --cores m3 --opts -Os --no-peers``.
 
 * Ours: every format (f64, f32, q) of every shipped spec (generated_c/<spec>/, the committed
   output of ``make gen``) is built with arm-none-eabi-gcc for a Cortex-M4F (hard float,
@@ -480,6 +481,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "out" / "bench-target"), help="output folder")
     ap.add_argument("--only", default="", help="comma-separated spec folders to run (default: all)")
     ap.add_argument("--no-peers", action="store_true", help="skip CasADi and SymPy")
+    ap.add_argument("--formats", default="", help=f"comma-separated formats of ours ({', '.join(FORMATS)}; default: all)")
+    ap.add_argument("--cores", default="", help=f"comma-separated cores ({', '.join(CORES)}; default: all)")
+    ap.add_argument("--opts", default="", help=f"comma-separated -O levels ({', '.join(OPTS)}; default: all)")
     args = ap.parse_args(argv)
     if not 1 <= args.steps <= 10_000 or not 1 <= args.peer_steps <= 10_000:
         print("bench.target: --steps and --peer-steps must be in 1..10000", file=sys.stderr)
@@ -495,6 +499,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench.target: --only: unknown spec folder {unknown[0]!r} (one of "
               f"{', '.join(f for f, _ in SPECS)})", file=sys.stderr)
         return 2
+    sel: dict[str, tuple[str, ...]] = {}
+    for opt_name, allowed in (("formats", FORMATS), ("cores", tuple(CORES)), ("opts", OPTS)):
+        want = [x for x in getattr(args, opt_name).split(",") if x]
+        bad = [x for x in want if x not in allowed]
+        if bad:
+            print(f"bench.target: --{opt_name}: unknown {bad[0]!r} (one of {', '.join(allowed)})", file=sys.stderr)
+            return 2
+        sel[opt_name] = tuple(x for x in allowed if not want or x in want)
     work = ROOT / "build" / "bench-target"
     if work.exists():
         shutil.rmtree(work)
@@ -505,18 +517,18 @@ def main(argv: list[str] | None = None) -> int:
         for folder, spec_file in SPECS:
             if only and folder not in only:
                 continue
-            for fmt in FORMATS:
+            for fmt in sel["formats"]:
                 o = Ours(folder, spec_file, fmt, args.steps)
-                for core in CORES:
-                    for opt in OPTS:
+                for core in sel["cores"]:
+                    for opt in sel["opts"]:
                         rows.append(measure_ours(o, core, opt, work))
                         r = rows[-1]
                         print(f"  {folder} {fmt} {CORES[core].name} {opt}: {r.cycles:,.0f} cycles, "
                               f"{r.instr:,.0f} instr., {r.step_bytes} B", file=sys.stderr)
         if not args.no_peers and (not only or "chain_r3_stable" in only):
             for kind in ("casadi_f64", "casadi_f32", "sympy_f32", "hand5_f32", "hand2_f32"):
-                for core in CORES:
-                    for opt in OPTS:
+                for core in sel["cores"]:
+                    for opt in sel["opts"]:
                         rows.append(measure_peer(kind, core, opt, args.peer_steps, work))
                         r = rows[-1]
                         print(f"  {r.impl} {CORES[core].name} {opt}: {r.cycles:,.0f} cycles", file=sys.stderr)

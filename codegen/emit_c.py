@@ -266,6 +266,8 @@ class FormatEmitter:
         """int32 expression of hosmc_q_rescale(expr, n.sh) (range check only if n.sat)."""
         if not n.sat:
             e, w = _shift_c(expr, n.v, n.sh, wide)
+            if w and n.sh > 0:
+                return _round_narrow(expr if wide else f"(int64_t){expr}", n.sh)
             return f"(int32_t){e}" if w else e
         e64 = expr if wide else f"(int64_t){expr}"
         if n.sh >= 0:
@@ -409,14 +411,16 @@ class FormatEmitter:
                      b: dict[str, Any]) -> str | None:
         """(x 2^m +- Y + 2^(s-1)) >> s = x 2^(m-s) + ((+-Y + 2^(s-1)) >> s) exactly when m >= s:
         the operand aligned by a left shift no smaller than the final shift leaves the int64
-        sum in 32-bit arithmetic (Y the other operand after its own alignment)."""
+        sum in 32-bit arithmetic (Y the other operand after its own alignment); for 0 < m < s,
+        (x + ((+-Y + 2^(s-1)) >> m)) >> (s - m), exactly (nested floor division), where every
+        intermediate fits in int32."""
         n = b["n"]
         sh = n.sh
         if n.sat or sh <= 0:
             return None
         for xi, yi, sx, sy in ((0, 1, d["sa"], d["sb"]), (1, 0, d["sb"], d["sa"])):
             m = -sx
-            if m < sh:
+            if m <= 0:
                 continue
             neg_y = k == "sub" and yi == 1
             neg_x = k == "sub" and xi == 1
@@ -425,6 +429,20 @@ class FormatEmitter:
             Y = (-Y[1], -Y[0]) if neg_y else Y
             h = 1 << (sh - 1)
             inner = (Y[0] + h, Y[1] + h)
+            if m < sh:
+                # floor((x 2^m + Y + h) / 2^sh) = floor((x + floor((Y + h) / 2^m)) / 2^(sh - m))
+                X = (-A[xi][1], -A[xi][0]) if neg_x else A[xi]
+                mid = (X[0] + (inner[0] >> m), X[1] + (inner[1] >> m))
+                if wy or not fits32(*X):
+                    continue
+                if fits32(*inner) and fits32(*mid):
+                    return (f"(({'-' if neg_x else ''}{a[xi]} + (({'-' if neg_y else ''}{ey} + {h}) >> {m})) "
+                            f">> {sh - m})")
+                if X[0] >= 0 and Y[0] >= 0 and not neg_x and not neg_y and mid[1] < 2**32:
+                    # both non-negative and the sum below 2^32: the same in uint32 arithmetic
+                    return (f"(int32_t)(((uint32_t){a[xi]} + (((uint32_t){ey} + {h}u) >> {m})) "
+                            f">> {sh - m})")
+                continue
             X = (A[xi][0] << (m - sh), A[xi][1] << (m - sh))
             X = (-X[1], -X[0]) if neg_x else X
             if wy or not fits32(*inner) or not fits32(*X) or not fits32(X[0] + (inner[0] >> sh), X[1] + (inner[1] >> sh)):
@@ -485,6 +503,15 @@ class FormatEmitter:
 
     def n_intermediate(self) -> int:
         return sum(1 for o in self.p.ops if o.kind not in ("input", "param", "state", "const"))
+
+
+def _round_narrow(x: str, s: int) -> str:
+    """C text of (int32_t)((x + 2^(s-1)) >> s) for an int64 x whose result provably fits int32,
+    as (x >> s) plus bit s-1 of x (exactly the same value: the half carries into bit s iff bit
+    s-1 is set). The rounding constant is not added to the 64-bit product, so a compiler cannot
+    fuse it into a multiply-accumulate (SMLAL: 7 cycles on a Cortex-M3, SMULL 5), and the
+    rounding bit is read from the low word where s <= 32."""
+    return f"((int32_t)({x} >> {s}) + (int32_t)(({x} >> {s - 1}) & 1))"
 
 
 def _shift_c(x: str, iv: tuple[int, int], s: int, wide: bool) -> tuple[str, bool]:
