@@ -562,6 +562,15 @@ static inline uint32_t hosmc_rt_iroot_u64(uint64_t x, unsigned n)
 
 /* ---- fixed-point exp ------------------------------------------------------------------- */
 
+/* (a b + 2^31) >> 32 as the high word of a b plus its bit 31 (the same value; no rounding
+   constant for a compiler to fuse into a multiply-accumulate, slower than SMULL on a
+   Cortex-M3). */
+static inline int32_t hosmc_rt_p_mulhr32(int32_t a, int32_t b)
+{
+    const int64_t p = (int64_t)a * b;
+    return (int32_t)(p >> 32) + (int32_t)((p >> 31) & 1);
+}
+
 /**
  * @brief The core of the fixed-point exp: exp(-A / 2^56) = e 2^-(31 + k), for 0 <= A <= 22 2^56.
  * Returns e (Q31, in (0.70, 1.42) 2^31) and k (0..32) in *k.
@@ -572,18 +581,29 @@ static inline uint32_t hosmc_rt_iroot_u64(uint64_t x, unsigned n)
  */
 static inline uint32_t hosmc_rt_exp_q_m31(int64_t A, int32_t *k)
 {
-    int64_t R, p1;
+    int64_t p1;
     int32_t kk, r, e, d;
-    kk = (int32_t)(((A >> 28) * 387270501 + ((int64_t)1 << 55)) >> 56); /* 0..32 */
-    R = A - (int64_t)kk * 49946518145322874;
-    r = (int32_t)((R + ((int64_t)1 << 23)) >> 24);
+    uint32_t u;
+    /* kk = (B C + 2^55) >> 56 with B = A >> 28 < 2^33, C = round(2^28 / ln2): B = Bh 2^32 + Bl,
+       and the low word of Bl C cannot carry into bit 56, so kk = (hi(Bl C) + Bh C + 2^23) >> 24
+       (one 32 x 32 -> 64 product) */
+    const uint64_t B = (uint64_t)(A >> 28);
+    kk = (int32_t)(((uint32_t)(((uint64_t)(uint32_t)B * 387270501u) >> 32) +
+                    ((B >> 32) != 0u ? 387270501u : 0u) + ((uint32_t)1 << 23)) >> 24); /* 0..32 */
+    /* r = (A - kk L + 2^23) >> 24 with L = round(2^56 ln2) = Lh 2^24 + Ll, A = Ah 2^24 + Al:
+       r = Ah - kk Lh + ((Al + 2^23 - kk Ll) >> 24) (nested floor division), a value that fits
+       in int32 (|R| <= 0.35 2^56), so it is computed modulo 2^32: the same value as the
+       64-bit form, with 32-bit multiplications only */
+    u = (uint32_t)(A >> 24) - (uint32_t)kk * 2977044471u +
+        (uint32_t)(((int32_t)(A & 0xffffff) + ((int32_t)1 << 23) - kk * 13750138) >> 24);
+    r = u >= 0x80000000u ? -(int32_t)(~u) - 1 : (int32_t)u;
     e = -427540;
-    e = 2995690 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = -17895586 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = 89477484 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = -357913944 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = 1073741849 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    d = (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32); /* next e = -2^31 + d */
+    e = 2995690 + hosmc_rt_p_mulhr32(e, r);
+    e = -17895586 + hosmc_rt_p_mulhr32(e, r);
+    e = 89477484 + hosmc_rt_p_mulhr32(e, r);
+    e = -357913944 + hosmc_rt_p_mulhr32(e, r);
+    e = 1073741849 + hosmc_rt_p_mulhr32(e, r);
+    d = hosmc_rt_p_mulhr32(e, r); /* next e = -2^31 + d */
     /* e0 = 2^31 + ((-2^31 + d) r + 2^31) >> 32, with -2^31 r = -(r >> 1) 2^32 - (r & 1) 2^31
        split off exactly so that the product stays 32 x 32 bits */
     p1 = (int64_t)d * r + ((r & 1) != 0 ? 0 : ((int64_t)1 << 31));
