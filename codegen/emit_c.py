@@ -339,12 +339,10 @@ class FormatEmitter:
             if hi > 0:
                 out = [f"{I} {t}_x = {x} > 0 ? 0 : {x};"]
             lim = 22 << fx
-            body = [f"int32_t {t}_k;",
-                    f"const uint32_t {t}_e = hosmc_rt_exp_q_m31(-(int64_t){t}_x * ((int64_t)1 << {56 - fx}), &{t}_k);",
-                    f"{t} = hosmc_rt_exp_q_round({t}_e, {t}_k + {31 - fy});"]
+            core = f"hosmc_rt_exp_q_core(-(int64_t){t}_x * ((int64_t)1 << {56 - fx}), {31 - fy})"
             if lo < -lim:
-                return out + [f"int32_t {t} = 0;", f"if ({t}_x >= -{lim}) {{", *["    " + ln for ln in body], "}"]
-            return out + [f"int32_t {t};", "{", *["    " + ln for ln in body], "}"]
+                return out + [f"{I} {t} = {t}_x >= -{lim} ? {core} : 0;"]
+            return out + [f"{I} {t} = {core};"]
         if k == "clamp":
             lo = self._bound(a[1], b["L"])
             hi = self._bound(a[2], b["H"])

@@ -514,7 +514,8 @@ def test_header_abi_and_prefix() -> None:
     public = {f[len("hosmc_rt_"):] for f in funcs if not f.startswith("hosmc_rt_p_")}
     # the generator's entry points (exp without its overflow branch, the fixed-point exp's core
     # and rounding) are checked against their twins in tests/test_target.py
-    assert public == {k.name for k in KERNS} | {"exp_le0_f32", "exp_le0_f64", "exp_q_m31", "exp_q_round"}
+    assert public == {k.name for k in KERNS} | {"exp_le0_f32", "exp_le0_f64", "exp_q_m31", "exp_q_round",
+                                                     "exp_q_core"}
 
 
 def test_sqrt_f64_scalar_path_equals_the_array_twin() -> None:

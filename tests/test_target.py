@@ -39,6 +39,8 @@ void w_m31(const int64_t *a, uint32_t *e, int32_t *k, size_t n);
 void w_m31(const int64_t *a, uint32_t *e, int32_t *k, size_t n) { size_t i; for (i = 0; i < n; ++i) e[i] = hosmc_rt_exp_q_m31(a[i], &k[i]); }
 void w_round(const uint32_t *e, const int32_t *sh, int32_t *y, size_t n);
 void w_round(const uint32_t *e, const int32_t *sh, int32_t *y, size_t n) { size_t i; for (i = 0; i < n; ++i) y[i] = hosmc_rt_exp_q_round(e[i], sh[i]); }
+void w_core(const int64_t *a, const int32_t *sh, int32_t *y, size_t n);
+void w_core(const int64_t *a, const int32_t *sh, int32_t *y, size_t n) { size_t i; for (i = 0; i < n; ++i) y[i] = hosmc_rt_exp_q_core(a[i], sh[i]); }
 """
 
 
@@ -115,6 +117,13 @@ def test_exp_q_core_and_rounding_equal_twins(lib):
     lib.w_round(ctypes.c_void_p(e.ctypes.data), ctypes.c_void_p(sh.ctypes.data), ctypes.c_void_p(y.ctypes.data),
                 ctypes.c_size_t(a.size))
     assert [int(v) for v in y] == [K.exp_q_round(int(ei), int(s)) for ei, s in zip(e, sh)]
+    # the generated step's one call: the core and its rounding composed (sh + k >= 1)
+    sh0 = (sh - k).clip(1 - k, 63 - k).astype(np.int32)
+    yc = np.empty(a.shape, dtype=np.int32)
+    lib.w_core(ctypes.c_void_p(a.ctypes.data), ctypes.c_void_p(sh0.ctypes.data), ctypes.c_void_p(yc.ctypes.data),
+               ctypes.c_size_t(a.size))
+    assert [int(v) for v in yc] == [K.exp_q_round(*(lambda t, s: (t[0], t[1] + s))(K.exp_q_m31(int(v)), int(s)))
+                                    for v, s in zip(a, sh0)]
     # composed as the generated code composes them, they are exp_q
     for fx, fy in ((22, 30), (20, 16), (30, 1), (0, 30)):
         xs = [-int(v) for v in rng.integers(0, min(22 << fx, 2**31 - 1), 200)]

@@ -55,6 +55,8 @@ MUTATIONS: tuple[Mutation, ...] = (
          Edit("codegen/emit_c.py", 'return f"(({xx} + ((int64_t)1 << {s - 1})) >> {s})", True',
               'return f"({xx} >> {s})", True'),
          Edit("codegen/emit_c.py", "            h = 1 << (sh - 1)\n", "            h = 0\n"),
+         Edit("codegen/emit_c.py", 'return f"((int32_t)({x} >> {s}) + (int32_t)(({x} >> {s - 1}) & 1))"',
+              'return f"((int32_t)({x} >> {s}))"'),
          Edit("codegen/emit_c.py", " + (({a[0]} | {a[1]}) & 1))\"", ")\""),
          Edit("codegen/emit_c.py", " + ({a[0]} & ~{a[1]} & 1))\"", ")\""),
          Edit("codegen/qbounds.py", "        h = 1 << (s - 1)\n", "        h = 0\n")),

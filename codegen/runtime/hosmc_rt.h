@@ -620,6 +620,25 @@ static inline int32_t hosmc_rt_exp_q_round(uint32_t e, int32_t sh)
     return (int32_t)(((uint64_t)e + ((uint64_t)1 << (sh - 1))) >> sh);
 }
 
+/* Inlined at every call when optimising for speed (GCC/Clang), left to the compiler's choice
+   otherwise (one out-of-line copy at -Os). */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__) && defined(__OPTIMIZE__)
+#define HOSMC_RT_P_SPEED_INLINE __attribute__((always_inline))
+#else
+#define HOSMC_RT_P_SPEED_INLINE
+#endif
+
+/** hosmc_rt_exp_q_round(e, k + sh) of (e, k) = hosmc_rt_exp_q_m31(A): exp(-A / 2^56) 2^(31 - sh)
+ *  rounded half up (0 <= A <= 22 2^56, sh >= 1 - k). The generated step calls this one with
+ *  its formats as literals: one call per exponential, k never leaves registers. */
+static inline int32_t hosmc_rt_exp_q_core(int64_t A, int32_t sh) HOSMC_RT_P_SPEED_INLINE;
+static inline int32_t hosmc_rt_exp_q_core(int64_t A, int32_t sh)
+{
+    int32_t k;
+    const uint32_t e = hosmc_rt_exp_q_m31(A, &k);
+    return hosmc_rt_exp_q_round(e, k + sh);
+}
+
 /**
  * @brief round(exp(x / 2^fx) * 2^fy) for x <= 0, integer only.
  * Domain: x <= 0; x > 0 is clamped to 0 (returns 2^fy). fx in 0..30 (larger acts as 30),

@@ -263,12 +263,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t76 = (int32_t)(((uint32_t)t72 + (((uint32_t)t75 + 2u) >> 1)) >> 1);
     const int32_t t79 = ((int32_t)(((int64_t)t76 * p->k1) >> 30) + (int32_t)((((int64_t)t76 * p->k1) >> 29) & 1));
     const int32_t t80_x = t79;
-    int32_t t80 = 0;
-    if (t80_x >= -92274688) {
-        int32_t t80_k;
-        const uint32_t t80_e = hosmc_rt_exp_q_m31(-(int64_t)t80_x * ((int64_t)1 << 34), &t80_k);
-        t80 = hosmc_rt_exp_q_round(t80_e, t80_k + 1);
-    }
+    const int32_t t80 = t80_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t80_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t81 = ((int32_t)(((int64_t)t80 * p->s1) >> 30) + (int32_t)((((int64_t)t80 * p->s1) >> 29) & 1));
     const int32_t t83 = (t63 + ((-p->c2_1 + 2) >> 2));
     const int32_t t84 = ((int32_t)(((int64_t)t83 * t83) >> 30) + (int32_t)((((int64_t)t83 * t83) >> 29) & 1));
@@ -280,12 +275,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t92 = (int32_t)(((uint32_t)t88 + (((uint32_t)t91 + 2u) >> 1)) >> 1);
     const int32_t t95 = ((int32_t)(((int64_t)t92 * p->k2) >> 30) + (int32_t)((((int64_t)t92 * p->k2) >> 29) & 1));
     const int32_t t96_x = t95;
-    int32_t t96 = 0;
-    if (t96_x >= -92274688) {
-        int32_t t96_k;
-        const uint32_t t96_e = hosmc_rt_exp_q_m31(-(int64_t)t96_x * ((int64_t)1 << 34), &t96_k);
-        t96 = hosmc_rt_exp_q_round(t96_e, t96_k + 1);
-    }
+    const int32_t t96 = t96_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t96_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t97 = ((int32_t)(((int64_t)t96 * p->s2) >> 30) + (int32_t)((((int64_t)t96 * p->s2) >> 29) & 1));
     const int32_t t99 = (t63 + ((-p->c3_1 + 4) >> 3));
     const int32_t t100 = ((int32_t)(((int64_t)t99 * t99) >> 30) + (int32_t)((((int64_t)t99 * t99) >> 29) & 1));
@@ -297,12 +287,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t108 = (t104 + ((t107 + 1) >> 1));
     const int32_t t111 = ((int32_t)(((int64_t)t108 * p->k3) >> 30) + (int32_t)((((int64_t)t108 * p->k3) >> 29) & 1));
     const int32_t t112_x = t111;
-    int32_t t112 = 0;
-    if (t112_x >= -184549376) {
-        int32_t t112_k;
-        const uint32_t t112_e = hosmc_rt_exp_q_m31(-(int64_t)t112_x * ((int64_t)1 << 33), &t112_k);
-        t112 = hosmc_rt_exp_q_round(t112_e, t112_k + 1);
-    }
+    const int32_t t112 = t112_x >= -184549376 ? hosmc_rt_exp_q_core(-(int64_t)t112_x * ((int64_t)1 << 33), 1) : 0;
     const int32_t t113 = ((int32_t)(((int64_t)t112 * p->s3) >> 30) + (int32_t)((((int64_t)t112 * p->s3) >> 29) & 1));
     const int32_t t115 = (t63 + ((-p->c4_1 + 2) >> 2));
     const int32_t t116 = ((int32_t)(((int64_t)t115 * t115) >> 30) + (int32_t)((((int64_t)t115 * t115) >> 29) & 1));
@@ -314,12 +299,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t124 = (int32_t)(((uint32_t)t120 + (((uint32_t)t123 + 2u) >> 1)) >> 1);
     const int32_t t127 = ((int32_t)(((int64_t)t124 * p->k4) >> 30) + (int32_t)((((int64_t)t124 * p->k4) >> 29) & 1));
     const int32_t t128_x = t127;
-    int32_t t128 = 0;
-    if (t128_x >= -92274688) {
-        int32_t t128_k;
-        const uint32_t t128_e = hosmc_rt_exp_q_m31(-(int64_t)t128_x * ((int64_t)1 << 34), &t128_k);
-        t128 = hosmc_rt_exp_q_round(t128_e, t128_k + 1);
-    }
+    const int32_t t128 = t128_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t128_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t129 = ((int32_t)(((int64_t)t128 * p->s4) >> 30) + (int32_t)((((int64_t)t128 * p->s4) >> 29) & 1));
     const int32_t t131 = (t63 + ((-p->c5_1 + 2) >> 2));
     const int32_t t132 = ((int32_t)(((int64_t)t131 * t131) >> 30) + (int32_t)((((int64_t)t131 * t131) >> 29) & 1));
@@ -331,12 +311,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t140 = (int32_t)(((uint32_t)t136 + (((uint32_t)t139 + 2u) >> 1)) >> 1);
     const int32_t t143 = ((int32_t)(((int64_t)t140 * p->k5) >> 30) + (int32_t)((((int64_t)t140 * p->k5) >> 29) & 1));
     const int32_t t144_x = t143;
-    int32_t t144 = 0;
-    if (t144_x >= -92274688) {
-        int32_t t144_k;
-        const uint32_t t144_e = hosmc_rt_exp_q_m31(-(int64_t)t144_x * ((int64_t)1 << 34), &t144_k);
-        t144 = hosmc_rt_exp_q_round(t144_e, t144_k + 1);
-    }
+    const int32_t t144 = t144_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t144_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t145 = ((int32_t)(((int64_t)t144 * p->s5) >> 30) + (int32_t)((((int64_t)t144 * p->s5) >> 29) & 1));
     const int32_t t146 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
     const int32_t t147 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));

@@ -384,12 +384,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t139 = (int32_t)(((uint32_t)t135 + (((uint32_t)t138 + 2u) >> 1)) >> 1);
     const int32_t t142 = ((int32_t)(((int64_t)t139 * p->k1) >> 30) + (int32_t)((((int64_t)t139 * p->k1) >> 29) & 1));
     const int32_t t143_x = t142;
-    int32_t t143 = 0;
-    if (t143_x >= -92274688) {
-        int32_t t143_k;
-        const uint32_t t143_e = hosmc_rt_exp_q_m31(-(int64_t)t143_x * ((int64_t)1 << 34), &t143_k);
-        t143 = hosmc_rt_exp_q_round(t143_e, t143_k + 1);
-    }
+    const int32_t t143 = t143_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t143_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t144 = ((int32_t)(((int64_t)t143 * p->s1) >> 30) + (int32_t)((((int64_t)t143 * p->s1) >> 29) & 1));
     const int32_t t146 = (t126 * 32 + ((-p->c2_1 + 2) >> 2));
     const int32_t t147 = ((int32_t)(((int64_t)t146 * t146) >> 30) + (int32_t)((((int64_t)t146 * t146) >> 29) & 1));
@@ -401,12 +396,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t155 = (int32_t)(((uint32_t)t151 + (((uint32_t)t154 + 2u) >> 1)) >> 1);
     const int32_t t158 = ((int32_t)(((int64_t)t155 * p->k2) >> 30) + (int32_t)((((int64_t)t155 * p->k2) >> 29) & 1));
     const int32_t t159_x = t158;
-    int32_t t159 = 0;
-    if (t159_x >= -92274688) {
-        int32_t t159_k;
-        const uint32_t t159_e = hosmc_rt_exp_q_m31(-(int64_t)t159_x * ((int64_t)1 << 34), &t159_k);
-        t159 = hosmc_rt_exp_q_round(t159_e, t159_k + 1);
-    }
+    const int32_t t159 = t159_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t159_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t160 = ((int32_t)(((int64_t)t159 * p->s2) >> 30) + (int32_t)((((int64_t)t159 * p->s2) >> 29) & 1));
     const int32_t t162 = (t126 * 32 + ((-p->c3_1 + 4) >> 3));
     const int32_t t163 = ((int32_t)(((int64_t)t162 * t162) >> 30) + (int32_t)((((int64_t)t162 * t162) >> 29) & 1));
@@ -418,12 +408,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t171 = (t167 + ((t170 + 1) >> 1));
     const int32_t t174 = ((int32_t)(((int64_t)t171 * p->k3) >> 30) + (int32_t)((((int64_t)t171 * p->k3) >> 29) & 1));
     const int32_t t175_x = t174;
-    int32_t t175 = 0;
-    if (t175_x >= -184549376) {
-        int32_t t175_k;
-        const uint32_t t175_e = hosmc_rt_exp_q_m31(-(int64_t)t175_x * ((int64_t)1 << 33), &t175_k);
-        t175 = hosmc_rt_exp_q_round(t175_e, t175_k + 1);
-    }
+    const int32_t t175 = t175_x >= -184549376 ? hosmc_rt_exp_q_core(-(int64_t)t175_x * ((int64_t)1 << 33), 1) : 0;
     const int32_t t176 = ((int32_t)(((int64_t)t175 * p->s3) >> 30) + (int32_t)((((int64_t)t175 * p->s3) >> 29) & 1));
     const int32_t t178 = (t126 * 32 + ((-p->c4_1 + 2) >> 2));
     const int32_t t179 = ((int32_t)(((int64_t)t178 * t178) >> 30) + (int32_t)((((int64_t)t178 * t178) >> 29) & 1));
@@ -435,12 +420,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t187 = (int32_t)(((uint32_t)t183 + (((uint32_t)t186 + 2u) >> 1)) >> 1);
     const int32_t t190 = ((int32_t)(((int64_t)t187 * p->k4) >> 30) + (int32_t)((((int64_t)t187 * p->k4) >> 29) & 1));
     const int32_t t191_x = t190;
-    int32_t t191 = 0;
-    if (t191_x >= -92274688) {
-        int32_t t191_k;
-        const uint32_t t191_e = hosmc_rt_exp_q_m31(-(int64_t)t191_x * ((int64_t)1 << 34), &t191_k);
-        t191 = hosmc_rt_exp_q_round(t191_e, t191_k + 1);
-    }
+    const int32_t t191 = t191_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t191_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t192 = ((int32_t)(((int64_t)t191 * p->s4) >> 30) + (int32_t)((((int64_t)t191 * p->s4) >> 29) & 1));
     const int32_t t194 = (t126 * 32 + ((-p->c5_1 + 2) >> 2));
     const int32_t t195 = ((int32_t)(((int64_t)t194 * t194) >> 30) + (int32_t)((((int64_t)t194 * t194) >> 29) & 1));
@@ -452,12 +432,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t203 = (int32_t)(((uint32_t)t199 + (((uint32_t)t202 + 2u) >> 1)) >> 1);
     const int32_t t206 = ((int32_t)(((int64_t)t203 * p->k5) >> 30) + (int32_t)((((int64_t)t203 * p->k5) >> 29) & 1));
     const int32_t t207_x = t206;
-    int32_t t207 = 0;
-    if (t207_x >= -92274688) {
-        int32_t t207_k;
-        const uint32_t t207_e = hosmc_rt_exp_q_m31(-(int64_t)t207_x * ((int64_t)1 << 34), &t207_k);
-        t207 = hosmc_rt_exp_q_round(t207_e, t207_k + 1);
-    }
+    const int32_t t207 = t207_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t207_x * ((int64_t)1 << 34), 1) : 0;
     const int32_t t208 = ((int32_t)(((int64_t)t207 * p->s5) >> 30) + (int32_t)((((int64_t)t207 * p->s5) >> 29) & 1));
     const int32_t t209 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
     const int32_t t210 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
