@@ -268,3 +268,144 @@ def test_integer_root_stages_over_their_domains(tmp_path):
     res = subprocess.run([str(exe), step], capture_output=True, text=True)
     n, bad = map(int, res.stdout.split())
     assert n > (3 << 30) // int(step) and bad == 0 and res.returncode == 0
+
+
+# The kernels as they were before issue 13's fixed-point work on them (division by 3 as UDIV,
+# a 64-bit range reduction, the rounding constant added to the Horner products): the new
+# ones must return exactly the same value on every input.
+ROOTS_OLD = r"""#include <stdio.h>
+#include <stdlib.h>
+#include "hosmc_rt.h"
+static uint32_t old_icbrt31(uint32_t xh)
+{
+    uint32_t c = hosmc_rt_p_icbrt_seed[(xh >> 26) - 4u];
+    c = (2u * c + xh / (c * c)) / 3u;
+    c = (2u * c + xh / (c * c)) / 3u;
+    if (c * c * c > xh) {
+        c -= 1u;
+    }
+    return c;
+}
+static uint32_t old_icbrt_u64(uint64_t x)
+{
+    unsigned k;
+    uint64_t m, R;
+    uint32_t xh, c, c2, d, y, Y;
+    if (x < 8u) {
+        return x == 0u ? 0u : 1u;
+    }
+    k = hosmc_rt_p_clz64(x);
+    k = k - k % 3u;
+    m = x << k;
+    xh = (uint32_t)(m >> 33);
+    c = old_icbrt31(xh);
+    c2 = c * c;
+    R = m - ((uint64_t)(c2 * c) << 33);
+    d = (uint32_t)(R >> 24) / ((3u * c2) >> 2);
+    Y = c << 11;
+    y = Y + d - (d * d + (Y >> 1)) / Y;
+    if (y > 2642245u) {
+        y = 2642245u;
+    }
+    if (hosmc_rt_p_cube_u64(y) > m) {
+        y -= 1u;
+    }
+    if (y < 2642245u && hosmc_rt_p_cube_u64(y + 1u) <= m) {
+        y += 1u;
+    }
+    return y >> (k / 3u);
+}
+static uint32_t old_exp_m31(int64_t A, int32_t *k)
+{
+    int64_t R, p1;
+    int32_t kk, r, e, d;
+    kk = (int32_t)(((A >> 28) * 387270501 + ((int64_t)1 << 55)) >> 56);
+    R = A - (int64_t)kk * 49946518145322874;
+    r = (int32_t)((R + ((int64_t)1 << 23)) >> 24);
+    e = -427540;
+    e = 2995690 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    e = -17895586 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    e = 89477484 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    e = -357913944 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    e = 1073741849 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    d = (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
+    p1 = (int64_t)d * r + ((r & 1) != 0 ? 0 : ((int64_t)1 << 31));
+    *k = kk;
+    return 2147483648u - (uint32_t)(r >> 1) + (uint32_t)(int32_t)(p1 >> 32);
+}
+static uint64_t rs = 88172645463325252u, sum = 0u;
+static unsigned long n = 0, bad = 0;
+static uint64_t rnd(void) { rs ^= rs << 13; rs ^= rs >> 7; rs ^= rs << 17; return rs; }
+static void root(uint64_t x)
+{
+    const uint32_t c = hosmc_rt_icbrt_u64(x), s = hosmc_rt_isqrt_u64(x);
+    const uint64_t s1 = (uint64_t)s + 1u;
+    n++;
+    bad += c != old_icbrt_u64(x);
+    bad += !((uint64_t)s * s <= x && (s1 > 0xffffffffu || s1 * s1 > x));
+    sum = sum * 31u + c * 7u + s;
+}
+static void ex(int64_t A)
+{
+    int32_t k1, k2;
+    uint32_t e1, e2;
+    if (A < 0 || A > ((int64_t)22 << 56)) { return; }
+    e1 = old_exp_m31(A, &k1);
+    e2 = hosmc_rt_exp_q_m31(A, &k2);
+    n++;
+    bad += e1 != e2 || k1 != k2;
+    bad += hosmc_rt_exp_q_core(A, 1) != hosmc_rt_exp_q_round(e1, k1 + 1);
+    sum = sum * 31u + e2 + (uint64_t)k2;
+}
+int main(int argc, char **argv)
+{
+    const long nrand = argc > 1 ? atol(argv[1]) : 1000000L;
+    const int64_t L = 49946518145322874, MAX = (int64_t)22 << 56;
+    uint64_t x, y;
+    long i;
+    int j, d;
+    for (x = 0; x < 65536u; x++) { root(x); ex((int64_t)x); ex(MAX - (int64_t)x); ex((int64_t)x << 26); }
+    for (j = 0; j < 64; j++) for (d = -2; d <= 2; d++) root(((uint64_t)1 << j) + (uint64_t)(int64_t)d);
+    for (d = 0; d < 3; d++) root(UINT64_MAX - (uint64_t)d);
+    for (y = 1; y <= 2642245u; y += 1u + y / 1024u) {
+        const uint64_t c3 = y * y * y;
+        root(c3 - 1u); root(c3); root(c3 + 1u);
+    }
+    for (j = 0; j <= 33; j++) for (d = -2000; d <= 2000; d++) {
+        ex(j * L + L / 2 + d); ex(j * L + L / 2 + (int64_t)d * ((int64_t)1 << 26)); ex(j * L + (int64_t)d * ((int64_t)1 << 24));
+    }
+    for (i = 0; i < nrand; i++) {
+        x = rnd();
+        root(x >> (x & 63u));
+        root(x);
+        ex((int64_t)(x % ((uint64_t)MAX + 1u)));
+        ex((int64_t)((x >> (x & 63u)) % ((uint64_t)MAX + 1u)) & ~(((int64_t)1 << 26) - 1));
+    }
+    printf("%lu %lu %llu\n", n, bad, (unsigned long long)sum);
+    return bad != 0;
+}
+"""
+
+
+def test_new_root_and_exp_kernels_equal_the_old_ones(tmp_path):
+    """icbrt_u64 (division by 3 as a multiplication) and the exp_q core (32-bit range
+    reduction, Horner products without the fused rounding constant) against their previous
+    forms, and isqrt_u64 against its definition: every x < 2^16, 2^k + {-2..2}, the top of
+    uint64, every y^3 +- 1 (y stepping by y/1024), the exp's k rounding boundaries and 10^6
+    random inputs of random width; built with __builtin_clzll and with the portable count of
+    leading zeros (-DHOSMC_RT_PORTABLE_CLZ), which must agree value for value."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed (make setup installs it)")
+    src = tmp_path / "old.c"
+    src.write_text(ROOTS_OLD)
+    outs = []
+    for extra in ([], ["-DHOSMC_RT_PORTABLE_CLZ"]):
+        exe = tmp_path / f"old{len(outs)}"
+        r = subprocess.run(["gcc", *WARN, *extra, "-I", str(RT), str(src), "-o", str(exe)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        res = subprocess.run([str(exe), "1000000"], capture_output=True, text=True)
+        n, bad, checksum = map(int, res.stdout.split())
+        assert n > 4_000_000 and bad == 0 and res.returncode == 0, res.stdout
+        outs.append(checksum)
+    assert outs[0] == outs[1]

@@ -380,10 +380,10 @@ static inline double hosmc_rt_exp_le0_f64(double x)
 /* ---- exact integer roots --------------------------------------------------------------- */
 
 /* Leading zeros of a non-zero uint64 (CLZ on Cortex-M3/M4 and x86 with GCC/Clang; a
-   branch-free binary search elsewhere). */
+   binary search elsewhere, or everywhere with -DHOSMC_RT_PORTABLE_CLZ: the same value). */
 static inline unsigned hosmc_rt_p_clz64(uint64_t x)
 {
-#if defined(__GNUC__)
+#if defined(__GNUC__) && !defined(HOSMC_RT_PORTABLE_CLZ)
     return (unsigned)__builtin_clzll(x);
 #else
     unsigned n = 0u;
@@ -422,12 +422,21 @@ static inline uint32_t hosmc_rt_p_isqrt32(uint32_t t)
     return s;
 }
 
-/* floor(cbrt(xh)) for xh in [2^28, 2^31): seed, two integer Newton steps, one correction. */
+/* n / 3 for n < 98304 (exact: 3 43691 = 2^17 + 1), a multiplication where a compiler
+   optimising for size would divide (UDIV: up to 12 cycles on a Cortex-M). */
+static inline uint32_t hosmc_rt_p_div3(uint32_t n)
+{
+    return (n * 43691u) >> 17;
+}
+
+/* floor(cbrt(xh)) for xh in [2^28, 2^31): seed, two integer Newton steps, one correction.
+   Every iterate is >= 645 (integer Newton from above stays >= the floor of the root), so the
+   numerator 2 c + xh / c^2 < 2 1291 + 2^31 / 645^2 < 7800. */
 static inline uint32_t hosmc_rt_p_icbrt31(uint32_t xh)
 {
     uint32_t c = hosmc_rt_p_icbrt_seed[(xh >> 26) - 4u];
-    c = (2u * c + xh / (c * c)) / 3u;
-    c = (2u * c + xh / (c * c)) / 3u;
+    c = hosmc_rt_p_div3(2u * c + xh / (c * c));
+    c = hosmc_rt_p_div3(2u * c + xh / (c * c));
     if (c * c * c > xh) {
         c -= 1u;
     }
@@ -489,15 +498,14 @@ static inline uint64_t hosmc_rt_p_cube_u64(uint32_t y)
  */
 static inline uint32_t hosmc_rt_icbrt_u64(uint64_t x)
 {
-    unsigned k;
+    unsigned j;
     uint64_t m, R;
     uint32_t xh, c, c2, d, y, Y;
     if (x < 8u) {
         return x == 0u ? 0u : 1u;
     }
-    k = hosmc_rt_p_clz64(x);
-    k = k - k % 3u;
-    m = x << k;                                      /* top bit at 61, 62 or 63 */
+    j = (unsigned)hosmc_rt_p_div3(hosmc_rt_p_clz64(x)); /* the shift is 3 j */
+    m = x << (3u * j);                               /* top bit at 61, 62 or 63 */
     xh = (uint32_t)(m >> 33);                        /* [2^28, 2^31) */
     c = hosmc_rt_p_icbrt31(xh);
     c2 = c * c;
@@ -514,7 +522,7 @@ static inline uint32_t hosmc_rt_icbrt_u64(uint64_t x)
     if (y < 2642245u && hosmc_rt_p_cube_u64(y + 1u) <= m) {
         y += 1u;
     }
-    return y >> (k / 3u);
+    return y >> j;
 }
 
 /**
@@ -606,9 +614,10 @@ static inline uint32_t hosmc_rt_exp_q_m31(int64_t A, int32_t *k)
     d = hosmc_rt_p_mulhr32(e, r); /* next e = -2^31 + d */
     /* e0 = 2^31 + ((-2^31 + d) r + 2^31) >> 32, with -2^31 r = -(r >> 1) 2^32 - (r & 1) 2^31
        split off exactly so that the product stays 32 x 32 bits */
-    p1 = (int64_t)d * r + ((r & 1) != 0 ? 0 : ((int64_t)1 << 31));
+    /* (d r + (r even ? 2^31 : 0)) >> 32: the half carries iff bit 31 of d r is set */
+    p1 = (int64_t)d * r;
     *k = kk;
-    return 2147483648u - (uint32_t)(r >> 1) + (uint32_t)(int32_t)(p1 >> 32);
+    return 2147483648u - (uint32_t)(r >> 1) + (uint32_t)((int32_t)(p1 >> 32) + ((int32_t)((p1 >> 31) & 1) & ~r));
 }
 
 /** e 2^-sh rounded half up, sh >= 1 (e < 2^32: the sum cannot wrap for sh <= 31). */
