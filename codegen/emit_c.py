@@ -399,7 +399,9 @@ class FormatEmitter:
         if k == "acc_read":
             return [f"{I} {t} = {self._narrow(f's->{o.attr[0]}', True, b['n'])};"]
         if k == "acc_add":
-            inc, _ = _shift_c(f"(int64_t){a[0]} * {a[1]}", (0, 0), d["sh"], True)
+            prod = f"((int64_t){a[0]} * {a[1]})"
+            inc = (f"(({prod} >> {d['sh']}) + (({prod} >> {d['sh'] - 1}) & 1))" if d["sh"] > 0
+                   else _shift_c(prod, (0, 0), d["sh"], True)[0])
             lim, _ = _shift_c(f"(int64_t){a[2]}", (0, 0), d["slim"], True)
             return [f"const int64_t {t} = hosmc_q_acc_clamp(s->{o.attr[0]} + {inc}, {lim}, "
                     f"{self.flag_macro(o.attr[1])}, &flags);"]

@@ -499,11 +499,11 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t281 = (t280 + ((t279 + 1) >> 1));
     const int32_t t282 = hosmc_q_clamp(t281, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
     const int32_t t283 = t272 ? ((int32_t)((int64_t)0 >> 16) + (int32_t)(((int64_t)0 >> 15) & 1)) : t239;
-    const int64_t t284 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t283 * t144 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t285 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t283 * t160 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t286 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t283 * t176 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t287 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t283 * t192 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t288 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t283 * t208 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t284 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t283 * t144) >> 9) + ((((int64_t)t283 * t144) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t285 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t283 * t160) >> 9) + ((((int64_t)t283 * t160) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t286 = hosmc_q_acc_clamp(s->w3 + ((((int64_t)t283 * t176) >> 9) + ((((int64_t)t283 * t176) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t287 = hosmc_q_acc_clamp(s->w4 + ((((int64_t)t283 * t192) >> 9) + ((((int64_t)t283 * t192) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t288 = hosmc_q_acc_clamp(s->w5 + ((((int64_t)t283 * t208) >> 9) + ((((int64_t)t283 * t208) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
     out->pitch_cmd = t282;
     out->u = t223;
