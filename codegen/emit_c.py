@@ -479,6 +479,8 @@ class FormatEmitter:
 
     def _bound(self, expr: str, n: Any) -> str:
         """A clamp bound in the clamped value's format: saturated silently where it can exceed."""
+        if n.sat and 0 < -n.sh <= 30:
+            return f"hosmc_q_bound_up({expr}, {1 << (31 + n.sh)}, {1 << -n.sh})"
         if n.sat:
             return f"hosmc_q_bound({expr}, {n.sh})"
         return self._narrow(expr, False, n)

@@ -205,6 +205,10 @@ def cases() -> list[Case]:
     # a bound moved into another format: saturated, never flagged
     for v, sh in [(I32_MAX, -1), (I32_MIN, -1), (5, 1), (-5, 1), (-6, 2), (1 << 29, -1)]:
         out.append(Case(f"hosmc_q_bound({lit(v, 'int32_t')}, {sh})", sat32(scaled(v, sh))[0]))
+    for v in (0, 1, -1, (1 << 24) - 1, 1 << 24, -(1 << 24), -(1 << 24) - 1, I32_MAX, I32_MIN):
+        for k in (1, 7, 30):
+            out.append(Case(f"hosmc_q_bound_up({lit(v, 'int32_t')}, {1 << (31 - k)}, {1 << k})",
+                            sat32(scaled(v, -k))[0]))
     for a in (-11, -10, 0, 10, 11, I32_MIN, I32_MAX):
         out.append(Case(f"hosmc_q_clamp({lit(a, 'int32_t')}, (int32_t)-10, (int32_t)10, 1u << 4, &f)",
                         *clamp(a, -10, 10, 1 << 4)))

@@ -8,6 +8,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -185,7 +186,9 @@ def test_describe_counts_the_range_checks():
     text = "\n".join(ctrl.emitter("q").statements())
     n = text.count("hosmc_q_sat(") + text.count("hosmc_q_sat_up(") + text.count("hosmc_q_rescale(")
     assert n == rc["checked_narrowings"]
-    assert text.count("hosmc_q_bound(") == rc["checked_clamp_bounds"]
+    assert text.count("hosmc_q_bound(") + text.count("hosmc_q_bound_up(") == rc["checked_clamp_bounds"]
+    # every shift a literal: no helper that takes a shift count at run time
+    assert not re.search(r"hosmc_q_(bound|rescale|shift64|add|sub|mul|neg|abs|upshift)\(", text)
     # every input is checked by the op list (inrange, clamp: codegen.lower.checked_inputs)
     assert text.count("_FLAG_IN_CLAMP;") == rc["input_guards"]
 

@@ -342,7 +342,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t170 = ((int32_t)(((int64_t)t168 * t169) >> 30) + (int32_t)((((int64_t)t168 * t169) >> 29) & 1));
     const int32_t t171 = ((t165 >> 1) - (t170 >> 1) + (t165 & ~t170 & 1));
     const int32_t t173 = (-p->psi_limit);
-    const int32_t t174 = hosmc_q_clamp(t171, hosmc_q_bound(t173, -7), hosmc_q_bound(p->psi_limit, -7), CHAIN_R3_STABLE_FLAG_PSI_SAT, &flags);
+    const int32_t t174 = hosmc_q_clamp(t171, hosmc_q_bound_up(t173, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), CHAIN_R3_STABLE_FLAG_PSI_SAT, &flags);
     const int32_t t176 = hosmc_q_sat(((((int64_t)p->eta_ts * t174) + ((int64_t)1 << 29)) >> 30), &flags);
     const int64_t t178 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t176 * t81) >> 9) + ((((int64_t)t176 * t81) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);
     const int64_t t179 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t176 * t97) >> 9) + ((((int64_t)t176 * t97) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_STABLE_FLAG_W_SAT, &flags);

@@ -463,7 +463,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t233 = ((int32_t)(((int64_t)t231 * t232) >> 30) + (int32_t)((((int64_t)t231 * t232) >> 29) & 1));
     const int32_t t234 = ((t228 >> 1) - (t233 >> 1) + (t228 & ~t233 & 1));
     const int32_t t236 = (-p->psi_limit);
-    const int32_t t237 = hosmc_q_clamp(t234, hosmc_q_bound(t236, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t237 = hosmc_q_clamp(t234, hosmc_q_bound_up(t236, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), FOWT_PAPER_FLAG_PSI_SAT, &flags);
     const int32_t t239 = hosmc_q_sat(((((int64_t)p->eta_ts * t237) + ((int64_t)1 << 29)) >> 30), &flags);
     const int32_t t242 = ((int32_t)(((int64_t)t223 * p->a_per_u) >> 30) + (int32_t)((((int64_t)t223 * p->a_per_u) >> 29) & 1));
     const int32_t t245 = t61 ? s->rho : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));

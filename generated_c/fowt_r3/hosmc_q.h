@@ -10,8 +10,9 @@
  *
  * The generated step prints its shifts and roundings as constant expressions and calls the
  * helpers below only for what needs them: hosmc_q_sat / hosmc_q_sat_up where codegen.qbounds
- * cannot prove that a narrowing fits, hosmc_q_clamp, hosmc_q_sgn, hosmc_q_acc_clamp (no
- * run-time shift count in any of them). The shift-count helpers (hosmc_q_rescale, _add, ...)
+ * cannot prove that a narrowing fits, hosmc_q_bound_up for a clamp bound that can exceed the
+ * clamped value's format, hosmc_q_clamp, hosmc_q_sgn, hosmc_q_acc_clamp (no run-time shift
+ * count in any of them). The shift-count helpers (hosmc_q_rescale, _add, ...)
  * remain for hand-written callers and for the rare silent bound that needs them.
  */
 #ifndef HOSMC_Q_H
@@ -142,6 +143,15 @@ static inline int32_t hosmc_q_bound(int32_t v, int sh)
 {
     uint32_t scratch = 0u;
     return hosmc_q_rescale((int64_t)v, sh, &scratch);
+}
+
+/** hosmc_q_bound(v, -k) for 1 <= k <= 30 with the shift as literals: v 2^k saturated to int32,
+ *  never flagged; lim = 2^(31-k), mul = 2^k (the range check precedes the multiplication). */
+static inline int32_t hosmc_q_bound_up(int32_t v, int32_t lim, int32_t mul)
+{
+    if (v >= lim) { return INT32_MAX; }
+    if (v < -lim) { return INT32_MIN; }
+    return v * mul;
 }
 
 /** Clamp a to [lo, hi] (all in one format), flagging the bit when active. */
