@@ -380,10 +380,10 @@ static inline double hosmc_rt_exp_le0_f64(double x)
 /* ---- exact integer roots --------------------------------------------------------------- */
 
 /* Leading zeros of a non-zero uint64 (CLZ on Cortex-M3/M4 and x86 with GCC/Clang; a
-   branch-free binary search elsewhere). */
+   binary search elsewhere, or everywhere with -DHOSMC_RT_PORTABLE_CLZ: the same value). */
 static inline unsigned hosmc_rt_p_clz64(uint64_t x)
 {
-#if defined(__GNUC__)
+#if defined(__GNUC__) && !defined(HOSMC_RT_PORTABLE_CLZ)
     return (unsigned)__builtin_clzll(x);
 #else
     unsigned n = 0u;
@@ -422,12 +422,21 @@ static inline uint32_t hosmc_rt_p_isqrt32(uint32_t t)
     return s;
 }
 
-/* floor(cbrt(xh)) for xh in [2^28, 2^31): seed, two integer Newton steps, one correction. */
+/* n / 3 for n < 98304 (exact: 3 43691 = 2^17 + 1), a multiplication where a compiler
+   optimising for size would divide (UDIV: up to 12 cycles on a Cortex-M). */
+static inline uint32_t hosmc_rt_p_div3(uint32_t n)
+{
+    return (n * 43691u) >> 17;
+}
+
+/* floor(cbrt(xh)) for xh in [2^28, 2^31): seed, two integer Newton steps, one correction.
+   Every iterate is >= 645 (integer Newton from above stays >= the floor of the root), so the
+   numerator 2 c + xh / c^2 < 2 1291 + 2^31 / 645^2 < 7800. */
 static inline uint32_t hosmc_rt_p_icbrt31(uint32_t xh)
 {
     uint32_t c = hosmc_rt_p_icbrt_seed[(xh >> 26) - 4u];
-    c = (2u * c + xh / (c * c)) / 3u;
-    c = (2u * c + xh / (c * c)) / 3u;
+    c = hosmc_rt_p_div3(2u * c + xh / (c * c));
+    c = hosmc_rt_p_div3(2u * c + xh / (c * c));
     if (c * c * c > xh) {
         c -= 1u;
     }
@@ -489,15 +498,14 @@ static inline uint64_t hosmc_rt_p_cube_u64(uint32_t y)
  */
 static inline uint32_t hosmc_rt_icbrt_u64(uint64_t x)
 {
-    unsigned k;
+    unsigned j;
     uint64_t m, R;
     uint32_t xh, c, c2, d, y, Y;
     if (x < 8u) {
         return x == 0u ? 0u : 1u;
     }
-    k = hosmc_rt_p_clz64(x);
-    k = k - k % 3u;
-    m = x << k;                                      /* top bit at 61, 62 or 63 */
+    j = (unsigned)hosmc_rt_p_div3(hosmc_rt_p_clz64(x)); /* the shift is 3 j */
+    m = x << (3u * j);                               /* top bit at 61, 62 or 63 */
     xh = (uint32_t)(m >> 33);                        /* [2^28, 2^31) */
     c = hosmc_rt_p_icbrt31(xh);
     c2 = c * c;
@@ -514,7 +522,7 @@ static inline uint32_t hosmc_rt_icbrt_u64(uint64_t x)
     if (y < 2642245u && hosmc_rt_p_cube_u64(y + 1u) <= m) {
         y += 1u;
     }
-    return y >> (k / 3u);
+    return y >> j;
 }
 
 /**
@@ -562,6 +570,15 @@ static inline uint32_t hosmc_rt_iroot_u64(uint64_t x, unsigned n)
 
 /* ---- fixed-point exp ------------------------------------------------------------------- */
 
+/* (a b + 2^31) >> 32 as the high word of a b plus its bit 31 (the same value; no rounding
+   constant for a compiler to fuse into a multiply-accumulate, slower than SMULL on a
+   Cortex-M3). */
+static inline int32_t hosmc_rt_p_mulhr32(int32_t a, int32_t b)
+{
+    const int64_t p = (int64_t)a * b;
+    return (int32_t)(p >> 32) + (int32_t)((p >> 31) & 1);
+}
+
 /**
  * @brief The core of the fixed-point exp: exp(-A / 2^56) = e 2^-(31 + k), for 0 <= A <= 22 2^56.
  * Returns e (Q31, in (0.70, 1.42) 2^31) and k (0..32) in *k.
@@ -572,23 +589,35 @@ static inline uint32_t hosmc_rt_iroot_u64(uint64_t x, unsigned n)
  */
 static inline uint32_t hosmc_rt_exp_q_m31(int64_t A, int32_t *k)
 {
-    int64_t R, p1;
+    int64_t p1;
     int32_t kk, r, e, d;
-    kk = (int32_t)(((A >> 28) * 387270501 + ((int64_t)1 << 55)) >> 56); /* 0..32 */
-    R = A - (int64_t)kk * 49946518145322874;
-    r = (int32_t)((R + ((int64_t)1 << 23)) >> 24);
+    uint32_t u;
+    /* kk = (B C + 2^55) >> 56 with B = A >> 28 < 2^33, C = round(2^28 / ln2): B = Bh 2^32 + Bl,
+       and the low word of Bl C cannot carry into bit 56, so kk = (hi(Bl C) + Bh C + 2^23) >> 24
+       (one 32 x 32 -> 64 product) */
+    const uint64_t B = (uint64_t)(A >> 28);
+    kk = (int32_t)(((uint32_t)(((uint64_t)(uint32_t)B * 387270501u) >> 32) +
+                    ((B >> 32) != 0u ? 387270501u : 0u) + ((uint32_t)1 << 23)) >> 24); /* 0..32 */
+    /* r = (A - kk L + 2^23) >> 24 with L = round(2^56 ln2) = Lh 2^24 + Ll, A = Ah 2^24 + Al:
+       r = Ah - kk Lh + ((Al + 2^23 - kk Ll) >> 24) (nested floor division), a value that fits
+       in int32 (|R| <= 0.35 2^56), so it is computed modulo 2^32: the same value as the
+       64-bit form, with 32-bit multiplications only */
+    u = (uint32_t)(A >> 24) - (uint32_t)kk * 2977044471u +
+        (uint32_t)(((int32_t)(A & 0xffffff) + ((int32_t)1 << 23) - kk * 13750138) >> 24);
+    r = u >= 0x80000000u ? -(int32_t)(~u) - 1 : (int32_t)u;
     e = -427540;
-    e = 2995690 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = -17895586 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = 89477484 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = -357913944 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    e = 1073741849 + (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32);
-    d = (int32_t)(((int64_t)e * r + ((int64_t)1 << 31)) >> 32); /* next e = -2^31 + d */
+    e = 2995690 + hosmc_rt_p_mulhr32(e, r);
+    e = -17895586 + hosmc_rt_p_mulhr32(e, r);
+    e = 89477484 + hosmc_rt_p_mulhr32(e, r);
+    e = -357913944 + hosmc_rt_p_mulhr32(e, r);
+    e = 1073741849 + hosmc_rt_p_mulhr32(e, r);
+    d = hosmc_rt_p_mulhr32(e, r); /* next e = -2^31 + d */
     /* e0 = 2^31 + ((-2^31 + d) r + 2^31) >> 32, with -2^31 r = -(r >> 1) 2^32 - (r & 1) 2^31
        split off exactly so that the product stays 32 x 32 bits */
-    p1 = (int64_t)d * r + ((r & 1) != 0 ? 0 : ((int64_t)1 << 31));
+    /* (d r + (r even ? 2^31 : 0)) >> 32: the half carries iff bit 31 of d r is set */
+    p1 = (int64_t)d * r;
     *k = kk;
-    return 2147483648u - (uint32_t)(r >> 1) + (uint32_t)(int32_t)(p1 >> 32);
+    return 2147483648u - (uint32_t)(r >> 1) + (uint32_t)((int32_t)(p1 >> 32) + ((int32_t)((p1 >> 31) & 1) & ~r));
 }
 
 /** e 2^-sh rounded half up, sh >= 1 (e < 2^32: the sum cannot wrap for sh <= 31). */
@@ -598,6 +627,25 @@ static inline int32_t hosmc_rt_exp_q_round(uint32_t e, int32_t sh)
         return (int32_t)((e + ((uint32_t)1 << (sh - 1))) >> sh);
     }
     return (int32_t)(((uint64_t)e + ((uint64_t)1 << (sh - 1))) >> sh);
+}
+
+/* Inlined at every call when optimising for speed (GCC/Clang), left to the compiler's choice
+   otherwise (one out-of-line copy at -Os). */
+#if defined(__GNUC__) && !defined(__OPTIMIZE_SIZE__) && defined(__OPTIMIZE__)
+#define HOSMC_RT_P_SPEED_INLINE __attribute__((always_inline))
+#else
+#define HOSMC_RT_P_SPEED_INLINE
+#endif
+
+/** hosmc_rt_exp_q_round(e, k + sh) of (e, k) = hosmc_rt_exp_q_m31(A): exp(-A / 2^56) 2^(31 - sh)
+ *  rounded half up (0 <= A <= 22 2^56, sh >= 1 - k). The generated step calls this one with
+ *  its formats as literals: one call per exponential, k never leaves registers. */
+static inline int32_t hosmc_rt_exp_q_core(int64_t A, int32_t sh) HOSMC_RT_P_SPEED_INLINE;
+static inline int32_t hosmc_rt_exp_q_core(int64_t A, int32_t sh)
+{
+    int32_t k;
+    const uint32_t e = hosmc_rt_exp_q_m31(A, &k);
+    return hosmc_rt_exp_q_round(e, k + sh);
 }
 
 /**
