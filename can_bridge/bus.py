@@ -8,13 +8,21 @@ Spec grammar: ``INTERFACE[:CHANNEL][,KEY=VALUE...]``
 
 Every bus is built with ``ignore_config=True``: python-can would otherwise merge settings from
 ``~/.canrc``, ``/etc/can.conf`` and ``CAN_*`` environment variables into the bus.
+
+A ``virtual`` bus is :class:`FastVirtualBus`: python-can's own virtual bus (same channel
+registry, so it exchanges frames with any ``can.Bus(interface="virtual")`` of the process),
+whose per-frame copy and receive queue cost a few microseconds instead of ~35.
 """
 
 from __future__ import annotations
 
+import queue
+import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
+from can.interfaces.virtual import VirtualBus, channels_lock
 
 DEFAULT_CHANNELS = {"virtual": "fowt", "socketcan": "vcan0"}
 
@@ -73,6 +81,84 @@ def parse_spec(spec: str) -> BusSpec:
     return BusSpec(interface, channel, options)
 
 
+def copy_message(msg: can.Message, timestamp: float, channel: Any, is_rx: bool) -> can.Message:
+    """What python-can's VirtualBus.send hands each receiver (``deepcopy(msg)`` with the
+    timestamp, channel and direction set), built slot by slot: the data is copied, the
+    other fields are immutable values."""
+    out = can.Message.__new__(can.Message)
+    out.timestamp = timestamp
+    out.arbitration_id = msg.arbitration_id
+    out.is_extended_id = msg.is_extended_id
+    out.is_remote_frame = msg.is_remote_frame
+    out.is_error_frame = msg.is_error_frame
+    out.channel = channel
+    out.dlc = msg.dlc
+    out.data = bytearray(msg.data)
+    out.is_fd = msg.is_fd
+    out.is_rx = is_rx
+    out.bitrate_switch = msg.bitrate_switch
+    out.error_state_indicator = msg.error_state_indicator
+    return out
+
+
+class FastVirtualBus(VirtualBus):
+    """python-can's virtual bus (pinned 4.6.1), the same delivery and order, cheaper per frame.
+
+    * send: one copy per receiver built by :func:`copy_message` instead of ``copy.deepcopy``
+      (a generic deep copy of the message's slots costs ~20 us, this ~1 us);
+    * the receive queue, when unbounded (``rx_queue_size=0``, the default), is a
+      ``queue.SimpleQueue`` (C, lock-free for the caller) instead of a ``queue.Queue``; stock
+      virtual buses put into it through the same ``put(msg, block, timeout)`` call, and a
+      bounded queue keeps python-can's ``queue.Queue``;
+    * a receive with timeout 0 on an empty queue returns at once instead of raising and
+      catching ``queue.Empty``.
+    """
+
+    def __init__(self, channel: Any = "channel-0", receive_own_messages: bool = False,
+                 rx_queue_size: int = 0, **kwargs: Any) -> None:
+        super().__init__(channel, receive_own_messages=receive_own_messages,
+                         rx_queue_size=rx_queue_size, **kwargs)
+        if rx_queue_size == 0:
+            fast: queue.SimpleQueue[can.Message] = queue.SimpleQueue()
+            with channels_lock:
+                old = self.queue
+                while not old.empty():  # nothing can be there yet; moved in order all the same
+                    fast.put(old.get_nowait())
+                self.channel[self.channel.index(old)] = fast  # type: ignore[call-overload]
+                self.queue = fast  # type: ignore[assignment]
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        self._check_if_open()
+        q = self.queue
+        if timeout == 0:
+            if q.empty():
+                return None, False
+            try:
+                return q.get(block=False), False
+            except queue.Empty:
+                return None, False
+        try:
+            return q.get(block=True, timeout=timeout), False
+        except queue.Empty:
+            return None, False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        own = self.queue
+        all_sent = True
+        for bus_queue in self.channel:
+            if bus_queue is own and not self.receive_own_messages:
+                continue
+            try:
+                bus_queue.put(copy_message(msg, timestamp, self.channel_id, bus_queue is not own),
+                              block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
+
+
 def make_bus(spec: str, **kwargs: object) -> can.BusABC:
     """Open the bus described by ``spec``; ``kwargs`` (e.g. ``can_filters``) go to python-can.
 
@@ -83,6 +169,7 @@ def make_bus(spec: str, **kwargs: object) -> can.BusABC:
     if parsed.interface == "virtual":
         # A virtual bus never echoes to itself unless asked; say it explicitly anyway.
         options.setdefault("receive_own_messages", False)
+        return FastVirtualBus(parsed.channel, **options)  # type: ignore[arg-type]
     return can.Bus(
         interface=parsed.interface,
         channel=parsed.channel,

@@ -27,7 +27,7 @@ import can
 import cantools
 from cantools.database.can import Database, Message
 
-from can_bridge.crc8 import crc8
+from can_bridge.crc8 import INIT as CRC_INIT, TABLE as CRC_TABLE, XOR_OUT as CRC_XOR_OUT
 from codegen.rounding import round_half_up
 
 ALIVE_MOD = 16
@@ -76,6 +76,7 @@ _FAULT_SIGNALS = {
     Fault.STALE: "FAULT_STALE",
     Fault.OUT_OF_RANGE: "FAULT_OUT_OF_RANGE",
 }
+_FAULT_BITS = tuple((int(bit), sig) for bit, sig in _FAULT_SIGNALS.items())
 
 
 class E2EStatus(enum.Enum):
@@ -185,7 +186,21 @@ def data_id(name: str) -> int:
 
 def frame_crc(name: str, data: bytes) -> int:
     """CRC-8 of a frame: over its Data ID byte, then bytes 1.. (byte 0 holds the CRC)."""
-    return crc8(bytes([data_id(name)]) + bytes(data[1:]))
+    return _crc_after(_crc_seed(name), data)
+
+
+@cache
+def _crc_seed(name: str) -> int:
+    """The CRC register after the Data ID byte (crc8's table step from its initial value)."""
+    return CRC_TABLE[CRC_INIT ^ data_id(name)]
+
+
+def _crc_after(crc: int, data: bytes) -> int:
+    """crc8 continued from ``crc`` over bytes 1.. of ``data``, with its final xor."""
+    table = CRC_TABLE
+    for byte in data[1:]:
+        crc = table[crc ^ byte]
+    return crc ^ CRC_XOR_OUT
 
 
 @cache
@@ -203,6 +218,12 @@ def quantize(name: str, signal: str, value: float) -> int:
     f = _fields(name).get(signal)
     if f is None:
         raise CodecError(f"{name}: unknown signal {signal!r}")
+    return _quantize_field(name, f, value)
+
+
+def _quantize_field(name: str, f: _Field, value: float) -> int:
+    """:func:`quantize` on a compiled field (the same checks, in the same order)."""
+    signal = f.name
     if f.k == 0 and type(value) is int and f.lo <= value <= f.hi:
         return value  # counters, flags, modes: already raw
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -218,6 +239,9 @@ def saturate(name: str, signal: str, value: float) -> float:
     """Clamp ``value`` to the DBC range of ``name.signal`` (a sensor saturates; NaN is an error)."""
     if math.isnan(value):
         raise CodecError(f"{name}.{signal}: NaN")
+    f = _fields(name).get(signal)
+    if f is not None:  # float(sig.minimum), float(sig.maximum), read once
+        return min(max(value, f.lo), f.hi)
     sig = message(name).get_signal_by_name(signal)
     assert sig.minimum is not None and sig.maximum is not None
     return min(max(value, float(sig.minimum)), float(sig.maximum))
@@ -283,6 +307,8 @@ class _Layout:
     name: str
     length: int
     fields: tuple[_Field, ...]
+    user: tuple[_Field, ...]  #: the fields a caller gives to pack (all but CRC and ALIVE)
+    crc_seed: int  #: the CRC register after the Data ID byte
 
 
 @cache
@@ -296,7 +322,8 @@ def _layout(name: str) -> _Layout:
         out.append(_Field(sig.name, sig.start, (1 << sig.length) - 1, sig.is_signed, scale_bits(name, sig.name),
                           float(sig.minimum), float(sig.maximum), f" {sig.unit}" if sig.unit else "",
                           str(sig.minimum), str(sig.maximum)))
-    return _Layout(name, msg.length, tuple(out))
+    user = tuple(f for f in out if f.name not in ("CRC", "ALIVE"))
+    return _Layout(name, msg.length, tuple(out), user, _crc_seed(name))
 
 
 @cache
@@ -328,17 +355,24 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
     if "CRC" in values or "ALIVE" in values:
         raise CodecError(f"{name}: CRC and ALIVE are set by pack(), not by the caller")
     lay = _layout(name)
-    if len(values) != len(lay.fields) - 2:
+    if len(values) != len(lay.user):
         to_raw(name, dict(values, CRC=0, ALIVE=0))  # names the unknown or missing signal
     word = (alive % ALIVE_MOD) << 8  # CRC 0|8 (filled in last), ALIVE 8|4 (_check_layout)
-    for f in lay.fields:
-        if f.name not in ("CRC", "ALIVE"):
-            if f.name not in values:
-                to_raw(name, dict(values, CRC=0, ALIVE=0))
-            word |= (quantize(name, f.name, values[f.name]) & f.mask) << f.start
-    data = bytearray(word.to_bytes(lay.length, "little"))
-    data[0] = frame_crc(name, bytes(data))
-    return bytes(data)
+    for f in lay.user:
+        try:
+            value = values[f.name]
+        except KeyError:
+            to_raw(name, dict(values, CRC=0, ALIVE=0))
+            raise
+        if f.k == 0 and type(value) is int and f.lo <= value <= f.hi:
+            raw = value  # counters, flags, modes: already raw (quantize's first case)
+        elif type(value) is float and f.lo <= value <= f.hi:
+            raw = round_half_up(value, f.k)  # in range, so finite: quantize's last case
+        else:
+            raw = _quantize_field(name, f, value)
+        word |= (raw & f.mask) << f.start
+    data = word.to_bytes(lay.length, "little")
+    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
 
 
 def unpack_raw(name: str, data: bytes) -> dict[str, int] | None:
@@ -360,31 +394,42 @@ def unpack(name: str, data: bytes) -> dict[str, float | int]:
 
     Raises :class:`CodecError` on a wrong length or a value outside the DBC range.
     """
-    raws = unpack_raw(name, data)
-    if raws is None:
-        raise CodecError(f"{name}: length {len(data)}, expected {_layout(name).length}")
+    lay = _layout(name)
+    if len(data) != lay.length:
+        raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
+    word = int.from_bytes(data, "little")
     out: dict[str, float | int] = {}
-    for f in _layout(name).fields:
-        value = _phys(f, raws[f.name])
+    for f in lay.fields:
+        raw = (word >> f.start) & f.mask
+        if f.signed and raw > f.mask >> 1:
+            raw -= f.mask + 1
+        value = raw if f.k == 0 else raw / (1 << f.k)
         if not f.lo <= value <= f.hi:
             raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
         out[f.name] = value
     return out
 
 
+@cache
+def frame_id(name: str) -> int:
+    """The frame ID of message ``name``."""
+    return int(message(name).frame_id)
+
+
 def to_message(name: str, data: bytes) -> can.Message:
     """Wrap encoded bytes in a classic 11-bit python-can message."""
-    return can.Message(
-        arbitration_id=message(name).frame_id, data=data, is_extended_id=False, is_fd=False
-    )
+    return can.Message(arbitration_id=frame_id(name), data=data, is_extended_id=False, is_fd=False)
+
+
+@cache
+def _names() -> dict[int, str]:
+    # cantools' get_message_by_frame_id masks the ID with 0xFFFFFFFF for a DBC without J1939
+    return {int(m.frame_id): m.name for m in database().messages}
 
 
 def name_of(frame_id: int) -> str | None:
     """Message name for a frame ID, or None if the DBC does not define it."""
-    try:
-        return database().get_message_by_frame_id(frame_id).name
-    except KeyError:
-        return None
+    return _names().get(frame_id)
 
 
 # ---- typed API -------------------------------------------------------------------------
@@ -442,20 +487,21 @@ def pack_status(st: Status, alive: int) -> bytes:
         "CTRL_FLAGS": st.ctrl_flags,
         "W_NORM": st.w_norm,
     }
-    for bit, sig in _FAULT_SIGNALS.items():
-        values[sig] = 1 if st.faults & bit else 0
+    faults = int(st.faults)
+    for bit, sig in _FAULT_BITS:
+        values[sig] = 1 if faults & bit else 0
     return pack(CTRL_STATUS, values, alive)
 
 
 def unpack_status(data: bytes) -> Status:
     """Decode a CTRL_STATUS payload."""
     v = unpack(CTRL_STATUS, data)
-    faults = Fault.NONE
-    for bit, sig in _FAULT_SIGNALS.items():
+    faults = 0
+    for bit, sig in _FAULT_BITS:
         if v[sig]:
             faults |= bit
     return Status(
-        mode=Mode(int(v["MODE"])), faults=faults, ctrl_flags=int(v["CTRL_FLAGS"]),
+        mode=Mode(int(v["MODE"])), faults=Fault(faults), ctrl_flags=int(v["CTRL_FLAGS"]),
         w_norm=float(v["W_NORM"]),
     )
 
@@ -513,18 +559,25 @@ class E2EChecker:
 
     def check(self, name: str, data: bytes) -> E2EResult:
         """Check one received payload of message ``name``."""
-        if len(data) != message(name).length:
+        lay = _layout(name)
+        if len(data) != lay.length:
             return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
         alive = data[1] & 0x0F
-        if data[0] != frame_crc(name, data):
+        if data[0] != _crc_after(lay.crc_seed, data):
             return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
         last = self._last.get(name)
         self._last[name] = alive if last is None or alive != last else last
         if last is None:
-            return E2EResult(E2EStatus.OK, alive=alive)
+            return _e2e_result(E2EStatus.OK, alive, 0)
         delta = (alive - last) % ALIVE_MOD
         if delta == 0:
-            return E2EResult(E2EStatus.ALIVE_REPEAT, alive=alive)
+            return _e2e_result(E2EStatus.ALIVE_REPEAT, alive, 0)
         if delta > self.max_delta:
-            return E2EResult(E2EStatus.ALIVE_JUMP, alive=alive, lost=delta - 1)
-        return E2EResult(E2EStatus.OK, alive=alive, lost=delta - 1)
+            return _e2e_result(E2EStatus.ALIVE_JUMP, alive, delta - 1)
+        return _e2e_result(E2EStatus.OK, alive, delta - 1)
+
+
+@cache
+def _e2e_result(status: E2EStatus, alive: int, lost: int) -> E2EResult:
+    """The verdicts are frozen values: one instance per (status, alive, lost), made once."""
+    return E2EResult(status, alive=alive, lost=lost)

@@ -20,14 +20,15 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from typing import Any, ClassVar
 
 import can
 
 from can_bridge import codec
-from can_bridge.codec import Command, E2EStatus, Fault, Heartbeat, Mode, Sensors, Status
+from can_bridge.codec import Command, Fault, Heartbeat, Mode, Sensors, Status
 from can_bridge.log import CanLog
-from can_bridge.nodes import ControllerNode
+from can_bridge.nodes import E2E_FAULT, ControllerNode
 from can_bridge.signals import bus_map
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
 from codegen.rounding import round_half_up, shift_round
@@ -139,6 +140,17 @@ class GeneratedStep:
         self.layout = layout(ctrl)
         self.law = GeneratedLaw(ctrl, fmt, impl)
         self._map = [(i.name, i.measurement, i.frac) for i in bus_map(ctrl).inputs]
+        self._raw_map = [(i.name, i.signal, i.frac) for i in bus_map(ctrl).inputs]
+        f = self.layout.pitch_cmd_frac  # PITCH_CMD's range in the q output's format
+        self._q_limits = tuple(shift_round(v, CMD.frac - f) for v in (CMD.min_raw, CMD.max_raw))
+        #: the compiled step with its struct references, for step_raw (None: the Python reference)
+        self._c: tuple[Any, Any, tuple[Any, ...], Any] | None = None
+        if impl == "c" and set(self.law.out_names) >= {"pitch_cmd", "flags"}:
+            import ctypes
+
+            law = self.law
+            refs = tuple(ctypes.byref(x) for x in (law.c_params, law.c_state, law.c_in, law.c_out))
+            self._c = (law.c_in, law._step, refs, law.c_out)
 
     def __call__(self, s: Sensors) -> tuple[int | None, int]:
         """One step: (PITCH_CMD raw or None for NaN, controller flags)."""
@@ -146,11 +158,31 @@ class GeneratedStep:
         for name, field, k in self._map:
             raw = round_half_up(getattr(s, field), k)  # exact: the value came off the bus as raw * 2^-k
             ins[name] = raw if self.fmt == "q" else raw * 2.0 ** -k
-        out = self.law.raw_step(ins)
+        return self._finish(self.law.raw_step(ins))
+
+    def step_raw(self, raws: dict[str, int]) -> tuple[int | None, int]:
+        """:meth:`__call__` on the raw signal integers off the bus (``raws[signal]``): the same
+        inputs without the round trip raw -> Sensors float -> raw (exact both ways), and for
+        the C the structs passed by references made once."""
+        if self._c is None:
+            ins = {name: raws[sig] if self.fmt == "q" else raws[sig] * 2.0 ** -k for name, sig, k in self._raw_map}
+            return self._finish(self.law.raw_step(ins))
+        c_in, step, refs, out = self._c
+        if self.fmt == "q":
+            for name, sig, _ in self._raw_map:
+                setattr(c_in, name, raws[sig])
+        else:
+            for name, sig, k in self._raw_map:
+                setattr(c_in, name, raws[sig] * 2.0 ** -k)
+        step(*refs)
+        return self._finish({"pitch_cmd": out.pitch_cmd, "flags": out.flags})
+
+    def _finish(self, out: dict[str, Any]) -> tuple[int | None, int]:
+        """The law's raw outputs -> (PITCH_CMD raw or None for NaN, flags), as the C binding."""
         flags = int(out["flags"])
         if self.fmt == "q":
             f = self.layout.pitch_cmd_frac
-            lo, hi = (shift_round(v, CMD.frac - f) for v in (CMD.min_raw, CMD.max_raw))
+            lo, hi = self._q_limits
             return shift_round(max(lo, min(hi, int(out["pitch_cmd"]))), f - CMD.frac), flags
         v = float(out["pitch_cmd"])
         if math.isnan(v):
@@ -172,6 +204,8 @@ class GeneratedStep:
         """|w| as W_NORM raw (Q.12), the C binding's arithmetic in the same order."""
         from codegen.kernels import sqrt_f64
 
+        if not self.layout.weights:
+            return 0  # no network: the C's sum is 0.0, sqrt 0.0, raw 0
         ss = 0.0
         for i, w in enumerate(self.weights()):
             ss = w * w if i == 0 else ss + w * w
@@ -197,6 +231,18 @@ def _in_range(name: str, signal: str, raw: int) -> bool:
     return sig.minimum <= raw / (1 << codec.scale_bits(name, signal)) <= sig.maximum
 
 
+@cache
+def _sensor_table() -> tuple[tuple[str, str, str, float, float, int], ...]:
+    """Per sensor signal (Sensors field, message, signal, DBC min, DBC max, scale bits k): what
+    :func:`_in_range` and the Sensors of a good sample read, looked up once."""
+    out = []
+    for attr, msg, sig in codec.SENSOR_SIGNALS:
+        s = codec.message(msg).get_signal_by_name(sig)
+        assert s.minimum is not None and s.maximum is not None
+        out.append((attr, msg, sig, s.minimum, s.maximum, codec.scale_bits(msg, sig)))
+    return tuple(out)
+
+
 class EcuNode(ControllerNode):
     """The ECU program's logic in Python (``ecu_core.c``), stepping a :data:`EcuLaw`.
 
@@ -211,6 +257,8 @@ class EcuNode(ControllerNode):
                  log: CanLog | None = None, w_norm_raw: Callable[[], int] | None = None) -> None:
         super().__init__(bus, step=lambda s: 0.0, log=log, heartbeat_period=0.0)
         self.law = law
+        #: the law on the raw integers (GeneratedStep.step_raw), else it gets Sensors
+        self._law_raw: Callable[[dict[str, int]], tuple[int | None, int]] | None = getattr(law, "step_raw", None)
         self.cfg = config or WatchdogConfig()
         self.w_norm_raw = w_norm_raw or getattr(law, "w_norm_raw", None)
         self.mode = Mode.INIT
@@ -296,20 +344,21 @@ class EcuNode(ControllerNode):
         data = bytes(msg.data)
         verdict = self.checker.check(name, data)
         self.stats.note(verdict.status)
-        fault = {E2EStatus.CRC_ERROR: Fault.CRC, E2EStatus.ALIVE_REPEAT: Fault.ALIVE_REPEAT,
-                 E2EStatus.ALIVE_JUMP: Fault.ALIVE_JUMP}.get(verdict.status, Fault.NONE)
+        fault = E2E_FAULT[verdict.status]
         if name == codec.SENSORS_A:
             self._a = None
             if fault in (Fault.CRC, Fault.ALIVE_REPEAT):
                 self._bad_sample(fault, t)
             elif (a := codec.unpack_raw(name, data)) is not None:
                 self._a = a
-                self.faults |= fault
+                if fault is not Fault.NONE:
+                    self.faults |= fault
             return
         if fault in (Fault.CRC, Fault.ALIVE_REPEAT):
             self._bad_sample(fault, t)
             return
-        self.faults |= fault
+        if fault is not Fault.NONE:
+            self.faults |= fault
         b = codec.unpack_raw(name, data)
         a = self._a
         if b is None or a is None or a["SEQ"] != b["SEQ"]:
@@ -319,16 +368,20 @@ class EcuNode(ControllerNode):
         if self.have_seq and b["SEQ"] == self.last_seq:
             self._bad_sample(Fault.STALE, t)
             return
-        frames = {codec.SENSORS_A: a, codec.SENSORS_B: b}
-        raws = {sig: frames[msg][sig] for _, msg, sig in codec.SENSOR_SIGNALS}
-        if not all(_in_range(m, s, raws[s]) for _, m, s in codec.SENSOR_SIGNALS):
-            self._bad_sample(Fault.OUT_OF_RANGE, t)
-            return
+        raws = {}
+        for _, m, sig, lo, hi, k in _sensor_table():  # _in_range of each signal, in this order
+            raw = (a if m == codec.SENSORS_A else b)[sig]
+            if not lo <= raw / (1 << k) <= hi:
+                self._bad_sample(Fault.OUT_OF_RANGE, t)
+                return
+            raws[sig] = raw
         self._good_sample(b["SEQ"], raws, t)
 
     def _good_sample(self, seq: int, raw: dict[str, int], t: int) -> None:
-        s = Sensors(seq, **{a: raw[sig] / (1 << codec.scale_bits(msg, sig)) for a, msg, sig in codec.SENSOR_SIGNALS})
-        cmd, flags = self.law(s)
+        if self._law_raw is not None:
+            cmd, flags = self._law_raw(raw)
+        else:
+            cmd, flags = self.law(Sensors(seq, **{a: raw[sig] / (1 << k) for a, _, sig, _, _, k in _sensor_table()}))
         if cmd is None:
             self._bad_sample(Fault.OUT_OF_RANGE, t)
             return

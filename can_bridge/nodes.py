@@ -68,7 +68,14 @@ class NodeStats:
     foreign: int = 0  # frames outside the DBC
 
     def note(self, status: E2EStatus) -> None:
-        self.e2e[status.value] = self.e2e.get(status.value, 0) + 1
+        key = _E2E_KEY[status]
+        self.e2e[key] = self.e2e.get(key, 0) + 1
+
+
+_E2E_KEY = {s: s.value for s in E2EStatus}  # Enum.value is a descriptor call; read once
+#: the CTRL_STATUS fault bit of each E2E verdict (OK: none)
+E2E_FAULT = {E2EStatus.OK: Fault.NONE, E2EStatus.CRC_ERROR: Fault.CRC,
+             E2EStatus.ALIVE_REPEAT: Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP: Fault.ALIVE_JUMP}
 
 
 class _Node:
@@ -81,11 +88,13 @@ class _Node:
 
     def _send(self, name: str, data: bytes) -> None:
         msg = codec.to_message(name, data)
-        msg.timestamp = time.time()
+        log = self.log
+        if log is not None:
+            msg.timestamp = time.time()  # the log's; the bus stamps its own frames
         self.bus.send(msg)
         self.stats.tx += 1
-        if self.log is not None:
-            self.log.write(msg, is_rx=False)
+        if log is not None:
+            log.write(msg, is_rx=False)
 
     def _recv(self, timeout: float) -> can.Message | None:
         msg = self.bus.recv(timeout=timeout)
@@ -109,13 +118,18 @@ class SimNode(_Node):
 
     def send_sensors(self, s: Sensors) -> Sensors:
         """Number and send one sample; returns it as the ECU will decode it (quantised)."""
-        s = Sensors(self.seq, s.rotor_speed_rpm, s.platform_pitch_deg,
-                    s.platform_pitch_rate_deg_s, s.blade_pitch_deg)
+        return codec.unpack_sensors(*self.transmit_sensors(s))
+
+    def transmit_sensors(self, s: Sensors) -> tuple[bytes, bytes]:
+        """Number and send one sample; returns the two payloads sent."""
+        if s.seq != self.seq:
+            s = Sensors(self.seq, s.rotor_speed_rpm, s.platform_pitch_deg,
+                        s.platform_pitch_rate_deg_s, s.blade_pitch_deg)
         a, b = codec.pack_sensors(s, self.alive.next(codec.SENSORS_A))
         self.alive.next(codec.SENSORS_B)  # both counters advance together
         self._send(codec.SENSORS_A, a)
         self._send(codec.SENSORS_B, b)
-        return codec.unpack_sensors(a, b)
+        return a, b
 
     def wait_command(self, seq: int) -> Command:
         """The PITCH_CMD answering ``seq``; other frames are accounted for and skipped."""
@@ -197,9 +211,7 @@ class ControllerNode(_Node):
         data = bytes(msg.data)
         verdict = self.checker.check(name, data)
         self.stats.note(verdict.status)
-        self._faults |= {E2EStatus.CRC_ERROR: Fault.CRC, E2EStatus.ALIVE_REPEAT:
-                         Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP: Fault.ALIVE_JUMP}.get(
-                             verdict.status, Fault.NONE)
+        self._faults |= E2E_FAULT[verdict.status]
         if verdict.status in (E2EStatus.CRC_ERROR, E2EStatus.ALIVE_REPEAT):
             self._a = None
             return self._status(Mode.HOLD) if name == codec.SENSORS_B else False

@@ -11,7 +11,9 @@ applies the DBC's saturation and quantisation, exactly as a frame on the bus wou
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
+from functools import cache
 
 from can_bridge import codec
 from codegen.controller import Controller
@@ -96,7 +98,22 @@ def bus_map(ctrl: Controller) -> BusMap:
 
 def sensors_of(m: Measurement, seq: int = 0) -> codec.Sensors:
     """The sensor sample the simulator puts on the bus (saturated to the DBC, not yet quantised)."""
-    return codec.Sensors(seq, **{a: codec.saturate(msg, sig, getattr(m, a)) for a, msg, sig in codec.SENSOR_SIGNALS})
+    values = {}
+    for a, msg, sig, lo, hi in _saturation():
+        v = getattr(m, a)
+        values[a] = codec.saturate(msg, sig, v) if math.isnan(v) else min(max(v, lo), hi)
+    return codec.Sensors(seq, **values)
+
+
+@cache
+def _saturation() -> tuple[tuple[str, str, str, float, float], ...]:
+    """codec.saturate's range of each sensor signal (the DBC's [min|max]), read once."""
+    out = []
+    for a, msg, sig in codec.SENSOR_SIGNALS:
+        s = codec.message(msg).get_signal_by_name(sig)
+        assert s.minimum is not None and s.maximum is not None
+        out.append((a, msg, sig, float(s.minimum), float(s.maximum)))
+    return tuple(out)
 
 
 def quantize_measurement(m: Measurement) -> Measurement:

@@ -186,7 +186,7 @@ class SilController:
         t_send = clock()
         if self.mode == "realtime":
             self.sends.append((seq, target, t_send, time.time()))
-        self.node.send_sensors(sensors_of(m))
+        self.node.transmit_sensors(sensors_of(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep" and self.ecu_poll is not None:
             # an in-process ECU on the virtual bus answers when polled: no thread wake-ups
