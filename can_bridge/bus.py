@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import can
+from can.bus import LOG as _RECV_LOG
 from can.interfaces.virtual import VirtualBus, channels_lock
 
 DEFAULT_CHANNELS = {"virtual": "fowt", "socketcan": "vcan0"}
@@ -126,6 +127,15 @@ class FastVirtualBus(VirtualBus):
                     fast.put(old.get_nowait())
                 self.channel[self.channel.index(old)] = fast  # type: ignore[call-overload]
                 self.queue = fast  # type: ignore[assignment]
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """BusABC.recv; without filters (every frame matches) one queue read, else BusABC's."""
+        if self._filters is not None:
+            return super().recv(timeout)
+        msg = self._recv_internal(timeout)[0]
+        if msg is not None and _RECV_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+            _RECV_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         self._check_if_open()

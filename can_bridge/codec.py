@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
+from math import floor, ldexp
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
@@ -366,8 +367,13 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
             raise
         if f.k == 0 and type(value) is int and f.lo <= value <= f.hi:
             raw = value  # counters, flags, modes: already raw (quantize's first case)
-        elif type(value) is float and f.lo <= value <= f.hi:
-            raw = round_half_up(value, f.k)  # in range, so finite: quantize's last case
+        elif type(value) is float and f.lo <= value <= f.hi:  # in range, so finite
+            t = ldexp(value, f.k)
+            if ldexp(t, -f.k) == value:  # round_half_up's exact case, inlined (quantize's last)
+                raw = floor(t)
+                raw += t - raw >= 0.5
+            else:
+                raw = round_half_up(value, f.k)
         else:
             raw = _quantize_field(name, f, value)
         word |= (raw & f.mask) << f.start
@@ -410,6 +416,30 @@ def unpack(name: str, data: bytes) -> dict[str, float | int]:
     return out
 
 
+def _unpack_list(name: str, data: bytes) -> list[float | int]:
+    """:func:`unpack`'s values in the layout's field order (the same checks and errors)."""
+    lay = _layout(name)
+    if len(data) != lay.length:
+        raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
+    word = int.from_bytes(data, "little")
+    out: list[float | int] = []
+    for f in lay.fields:
+        raw = (word >> f.start) & f.mask
+        if f.signed and raw > f.mask >> 1:
+            raw -= f.mask + 1
+        value = raw if f.k == 0 else raw / (1 << f.k)
+        if not f.lo <= value <= f.hi:
+            raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
+        out.append(value)
+    return out
+
+
+@cache
+def _index(name: str) -> dict[str, int]:
+    """Signal name -> its position in the layout (and in :func:`_unpack_list`)."""
+    return {f.name: i for i, f in enumerate(_layout(name).fields)}
+
+
 @cache
 def frame_id(name: str) -> int:
     """The frame ID of message ``name``."""
@@ -417,8 +447,23 @@ def frame_id(name: str) -> int:
 
 
 def to_message(name: str, data: bytes) -> can.Message:
-    """Wrap encoded bytes in a classic 11-bit python-can message."""
-    return can.Message(arbitration_id=frame_id(name), data=data, is_extended_id=False, is_fd=False)
+    """Wrap encoded bytes in a classic 11-bit python-can message (what
+    ``can.Message(arbitration_id=..., data=data, is_extended_id=False, is_fd=False)`` makes,
+    slot by slot)."""
+    msg = can.Message.__new__(can.Message)
+    msg.timestamp = 0.0
+    msg.arbitration_id = frame_id(name)
+    msg.is_extended_id = False
+    msg.is_remote_frame = False
+    msg.is_error_frame = False
+    msg.channel = None
+    msg.is_fd = False
+    msg.is_rx = True
+    msg.bitrate_switch = False
+    msg.error_state_indicator = False
+    msg.data = bytearray(data)
+    msg.dlc = len(msg.data)
+    return msg
 
 
 @cache
@@ -476,8 +521,18 @@ def pack_command(c: Command, alive: int) -> bytes:
 
 def unpack_command(data: bytes) -> Command:
     """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
-    v = unpack(PITCH_CMD, data)
-    return Command(seq=int(v["SEQ"]), pitch_cmd_deg=float(v["PITCH_CMD"]), mode=Mode(int(v["MODE"])))
+    v = _unpack_list(PITCH_CMD, data)
+    i = _index(PITCH_CMD)
+    return Command(seq=int(v[i["SEQ"]]), pitch_cmd_deg=float(v[i["PITCH_CMD"]]), mode=_mode(int(v[i["MODE"]])))
+
+
+_MODES = {int(m): m for m in Mode}
+
+
+def _mode(value: int) -> Mode:
+    """Mode(value), a dict lookup for the valid values (Enum's call is slow)."""
+    m = _MODES.get(value)
+    return Mode(value) if m is None else m
 
 
 def pack_status(st: Status, alive: int) -> bytes:
@@ -495,15 +550,22 @@ def pack_status(st: Status, alive: int) -> bytes:
 
 def unpack_status(data: bytes) -> Status:
     """Decode a CTRL_STATUS payload."""
-    v = unpack(CTRL_STATUS, data)
+    v = _unpack_list(CTRL_STATUS, data)
+    i = _index(CTRL_STATUS)
     faults = 0
     for bit, sig in _FAULT_BITS:
-        if v[sig]:
+        if v[i[sig]]:
             faults |= bit
     return Status(
-        mode=Mode(int(v["MODE"])), faults=Fault(faults), ctrl_flags=int(v["CTRL_FLAGS"]),
-        w_norm=float(v["W_NORM"]),
+        mode=_mode(int(v[i["MODE"]])), faults=_fault(faults), ctrl_flags=int(v[i["CTRL_FLAGS"]]),
+        w_norm=float(v[i["W_NORM"]]),
     )
+
+
+@cache
+def _fault(bits: int) -> Fault:
+    """Fault(bits), made once per combination."""
+    return Fault(bits)
 
 
 def pack_heartbeat(hb: Heartbeat, alive: int) -> bytes:
@@ -563,7 +625,10 @@ class E2EChecker:
         if len(data) != lay.length:
             return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
         alive = data[1] & 0x0F
-        if data[0] != _crc_after(lay.crc_seed, data):
+        crc, table = lay.crc_seed, CRC_TABLE
+        for byte in data[1:]:
+            crc = table[crc ^ byte]
+        if data[0] != crc ^ CRC_XOR_OUT:
             return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
         last = self._last.get(name)
         self._last[name] = alive if last is None or alive != last else last

@@ -344,7 +344,7 @@ class EcuNode(ControllerNode):
         data = bytes(msg.data)
         verdict = self.checker.check(name, data)
         self.stats.note(verdict.status)
-        fault = E2E_FAULT[verdict.status]
+        fault = E2E_FAULT[verdict.status._value_]
         if name == codec.SENSORS_A:
             self._a = None
             if fault in (Fault.CRC, Fault.ALIVE_REPEAT):

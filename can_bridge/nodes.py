@@ -68,14 +68,14 @@ class NodeStats:
     foreign: int = 0  # frames outside the DBC
 
     def note(self, status: E2EStatus) -> None:
-        key = _E2E_KEY[status]
+        key = status._value_  # the value itself: Enum.value is a descriptor call
         self.e2e[key] = self.e2e.get(key, 0) + 1
 
 
-_E2E_KEY = {s: s.value for s in E2EStatus}  # Enum.value is a descriptor call; read once
-#: the CTRL_STATUS fault bit of each E2E verdict (OK: none)
-E2E_FAULT = {E2EStatus.OK: Fault.NONE, E2EStatus.CRC_ERROR: Fault.CRC,
-             E2EStatus.ALIVE_REPEAT: Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP: Fault.ALIVE_JUMP}
+#: the CTRL_STATUS fault bit of each E2E verdict (OK: none), keyed by the verdict's value (a
+#: str hashes in C, an Enum member in Python)
+E2E_FAULT = {E2EStatus.OK.value: Fault.NONE, E2EStatus.CRC_ERROR.value: Fault.CRC,
+             E2EStatus.ALIVE_REPEAT.value: Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP.value: Fault.ALIVE_JUMP}
 
 
 class _Node:
@@ -211,7 +211,7 @@ class ControllerNode(_Node):
         data = bytes(msg.data)
         verdict = self.checker.check(name, data)
         self.stats.note(verdict.status)
-        self._faults |= E2E_FAULT[verdict.status]
+        self._faults |= E2E_FAULT[verdict.status._value_]
         if verdict.status in (E2EStatus.CRC_ERROR, E2EStatus.ALIVE_REPEAT):
             self._a = None
             return self._status(Mode.HOLD) if name == codec.SENSORS_B else False

@@ -15,9 +15,10 @@ from collections.abc import Iterator
 
 import can
 import pytest
+from can.interfaces.virtual import VirtualBus
 
 from can_bridge import codec, prebuild
-from can_bridge.bus import BusSpecError, make_bus, parse_spec
+from can_bridge.bus import BusSpecError, FastVirtualBus, make_bus, parse_spec
 from can_bridge.codec import Command, Sensors
 
 TIMEOUT = 2.0  # s, generous: UML latency is noisy
@@ -202,5 +203,64 @@ class TestBusSpec:
         monkeypatch.setenv("CAN_INTERFACE", "socketcan")
         monkeypatch.setenv("CAN_CHANNEL", "can9")
         with make_bus("virtual:cfgtest") as bus:
-            assert type(bus).__name__ == "VirtualBus"
+            assert isinstance(bus, VirtualBus)  # python-can's (FastVirtualBus is one)
             assert bus.channel_info == "Virtual bus channel cfgtest"
+
+
+class TestFastVirtualBus:
+    """make_bus("virtual") is python-can's virtual bus with a cheaper copy and queue: frames
+    cross to and from stock ``can.Bus(interface="virtual")`` buses, each receiver gets its own
+    copy with the fields stock python-can sets, and filters, echo and bounded queues behave."""
+
+    FIELDS = ("arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame", "dlc", "data",
+              "is_fd", "is_rx", "bitrate_switch", "error_state_indicator", "channel")
+
+    def test_same_frames_as_stock(self) -> None:
+        ch = f"fast{next(_names)}"
+        msgs = [can.Message(arbitration_id=0x110, data=b"\x01\x02\x03", is_extended_id=False),
+                can.Message(arbitration_id=0x18FEF1FE, data=bytes(range(8)), is_extended_id=True),
+                can.Message(arbitration_id=0x120, is_remote_frame=True, dlc=4, is_extended_id=False),
+                can.Message(arbitration_id=0x121, data=bytes(64), is_fd=True, bitrate_switch=True,
+                            error_state_indicator=True, is_extended_id=False)]
+        with make_bus(f"virtual:{ch}") as fast_tx, make_bus(f"virtual:{ch}") as fast_rx, \
+                can.Bus(interface="virtual", channel=ch, ignore_config=True) as stock:
+            assert type(fast_tx) is FastVirtualBus and type(stock) is VirtualBus
+            for m in msgs:
+                fast_tx.send(m)
+            got_fast = [fast_rx.recv(TIMEOUT) for _ in msgs]
+            got_stock = [stock.recv(TIMEOUT) for _ in msgs]
+            for m, a, b in zip(msgs, got_fast, got_stock):
+                assert a is not None and b is not None and a is not m and b is not m
+                assert [getattr(a, f) for f in self.FIELDS] == [getattr(b, f) for f in self.FIELDS]
+                assert a.data == m.data and a.channel == ch and a.is_rx
+                assert a.data is not b.data and a.data is not m.data  # a copy per receiver
+            stock.send(msgs[1])  # the other way: a stock sender into the fast queues
+            for bus in (fast_tx, fast_rx):
+                r = bus.recv(TIMEOUT)
+                assert r is not None and r.data == msgs[1].data and r.arbitration_id == msgs[1].arbitration_id
+            assert fast_rx.recv(0.0) is None and stock.recv(0.0) is None
+
+    def test_sender_may_reuse_its_message(self) -> None:
+        ch = f"fast{next(_names)}"
+        with make_bus(f"virtual:{ch}") as a, make_bus(f"virtual:{ch}") as b:
+            m = can.Message(arbitration_id=0x110, data=bytearray(b"\x01\x02"), is_extended_id=False)
+            a.send(m)
+            m.data[0] = 0xFF
+            r = b.recv(TIMEOUT)
+            assert r is not None and bytes(r.data) == b"\x01\x02"
+
+    def test_echo_filters_and_bounded_queue(self) -> None:
+        ch = f"fast{next(_names)}"
+        flt = [{"can_id": 0x111, "can_mask": 0x7FF, "extended": False}]
+        with make_bus(f"virtual:{ch}", receive_own_messages=True) as a, \
+                make_bus(f"virtual:{ch}", can_filters=flt) as b, \
+                make_bus(f"virtual:{ch}", rx_queue_size=1) as c:
+            assert not isinstance(c.queue, type(a.queue))  # bounded: python-can's queue.Queue
+            a.send(can.Message(arbitration_id=0x110, data=b"\x00", is_extended_id=False))
+            echo = a.recv(TIMEOUT)
+            assert echo is not None and not echo.is_rx
+            assert b.recv(0.05) is None  # filtered out
+            with pytest.raises(can.CanOperationError):  # c's queue of one is full
+                a.send(can.Message(arbitration_id=0x111, data=b"\x01", is_extended_id=False), timeout=0.01)
+            r = b.recv(TIMEOUT)
+            assert r is not None and r.arbitration_id == 0x111
