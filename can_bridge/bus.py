@@ -169,6 +169,29 @@ class FastVirtualBus(VirtualBus):
             raise can.CanOperationError("Could not send message to one or more recipients")
 
 
+    def send_data(self, arbitration_id: int, data: bytes) -> None:
+        """:meth:`send` of ``can.Message(arbitration_id=..., data=data, is_extended_id=False,
+        is_fd=False)`` (a classic 11-bit data frame, what ``codec.to_message`` makes), without
+        building the sender's message: each receiver gets the copy :meth:`send` would give it."""
+        self._check_if_open()
+        timestamp = 0.0 if self.preserve_timestamps else time.time()
+        own = self.queue
+        new = can.Message.__new__
+        for bus_queue in self.channel:
+            if bus_queue is own and not self.receive_own_messages:
+                continue
+            out = new(can.Message)
+            out.timestamp = timestamp
+            out.arbitration_id = arbitration_id
+            out.is_extended_id = out.is_remote_frame = out.is_error_frame = False
+            out.channel = self.channel_id
+            out.data = bytearray(data)
+            out.dlc = len(out.data)
+            out.is_fd = out.bitrate_switch = out.error_state_indicator = False
+            out.is_rx = bus_queue is not own
+            bus_queue.put(out, block=True, timeout=None)  # unbounded, or python-can's blocking put
+
+
 def make_bus(spec: str, **kwargs: object) -> can.BusABC:
     """Open the bus described by ``spec``; ``kwargs`` (e.g. ``can_filters``) go to python-can.
 

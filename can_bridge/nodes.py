@@ -22,6 +22,7 @@ from typing import Protocol
 import can
 
 from can_bridge import codec
+from can_bridge.bus import FastVirtualBus
 from can_bridge.codec import Command, E2EStatus, Fault, Mode, Sensors, Status
 from can_bridge.log import CanLog
 
@@ -85,8 +86,14 @@ class _Node:
         self.alive = codec.AliveCounters()
         self.checker = codec.E2EChecker()
         self.stats = NodeStats()
+        #: FastVirtualBus.send_data: the same frame without the sender's Message (no log to write it to)
+        self._send_data = bus.send_data if isinstance(bus, FastVirtualBus) and log is None else None
 
     def _send(self, name: str, data: bytes) -> None:
+        if self._send_data is not None:
+            self._send_data(codec.frame_id(name), data)
+            self.stats.tx += 1
+            return
         msg = codec.to_message(name, data)
         log = self.log
         if log is not None:

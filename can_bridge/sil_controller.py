@@ -51,8 +51,11 @@ class SilSimNode(SimNode):
         self.rx_by_name: Counter[str] = Counter()
 
     def _recv(self, timeout: float) -> can.Message | None:
-        msg = super()._recv(timeout)
+        msg = self.bus.recv(timeout=timeout)  # SimNode._recv, in line (once per frame)
         if msg is not None:
+            self.stats.rx += 1
+            if self.log is not None:
+                self.log.write(msg, is_rx=True)
             self.rx_by_name[codec.name_of(msg.arbitration_id) or "foreign"] += 1
         return msg
 
