@@ -16,13 +16,18 @@ whose per-frame copy and receive queue cost a few microseconds instead of ~35.
 
 from __future__ import annotations
 
+import errno
+import math
 import queue
+import socket
+import struct
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
 from can.bus import LOG as _RECV_LOG
+from can.interfaces.socketcan.socketcan import SocketcanBus, build_can_frame, capture_message
 from can.interfaces.virtual import VirtualBus, channels_lock
 
 DEFAULT_CHANNELS = {"virtual": "fowt", "socketcan": "vcan0"}
@@ -192,6 +197,87 @@ class FastVirtualBus(VirtualBus):
             bus_queue.put(out, block=True, timeout=None)  # unbounded, or python-can's blocking put
 
 
+class _NoWait:
+    """A socket whose recvmsg does not block (MSG_DONTWAIT), for python-can's capture_message."""
+
+    __slots__ = ("sock",)
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+
+    def recvmsg(self, bufsize: int, ancbufsize: int) -> Any:
+        return self.sock.recvmsg(bufsize, ancbufsize, socket.MSG_DONTWAIT)
+
+
+class FastSocketcanBus(SocketcanBus):
+    """python-can's SocketCAN bus (pinned 4.6.1) with fewer system calls per frame.
+
+    A system call costs ~0.2 us natively but 10-90 us inside user-mode Linux (and the clock is
+    one there: no vDSO). Per frame python-can makes three to send (time, select, send) and
+    three to receive (time, select, recvmsg); here:
+
+    * send: one ``send(MSG_DONTWAIT)``; a full transmit queue is the same "Transmit buffer
+      full" error python-can raises after its zero-timeout select (with a timeout given,
+      python-can's own wait for room);
+    * receive with timeout 0: one ``recvmsg(MSG_DONTWAIT)``;
+    * receive with a timeout: one blocking ``recvmsg`` that the kernel ends after the timeout
+      (``SO_RCVTIMEO``, set again only when the timeout changes) instead of select + recvmsg,
+      and without BusABC's clock reads (the kernel filters, so every frame read is one asked
+      for).
+
+    The frames, their fields and timestamps are python-can's (its capture_message parses them).
+    """
+
+    def __init__(self, channel: str = "", **kwargs: Any) -> None:
+        super().__init__(channel, **kwargs)
+        self._nowait = _NoWait(self.socket)
+        self._rcvtimeo: float | None = None  #: the SO_RCVTIMEO set (None: none, block forever)
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        if self._filters is not None and not self._is_filtered:
+            return super().recv(timeout)  # software filters: BusABC's loop
+        msg = self._recv_internal(timeout)[0]
+        if msg is not None and _RECV_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+            _RECV_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if timeout is not None and timeout < 0:
+            timeout = 0.0
+        if timeout != 0 and timeout != self._rcvtimeo:
+            self._set_rcvtimeo(timeout)
+        try:
+            sock = self._nowait if timeout == 0 else self.socket
+            msg = capture_message(sock, self.channel == "")  # type: ignore[arg-type]
+        except can.CanOperationError as exc:
+            if exc.error_code in (errno.EAGAIN, errno.EWOULDBLOCK):
+                return None, self._is_filtered
+            raise
+        if msg is not None and not msg.channel and self.channel:
+            msg.channel = self.channel
+        return msg, self._is_filtered
+
+    def _set_rcvtimeo(self, timeout: float | None) -> None:
+        """SO_RCVTIMEO = ``timeout`` (rounded up to the microsecond; None: 0, no limit)."""
+        us = 0 if timeout is None else max(1, math.ceil(timeout * 1e6))
+        self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", us // 1_000_000, us % 1_000_000))
+        self._rcvtimeo = timeout
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if timeout or (self.channel == "" and msg.channel):
+            super().send(msg, timeout)  # a wait for room, or an address per frame: python-can's
+            return
+        data = build_can_frame(msg)
+        try:
+            sent = self.socket.send(data, socket.MSG_DONTWAIT)
+        except OSError as exc:
+            if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ENOBUFS):
+                raise can.CanOperationError("Transmit buffer full") from None
+            raise can.CanOperationError(f"Failed to transmit: {exc.strerror}", exc.errno) from exc
+        if sent != len(data):
+            raise can.CanOperationError("Transmit buffer full")
+
+
 def make_bus(spec: str, **kwargs: object) -> can.BusABC:
     """Open the bus described by ``spec``; ``kwargs`` (e.g. ``can_filters``) go to python-can.
 
@@ -203,6 +289,8 @@ def make_bus(spec: str, **kwargs: object) -> can.BusABC:
         # A virtual bus never echoes to itself unless asked; say it explicitly anyway.
         options.setdefault("receive_own_messages", False)
         return FastVirtualBus(parsed.channel, **options)  # type: ignore[arg-type]
+    if parsed.interface == "socketcan" and hasattr(socket, "AF_CAN"):
+        return FastSocketcanBus(parsed.channel, **options)  # type: ignore[arg-type]
     return can.Bus(
         interface=parsed.interface,
         channel=parsed.channel,

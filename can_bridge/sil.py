@@ -219,7 +219,7 @@ def run(cfg: SilConfig, progress: Callable[[float], None] | None = None) -> SilO
                 thread = threading.Thread(target=ecu.serve, args=(stop, 0.01), daemon=True)
                 thread.start()
         else:
-            proc = start_c_ecu(spec.channel, cfg.fmt, wd)
+            proc = start_c_ecu(spec.channel, cfg.fmt, wd, batch=cfg.mode == "lockstep")
         ctrl = SilController(node, ts, cfg.mode, ecu.poll if ecu and inline else None, sim_clock,
                              cfg.deadline, name=f"sil-{cfg.ecu}-{cfg.fmt}")
         try:

@@ -150,22 +150,30 @@ class SilController:
         next sample). Otherwise take everything already received, without waiting.
         """
         newest, matched = None, False
+        # lockstep: each read waits the node's timeout, and the clock is read only after a frame
+        # that is not the answer (a clock read is a system call in user-mode Linux, and a fixed
+        # timeout is set on the socket once): the wait ends after `timeout` without a frame or
+        # at the first frame after `until`
+        fixed = block and self.mode == "lockstep"
+        left = self.node.timeout if fixed else 0.0
         while True:
-            left = until - clock() if block else 0.0
+            if block and not fixed:
+                left = until - clock()
             msg = self.node._recv(max(0.0, left))
             if msg is None:
                 return newest, matched
             cmd = self._take(msg)
-            if cmd is None:
-                continue
-            if self.mode == "realtime":
-                self.arrivals.append((cmd.seq, clock(), msg.timestamp))
-            newest = cmd
-            if cmd.seq == seq and not matched:
-                matched = True
-                if block:
-                    self.latency.append(clock() - t_send)
-                    return cmd, True
+            if cmd is not None:
+                if self.mode == "realtime":
+                    self.arrivals.append((cmd.seq, clock(), msg.timestamp))
+                newest = cmd
+                if cmd.seq == seq and not matched:
+                    matched = True
+                    if block:
+                        self.latency.append(clock() - t_send)
+                        return cmd, True
+            if fixed and clock() >= until:
+                return newest, matched
 
     def step(self, m: Measurement) -> Command:
         k, self.k = self.k, self.k + 1

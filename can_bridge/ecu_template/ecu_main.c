@@ -112,7 +112,7 @@ int main(int argc, char **argv)
     const char *ifname = "vcan0";
     int64_t period = ECU_DEFAULT_PERIOD_MS, timeout = ECU_DEFAULT_TIMEOUT_MS;
     int64_t hold = ECU_DEFAULT_HOLD_MS, recover = ECU_DEFAULT_RECOVER_N, wait_first = ECU_DEFAULT_WAIT_FIRST;
-    int64_t duration = 0, t0;
+    int64_t duration = 0, t0, t;
     double rate_dps = ECU_DEFAULT_RATE_DPS;
     ecu_cfg_t cfg;
     ecu_core_t e;
@@ -170,19 +170,28 @@ int main(int argc, char **argv)
     ecu_core_start(&e, t0);
     printf("ready\n");
     fflush(stdout);
-    while (!stop_flag && (duration == 0 || now_ms() - t0 < duration)) {
+    /* One clock read per wake-up: the frames queued when poll() returns are read without
+     * blocking, each handed to the core and followed by its timers at that time (a system call
+     * costs 10-90 us inside user-mode Linux, the clock is one there). */
+    t = now_ms();
+    while (!stop_flag && (duration == 0 || t - t0 < duration)) {
         struct pollfd pfd;
         struct can_frame f;
-        int64_t t = now_ms();
         int64_t next_tick = ecu_core_next_tick(&e);
         int wait = (int)((next_tick > t) ? next_tick - t : 0);
+        int ready;
 
         pfd.fd = sock;
         pfd.events = POLLIN;
-        if (poll(&pfd, 1, wait) > 0 && read(sock, &f, sizeof f) == (ssize_t)sizeof f) {
-            ecu_core_on_frame(&e, f.can_id, f.data, f.can_dlc, now_ms());
+        ready = poll(&pfd, 1, wait);
+        t = now_ms();
+        if (ready > 0) {
+            while (recv(sock, &f, sizeof f, MSG_DONTWAIT) == (ssize_t)sizeof f) {
+                ecu_core_on_frame(&e, f.can_id, f.data, f.can_dlc, t);
+                ecu_core_timers(&e, t);
+            }
         }
-        ecu_core_timers(&e, now_ms());
+        ecu_core_timers(&e, t);
     }
     printf("ecu: rx=%lu tx=%lu samples=%lu bad=%lu mode=%d cmds=%lu\n", e.rx, e.tx, e.samples,
            e.bad, e.mode, e.tx_cmd);
