@@ -77,7 +77,8 @@ _FAULT_SIGNALS = {
     Fault.STALE: "FAULT_STALE",
     Fault.OUT_OF_RANGE: "FAULT_OUT_OF_RANGE",
 }
-_FAULT_BITS = tuple((int(bit), sig) for bit, sig in _FAULT_SIGNALS.items())
+#: (bit of Fault, its CTRL_STATUS signal)
+FAULT_BITS = tuple((int(bit), sig) for bit, sig in _FAULT_SIGNALS.items())
 
 
 class E2EStatus(enum.Enum):
@@ -381,6 +382,24 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
     return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
 
 
+def pack_raw(name: str, raws: dict[str, int], alive: int) -> bytes:
+    """:func:`pack` of raw integers (``raws[signal] = value * 2**k``, what the C struct holds):
+    the bytes :func:`pack` makes of the values ``raw * 2**-k``, which are exact, and the same
+    errors (a raw outside the DBC range goes through :func:`pack` to raise them)."""
+    lay = _layout(name)
+    if len(raws) != len(lay.user) or any(type(raws.get(f.name)) is not int for f in lay.user):
+        return pack(name, {k: v / (1 << _fields(name)[k].k) if k in _fields(name) else v
+                           for k, v in raws.items()}, alive)
+    word = (alive % ALIVE_MOD) << 8
+    for f in lay.user:
+        raw = raws[f.name]
+        if not f.lo <= raw / (1 << f.k) <= f.hi:
+            return pack(name, {k: v / (1 << _fields(name)[k].k) for k, v in raws.items()}, alive)
+        word |= (raw & f.mask) << f.start
+    data = word.to_bytes(lay.length, "little")
+    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+
+
 def unpack_raw(name: str, data: bytes) -> dict[str, int] | None:
     """The raw signal integers of a payload without range checks (as the C unpack), or None
     for a payload of the wrong length."""
@@ -543,7 +562,7 @@ def pack_status(st: Status, alive: int) -> bytes:
         "W_NORM": st.w_norm,
     }
     faults = int(st.faults)
-    for bit, sig in _FAULT_BITS:
+    for bit, sig in FAULT_BITS:
         values[sig] = 1 if faults & bit else 0
     return pack(CTRL_STATUS, values, alive)
 
@@ -553,7 +572,7 @@ def unpack_status(data: bytes) -> Status:
     v = _unpack_list(CTRL_STATUS, data)
     i = _index(CTRL_STATUS)
     faults = 0
-    for bit, sig in _FAULT_BITS:
+    for bit, sig in FAULT_BITS:
         if v[i[sig]]:
             faults |= bit
     return Status(

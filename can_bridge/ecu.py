@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import can
 
 from can_bridge import codec
-from can_bridge.codec import Command, Fault, Heartbeat, Mode, Sensors, Status
+from can_bridge.codec import Fault, Heartbeat, Mode, Sensors
 from can_bridge.log import CanLog
 from can_bridge.nodes import E2E_FAULT, ControllerNode
 from can_bridge.signals import bus_map
@@ -158,7 +158,8 @@ class GeneratedStep:
         for name, field, k in self._map:
             raw = round_half_up(getattr(s, field), k)  # exact: the value came off the bus as raw * 2^-k
             ins[name] = raw if self.fmt == "q" else raw * 2.0 ** -k
-        return self._finish(self.law.raw_step(ins))
+        out = self.law.raw_step(ins)
+        return self._finish(out["pitch_cmd"], out["flags"])
 
     def step_raw(self, raws: dict[str, int]) -> tuple[int | None, int]:
         """:meth:`__call__` on the raw signal integers off the bus (``raws[signal]``): the same
@@ -166,7 +167,8 @@ class GeneratedStep:
         the C the structs passed by references made once."""
         if self._c is None:
             ins = {name: raws[sig] if self.fmt == "q" else raws[sig] * 2.0 ** -k for name, sig, k in self._raw_map}
-            return self._finish(self.law.raw_step(ins))
+            res = self.law.raw_step(ins)
+            return self._finish(res["pitch_cmd"], res["flags"])
         c_in, step, refs, out = self._c
         if self.fmt == "q":
             for name, sig, _ in self._raw_map:
@@ -175,16 +177,16 @@ class GeneratedStep:
             for name, sig, k in self._raw_map:
                 setattr(c_in, name, raws[sig] * 2.0 ** -k)
         step(*refs)
-        return self._finish({"pitch_cmd": out.pitch_cmd, "flags": out.flags})
+        return self._finish(out.pitch_cmd, out.flags)
 
-    def _finish(self, out: dict[str, Any]) -> tuple[int | None, int]:
+    def _finish(self, pitch_cmd: Any, raw_flags: Any) -> tuple[int | None, int]:
         """The law's raw outputs -> (PITCH_CMD raw or None for NaN, flags), as the C binding."""
-        flags = int(out["flags"])
+        flags = int(raw_flags)
         if self.fmt == "q":
             f = self.layout.pitch_cmd_frac
             lo, hi = self._q_limits
-            return shift_round(max(lo, min(hi, int(out["pitch_cmd"]))), f - CMD.frac), flags
-        v = float(out["pitch_cmd"])
+            return shift_round(max(lo, min(hi, int(pitch_cmd))), f - CMD.frac), flags
+        v = float(pitch_cmd)
         if math.isnan(v):
             return None, flags
         return round_half_up(min(CMD.to_deg(CMD.max_raw), max(CMD.to_deg(CMD.min_raw), v)), CMD.frac), flags
@@ -427,10 +429,17 @@ class EcuNode(ControllerNode):
             self._send_command_and_status()
 
     def _send_command_and_status(self) -> None:
-        cmd = Command(self.last_seq, CMD.to_deg(self.cmd_raw), self.mode)
-        self._send(codec.PITCH_CMD, codec.pack_command(cmd, self.alive.next(codec.PITCH_CMD)))
+        # the raw integers the C core packs: the bytes pack_command(Command(seq, cmd_raw * 2^-16,
+        # mode)) and pack_status(Status(mode, faults, flags, w / 4096)) make (tests/test_can_codec.py)
+        mode = int(self.mode)
+        self._send(codec.PITCH_CMD, codec.pack_raw(
+            codec.PITCH_CMD, {"SEQ": self.last_seq, "PITCH_CMD": self.cmd_raw, "MODE": mode},
+            self.alive.next(codec.PITCH_CMD)))
         self.cmd_tx += 1
         w = self.w_norm_raw() if self.w_norm_raw is not None else 0
-        st = Status(self.mode, self.faults, self.flags & 0xFFFF, min(w, W_NORM_MAX_RAW) / 4096)
-        self._send(codec.CTRL_STATUS, codec.pack_status(st, self.alive.next(codec.CTRL_STATUS)))
+        st = {"MODE": mode, "CTRL_FLAGS": self.flags & 0xFFFF, "W_NORM": min(w, W_NORM_MAX_RAW)}
+        faults = int(self.faults)
+        for bit, sig in codec.FAULT_BITS:
+            st[sig] = 1 if faults & bit else 0
+        self._send(codec.CTRL_STATUS, codec.pack_raw(codec.CTRL_STATUS, st, self.alive.next(codec.CTRL_STATUS)))
         self.faults = Fault.NONE

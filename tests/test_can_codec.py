@@ -359,3 +359,24 @@ def test_compiled_layout_equals_cantools(name: str) -> None:
         dec = msg.decode(data, scaling=True, decode_choices=False)
         assert back == {k: pytest.approx(v, abs=0) for k, v in dec.items()}
         assert all(back[k] == v for k, v in dec.items())
+
+
+@pytest.mark.parametrize("name", [codec.PITCH_CMD, codec.CTRL_STATUS, codec.SENSORS_A, codec.SENSORS_B])
+def test_pack_raw_is_pack_of_the_exact_values(name: str) -> None:
+    """pack_raw (the ECU node's path) makes pack's bytes for raw * 2^-k, edges included, and
+    sends an out-of-range raw through pack's error."""
+    import random
+
+    rng = random.Random(7)
+    fields = [f for f in codec._layout(name).fields if f.name not in ("CRC", "ALIVE")]
+    for i in range(400):
+        raws = {}
+        for f in fields:
+            lo, hi = round(f.lo * (1 << f.k)), round(f.hi * (1 << f.k))
+            raws[f.name] = (lo, hi, 0 if lo <= 0 <= hi else lo)[i % 3] if i < 3 else rng.randint(lo, hi)
+        values = {k: (v if codec._fields(name)[k].k == 0 else v / (1 << codec._fields(name)[k].k)) for k, v in raws.items()}
+        assert codec.pack_raw(name, raws, i) == codec.pack(name, values, i)
+    f = fields[-1]
+    with pytest.raises(codec.CodecError, match=f.name):
+        codec.pack_raw(name, {**{g.name: 0 if g.lo <= 0 else round(g.lo) for g in fields},
+                              f.name: round(f.hi * (1 << f.k)) + 1}, 0)
