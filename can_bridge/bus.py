@@ -220,13 +220,17 @@ class FastSocketcanBus(SocketcanBus):
       full" error python-can raises after its zero-timeout select (with a timeout given,
       python-can's own wait for room);
     * receive with timeout 0: one ``recvmsg(MSG_DONTWAIT)``;
-    * receive with a timeout: one blocking ``recvmsg`` that the kernel ends after the timeout
-      (``SO_RCVTIMEO``, set again only when the timeout changes) instead of select + recvmsg,
-      and without BusABC's clock reads (the kernel filters, so every frame read is one asked
-      for).
+    * receive with a timeout of at least :attr:`RCVTIMEO_MIN_S` (lockstep's wait): one
+      blocking ``recvmsg`` that the kernel ends after the timeout (``SO_RCVTIMEO``, set again
+      only when the timeout changes) instead of select + recvmsg; the kernel counts that
+      timeout in scheduler ticks (up to 10 ms late), so a shorter one (a real-time deadline)
+      keeps python-can's select; no BusABC clock reads either way (the kernel filters, so
+      every frame read is one asked for).
 
     The frames, their fields and timestamps are python-can's (its capture_message parses them).
     """
+
+    RCVTIMEO_MIN_S = 0.5  #: shortest timeout left to SO_RCVTIMEO (its tick rounding <= 2 %)
 
     def __init__(self, channel: str = "", **kwargs: Any) -> None:
         super().__init__(channel, **kwargs)
@@ -244,6 +248,8 @@ class FastSocketcanBus(SocketcanBus):
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if timeout is not None and timeout < 0:
             timeout = 0.0
+        if timeout is not None and 0 < timeout < self.RCVTIMEO_MIN_S:
+            return super()._recv_internal(timeout)  # select: to the microsecond
         if timeout != 0 and timeout != self._rcvtimeo:
             self._set_rcvtimeo(timeout)
         try:
