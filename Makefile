@@ -14,7 +14,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml codegen/specs/fowt_r2_implicit.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-bounds-full test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table sweep ablation sweep-report bench bench-sil bench-target arm run mutate check-numbers clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-bounds-full test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table sweep ablation sweep-report bench bench-sil bench-sil-vcan bench-target arm run mutate check-numbers clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -138,6 +138,11 @@ bench: setup
 
 bench-sil: setup
 	$(PY) -m bench.sil_speed
+
+# The same, plus the generated C ECU over a real vcan0 (inside user-mode Linux here)
+bench-sil-vcan: setup
+	$(PY) -m can_bridge.prebuild
+	.ci/uml-vcan-run -t 1800 -- $(PY) -m bench.sil_speed --vcan --duration 20
 
 arm: setup
 	@tools/apt_install.sh $(ARM_PKGS)
