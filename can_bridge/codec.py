@@ -387,17 +387,23 @@ def pack_raw(name: str, raws: dict[str, int], alive: int) -> bytes:
     the bytes :func:`pack` makes of the values ``raw * 2**-k``, which are exact, and the same
     errors (a raw outside the DBC range goes through :func:`pack` to raise them)."""
     lay = _layout(name)
-    if len(raws) != len(lay.user) or any(type(raws.get(f.name)) is not int for f in lay.user):
-        return pack(name, {k: v / (1 << _fields(name)[k].k) if k in _fields(name) else v
-                           for k, v in raws.items()}, alive)
     word = (alive % ALIVE_MOD) << 8
     for f in lay.user:
-        raw = raws[f.name]
-        if not f.lo <= raw / (1 << f.k) <= f.hi:
-            return pack(name, {k: v / (1 << _fields(name)[k].k) for k, v in raws.items()}, alive)
+        raw = raws.get(f.name)
+        if type(raw) is not int or not f.lo <= raw / (1 << f.k) <= f.hi:
+            return _pack_values_of(name, raws, alive)
         word |= (raw & f.mask) << f.start
+    if len(raws) != len(lay.user):
+        return _pack_values_of(name, raws, alive)
     data = word.to_bytes(lay.length, "little")
     return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+
+
+def _pack_values_of(name: str, raws: dict[str, Any], alive: int) -> bytes:
+    """pack() of raw * 2**-k for every known signal (the other keys as given: pack names them)."""
+    fields = _fields(name)
+    return pack(name, {k: v / (1 << fields[k].k) if k in fields and type(v) is int else v
+                       for k, v in raws.items()}, alive)
 
 
 def unpack_raw(name: str, data: bytes) -> dict[str, int] | None:
@@ -652,16 +658,16 @@ class E2EChecker:
         last = self._last.get(name)
         self._last[name] = alive if last is None or alive != last else last
         if last is None:
-            return _e2e_result(E2EStatus.OK, alive, 0)
+            return _E2E_OK[alive][0]
         delta = (alive - last) % ALIVE_MOD
         if delta == 0:
-            return _e2e_result(E2EStatus.ALIVE_REPEAT, alive, 0)
+            return _E2E_REPEAT[alive]
         if delta > self.max_delta:
-            return _e2e_result(E2EStatus.ALIVE_JUMP, alive, delta - 1)
-        return _e2e_result(E2EStatus.OK, alive, delta - 1)
+            return _E2E_JUMP[alive][delta - 1]
+        return _E2E_OK[alive][delta - 1]
 
 
-@cache
-def _e2e_result(status: E2EStatus, alive: int, lost: int) -> E2EResult:
-    """The verdicts are frozen values: one instance per (status, alive, lost), made once."""
-    return E2EResult(status, alive=alive, lost=lost)
+# The verdicts are frozen values: each (status, alive, lost) made once, looked up by index.
+_E2E_OK = [[E2EResult(E2EStatus.OK, alive=a, lost=n) for n in range(ALIVE_MOD)] for a in range(ALIVE_MOD)]
+_E2E_JUMP = [[E2EResult(E2EStatus.ALIVE_JUMP, alive=a, lost=n) for n in range(ALIVE_MOD)] for a in range(ALIVE_MOD)]
+_E2E_REPEAT = [E2EResult(E2EStatus.ALIVE_REPEAT, alive=a, lost=0) for a in range(ALIVE_MOD)]

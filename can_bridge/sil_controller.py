@@ -135,7 +135,7 @@ class SilController:
             return None
         c = self.cmds
         c.accepted += 1
-        c.modes[cmd.mode.name] += 1
+        c.modes[cmd.mode._name_] += 1  # the name itself: Enum.name is a descriptor call
         if not math.isfinite(cmd.pitch_cmd_deg):
             c.non_finite += 1
         else:
