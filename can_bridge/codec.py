@@ -514,10 +514,11 @@ def _check_seq(seq: int) -> int:
 def pack_sensors(s: Sensors, alive: int) -> tuple[bytes, bytes]:
     """SENSORS_A and SENSORS_B payloads for one sample (same SEQ, same alive value)."""
     seq = _check_seq(s.seq)
-    values: dict[str, dict[str, Any]] = {SENSORS_A: {"SEQ": seq}, SENSORS_B: {"SEQ": seq}}
+    a: dict[str, Any] = {"SEQ": seq}
+    b: dict[str, Any] = {"SEQ": seq}
     for attr, msg, sig in SENSOR_SIGNALS:
-        values[msg][sig] = getattr(s, attr)
-    return pack(SENSORS_A, values[SENSORS_A], alive), pack(SENSORS_B, values[SENSORS_B], alive)
+        (a if msg == SENSORS_A else b)[sig] = getattr(s, attr)
+    return pack(SENSORS_A, a, alive), pack(SENSORS_B, b, alive)
 
 
 def unpack_sensors(a: bytes, b: bytes) -> Sensors:
