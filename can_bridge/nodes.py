@@ -22,6 +22,7 @@ from typing import Protocol
 import can
 
 from can_bridge import codec
+from can_bridge.bus import FastVirtualBus
 from can_bridge.codec import Command, E2EStatus, Fault, Mode, Sensors, Status
 from can_bridge.log import CanLog
 
@@ -68,7 +69,14 @@ class NodeStats:
     foreign: int = 0  # frames outside the DBC
 
     def note(self, status: E2EStatus) -> None:
-        self.e2e[status.value] = self.e2e.get(status.value, 0) + 1
+        key = status._value_  # the value itself: Enum.value is a descriptor call
+        self.e2e[key] = self.e2e.get(key, 0) + 1
+
+
+#: the CTRL_STATUS fault bit of each E2E verdict (OK: none), keyed by the verdict's value (a
+#: str hashes in C, an Enum member in Python)
+E2E_FAULT = {E2EStatus.OK.value: Fault.NONE, E2EStatus.CRC_ERROR.value: Fault.CRC,
+             E2EStatus.ALIVE_REPEAT.value: Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP.value: Fault.ALIVE_JUMP}
 
 
 class _Node:
@@ -78,14 +86,22 @@ class _Node:
         self.alive = codec.AliveCounters()
         self.checker = codec.E2EChecker()
         self.stats = NodeStats()
+        #: FastVirtualBus.send_data: the same frame without the sender's Message (no log to write it to)
+        self._send_data = bus.send_data if isinstance(bus, FastVirtualBus) and log is None else None
 
     def _send(self, name: str, data: bytes) -> None:
+        if self._send_data is not None:
+            self._send_data(codec.frame_id(name), data)
+            self.stats.tx += 1
+            return
         msg = codec.to_message(name, data)
-        msg.timestamp = time.time()
+        log = self.log
+        if log is not None:
+            msg.timestamp = time.time()  # the log's; the bus stamps its own frames
         self.bus.send(msg)
         self.stats.tx += 1
-        if self.log is not None:
-            self.log.write(msg, is_rx=False)
+        if log is not None:
+            log.write(msg, is_rx=False)
 
     def _recv(self, timeout: float) -> can.Message | None:
         msg = self.bus.recv(timeout=timeout)
@@ -109,13 +125,18 @@ class SimNode(_Node):
 
     def send_sensors(self, s: Sensors) -> Sensors:
         """Number and send one sample; returns it as the ECU will decode it (quantised)."""
-        s = Sensors(self.seq, s.rotor_speed_rpm, s.platform_pitch_deg,
-                    s.platform_pitch_rate_deg_s, s.blade_pitch_deg)
+        return codec.unpack_sensors(*self.transmit_sensors(s))
+
+    def transmit_sensors(self, s: Sensors) -> tuple[bytes, bytes]:
+        """Number and send one sample; returns the two payloads sent."""
+        if s.seq != self.seq:
+            s = Sensors(self.seq, s.rotor_speed_rpm, s.platform_pitch_deg,
+                        s.platform_pitch_rate_deg_s, s.blade_pitch_deg)
         a, b = codec.pack_sensors(s, self.alive.next(codec.SENSORS_A))
         self.alive.next(codec.SENSORS_B)  # both counters advance together
         self._send(codec.SENSORS_A, a)
         self._send(codec.SENSORS_B, b)
-        return codec.unpack_sensors(a, b)
+        return a, b
 
     def wait_command(self, seq: int) -> Command:
         """The PITCH_CMD answering ``seq``; other frames are accounted for and skipped."""
@@ -197,9 +218,7 @@ class ControllerNode(_Node):
         data = bytes(msg.data)
         verdict = self.checker.check(name, data)
         self.stats.note(verdict.status)
-        self._faults |= {E2EStatus.CRC_ERROR: Fault.CRC, E2EStatus.ALIVE_REPEAT:
-                         Fault.ALIVE_REPEAT, E2EStatus.ALIVE_JUMP: Fault.ALIVE_JUMP}.get(
-                             verdict.status, Fault.NONE)
+        self._faults |= E2E_FAULT[verdict.status._value_]
         if verdict.status in (E2EStatus.CRC_ERROR, E2EStatus.ALIVE_REPEAT):
             self._a = None
             return self._status(Mode.HOLD) if name == codec.SENSORS_B else False

@@ -51,8 +51,11 @@ class SilSimNode(SimNode):
         self.rx_by_name: Counter[str] = Counter()
 
     def _recv(self, timeout: float) -> can.Message | None:
-        msg = super()._recv(timeout)
+        msg = self.bus.recv(timeout=timeout)  # SimNode._recv, in line (once per frame)
         if msg is not None:
+            self.stats.rx += 1
+            if self.log is not None:
+                self.log.write(msg, is_rx=True)
             self.rx_by_name[codec.name_of(msg.arbitration_id) or "foreign"] += 1
         return msg
 
@@ -132,7 +135,7 @@ class SilController:
             return None
         c = self.cmds
         c.accepted += 1
-        c.modes[cmd.mode.name] += 1
+        c.modes[cmd.mode._name_] += 1  # the name itself: Enum.name is a descriptor call
         if not math.isfinite(cmd.pitch_cmd_deg):
             c.non_finite += 1
         else:
@@ -147,22 +150,30 @@ class SilController:
         next sample). Otherwise take everything already received, without waiting.
         """
         newest, matched = None, False
+        # lockstep: each read waits the node's timeout, and the clock is read only after a frame
+        # that is not the answer (a clock read is a system call in user-mode Linux, and a fixed
+        # timeout is set on the socket once): the wait ends after `timeout` without a frame or
+        # at the first frame after `until`
+        fixed = block and self.mode == "lockstep"
+        left = self.node.timeout if fixed else 0.0
         while True:
-            left = until - clock() if block else 0.0
+            if block and not fixed:
+                left = until - clock()
             msg = self.node._recv(max(0.0, left))
             if msg is None:
                 return newest, matched
             cmd = self._take(msg)
-            if cmd is None:
-                continue
-            if self.mode == "realtime":
-                self.arrivals.append((cmd.seq, clock(), msg.timestamp))
-            newest = cmd
-            if cmd.seq == seq and not matched:
-                matched = True
-                if block:
-                    self.latency.append(clock() - t_send)
-                    return cmd, True
+            if cmd is not None:
+                if self.mode == "realtime":
+                    self.arrivals.append((cmd.seq, clock(), msg.timestamp))
+                newest = cmd
+                if cmd.seq == seq and not matched:
+                    matched = True
+                    if block:
+                        self.latency.append(clock() - t_send)
+                        return cmd, True
+            if fixed and clock() >= until:
+                return newest, matched
 
     def step(self, m: Measurement) -> Command:
         k, self.k = self.k, self.k + 1
@@ -186,7 +197,7 @@ class SilController:
         t_send = clock()
         if self.mode == "realtime":
             self.sends.append((seq, target, t_send, time.time()))
-        self.node.send_sensors(sensors_of(m))
+        self.node.transmit_sensors(sensors_of(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep" and self.ecu_poll is not None:
             # an in-process ECU on the virtual bus answers when polled: no thread wake-ups
