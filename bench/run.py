@@ -1,6 +1,7 @@
 """`make bench`: x86-64 instructions per step of the generated C against CasADi's C, same run.
 
-Run: ``.venv/bin/python -m bench.run [--steps 2000] [--no-sim] [--out out/bench]``.
+Run: ``.venv/bin/python -m bench.run [--steps 2000] [--no-sim] [--out out/bench]``; a quick loop
+on the chain controller only: ``--quick f64,f32`` (with the CasADi peer, no FOWT, sizes or sim).
 
 * Ours: for each format (f64, f32, q) of the chain controller ``generated_c/chain_r3_stable/``
   and of the FOWT controller ``generated_c/fowt_r3/``, a driver steps the controller over a
@@ -247,7 +248,7 @@ def build_casadi(data: np.ndarray, work: Path, cse: bool = True) -> tuple[Path, 
 
 # ---------------------------------------------------------------------------- report
 
-def measure(steps: int, work: Path) -> dict[str, Any]:
+def measure(steps: int, work: Path, formats: tuple[str, ...] = FORMATS, fowt: bool = True) -> dict[str, Any]:
     for tool in ("gcc", "valgrind", "size"):
         if shutil.which(tool) is None:
             raise BenchError(f"{tool} not found (Debian: make setup installs gcc and valgrind)")
@@ -263,8 +264,8 @@ def measure(steps: int, work: Path) -> dict[str, Any]:
     rows.append({"controller": "chain r=3 m=5", "impl": "CasADi, no cse (casadi_bridge graph as built)",
                  "format": "f64", "instr_per_step": raw, "text_bytes": _text_size(obj),
                  "ratio_to_casadi": raw / peer})
-    for (folder, P, _), data in ((CHAIN, cdata), (FOWT, fowt_inputs(steps))):
-        for fmt in FORMATS:
+    for (folder, P, _), data in ((CHAIN, cdata), *(((FOWT, fowt_inputs(steps)),) if fowt else ())):
+        for fmt in formats:
             exe, obj = build_ours(folder, P, fmt, data, work)
             ir = callgrind_ir(exe, f"{P}_step_{fmt}", work) / steps
             rows.append({"controller": folder, "impl": "generated (ours)", "format": fmt,
@@ -316,7 +317,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=2000, help="steps per measurement (default 2000)")
     ap.add_argument("--out", default=str(ROOT / "out" / "bench"), help="output folder")
     ap.add_argument("--no-sim", action="store_true", help="skip bench.sim_speed")
+    ap.add_argument("--quick", default="", metavar="FORMATS",
+                    help="a quick loop: only these comma-separated formats of the chain controller, "
+                         "no FOWT, no Cortex-M sizes, no simulator (implies --no-sim)")
     args = ap.parse_args(argv)
+    quick = tuple(f for f in args.quick.split(",") if f)
+    if [f for f in quick if f not in FORMATS]:
+        print(f"bench.run: --quick: formats among {', '.join(FORMATS)}", file=sys.stderr)
+        return 2
     if not 10 <= args.steps <= 100_000:
         print("bench.run: --steps must be in 10..100000", file=sys.stderr)
         return 2
@@ -327,12 +335,14 @@ def main(argv: list[str] | None = None) -> int:
     work.mkdir(parents=True)
     t0 = time.perf_counter()
     try:
-        res = measure(args.steps, work)
+        res = measure(args.steps, work, quick or FORMATS, fowt=not quick)
     except BenchError as e:
         print(f"bench.run: {e}", file=sys.stderr)
         return 1
     arm_md = None
-    if shutil.which("arm-none-eabi-gcc"):
+    if quick:
+        pass
+    elif shutil.which("arm-none-eabi-gcc"):
         from bench import arm_sizes
         try:
             arm_rows = arm_sizes.measure()
@@ -344,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         arm_md = ("(arm-none-eabi-gcc not installed: Debian gcc-arm-none-eabi libnewlib-arm-none-eabi; "
                   "`make arm` installs them)")
     sim = None
-    if not args.no_sim:
+    if not args.no_sim and not quick:
         from bench import sim_speed
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):

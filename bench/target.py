@@ -1,6 +1,7 @@
 """`make bench-target`: cycles per step on Cortex-M, the generated C beside CasADi's and SymPy's.
 
-Run: ``.venv/bin/python -m bench.target [--steps 200] [--out out/bench-target]``.
+Run: ``.venv/bin/python -m bench.target [--steps 200] [--out out/bench-target]``; for a quick
+loop ``--only chain_r3_stable --formats f32 --no-peers`` (the same rows, fewer of them).
 
 * Ours: every format (f64, f32, q) of every shipped spec (generated_c/<spec>/, the committed
   output of ``make gen``) is built with arm-none-eabi-gcc for a Cortex-M4F (hard float,
@@ -480,6 +481,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "out" / "bench-target"), help="output folder")
     ap.add_argument("--only", default="", help="comma-separated spec folders to run (default: all)")
     ap.add_argument("--no-peers", action="store_true", help="skip CasADi and SymPy")
+    ap.add_argument("--formats", default="", help="comma-separated formats of ours to run (default: all)")
     args = ap.parse_args(argv)
     if not 1 <= args.steps <= 10_000 or not 1 <= args.peer_steps <= 10_000:
         print("bench.target: --steps and --peer-steps must be in 1..10000", file=sys.stderr)
@@ -495,6 +497,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench.target: --only: unknown spec folder {unknown[0]!r} (one of "
               f"{', '.join(f for f, _ in SPECS)})", file=sys.stderr)
         return 2
+    formats = [f for f in args.formats.split(",") if f]
+    if [f for f in formats if f not in FORMATS]:
+        print(f"bench.target: --formats: one of {', '.join(FORMATS)}", file=sys.stderr)
+        return 2
     work = ROOT / "build" / "bench-target"
     if work.exists():
         shutil.rmtree(work)
@@ -506,6 +512,8 @@ def main(argv: list[str] | None = None) -> int:
             if only and folder not in only:
                 continue
             for fmt in FORMATS:
+                if formats and fmt not in formats:
+                    continue
                 o = Ours(folder, spec_file, fmt, args.steps)
                 for core in CORES:
                     for opt in OPTS:
