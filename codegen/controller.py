@@ -21,6 +21,7 @@ from .formats import QLayout, q_layout
 from .fowt import fowt_program
 from .ir import Program, check_raw_inputs, prune
 from .chain import chain_program
+from .rbf import factorise_gaussians
 from .records import FORMATS, fields
 from .reference import Reference
 from .region3 import region3_program
@@ -59,16 +60,24 @@ class Controller:
         """The I/O contract's inputs, in record order."""
         return self.spec.io.inputs
 
+    def program_for(self, fmt: str) -> Program:
+        """The op list a format executes: `program` for q; for the floats the same after the
+        float-only passes (codegen.rbf: factorised Gaussians). Same inputs, parameters,
+        states, outputs and flags; the emitter prints it and the reference executes it."""
+        if fmt == "q":
+            return self.program
+        return self._memo("float_program", lambda: factorise_gaussians(self.program))
+
     def emitter(self, fmt: str) -> FormatEmitter:
-        return self._memo(("emitter", fmt), lambda: FormatEmitter(self.program, fmt, self.q))
+        return self._memo(("emitter", fmt), lambda: FormatEmitter(self.program_for(fmt), fmt, self.q))
 
     def reference(self, fmt: str) -> Reference:
         """The bit-true Python reference (stateless: it steps a state dict it is given)."""
-        return self._memo(("reference", fmt), lambda: Reference(self.program, fmt, self.q))
+        return self._memo(("reference", fmt), lambda: Reference(self.program_for(fmt), fmt, self.q))
 
     def fields(self, fmt: str) -> list[dict[str, Any]]:
         """The replay records' fields (inputs, outputs, state), as `--describe` prints them."""
-        return self._memo(("fields", fmt), lambda: fields(self.program, fmt, self.q))
+        return self._memo(("fields", fmt), lambda: fields(self.program_for(fmt), fmt, self.q))
 
     def output_frac(self, name: str) -> int:
         """Q fraction bits of an output in the q build."""

@@ -19,7 +19,7 @@ from .formats import QLayout, c_float, float_literal, q_layout, q_literal
 from .ir import Program, Var
 from .qbounds import fits32, shift
 from .qerror import ErrorPlan, error_line, error_plan
-from .ranges import signs
+from .ranges import analyse, signs
 from .records import C_TYPE, companion, state_members
 from .spec import Spec
 
@@ -36,6 +36,11 @@ def template_env() -> jinja2.Environment:
 
 def _qfmt(frac: int) -> str:
     return f"Q{31 - frac}.{frac}"
+
+
+def _neg(e: str) -> str:
+    """-e as C text: a negative literal in parentheses (so that - -1 does not print as --1)."""
+    return f"-({e})" if e.startswith("-") else f"-{e}"
 
 
 def _int_lit(v: int) -> str:
@@ -58,8 +63,10 @@ class FormatEmitter:
     def __init__(self, prog: Program, fmt: str, layout: QLayout | None = None) -> None:
         self.p = prog
         self.fmt = fmt
-        self.layout = layout or q_layout(prog)
-        self.q: QLayout | None = self.layout if fmt == "q" else None
+        # q: the program's Q layout; the floats need only its range analysis (their op list
+        # may differ from the q one: codegen.controller.Controller.program_for)
+        self.q: QLayout | None = (layout or q_layout(prog)) if fmt == "q" else None
+        self._intervals = self.q.plan.intervals if self.q is not None else analyse(prog)
         self.T = C_TYPE[fmt]
         self.P = prog.name
         self.sfx = SUFFIX[fmt]
@@ -94,7 +101,7 @@ class FormatEmitter:
 
     def output_members(self) -> list[Member]:
         out = []
-        iv = self.layout.plan.intervals  # the range analysis holds for every format
+        iv = self._intervals
         for v, i in self.p.outputs:
             d = f"{v.description} [{v.unit}], range [{iv[i].lo:.6g}, {iv[i].hi:.6g}]"
             if self.q is not None:
@@ -108,7 +115,7 @@ class FormatEmitter:
     @cached_property
     def errors(self) -> ErrorPlan:
         """This format's error bounds against the exact law (codegen.qerror)."""
-        return error_plan(self.p, self.layout, self.fmt)
+        return error_plan(self.p, self.q, self.fmt)
 
     def output_frac(self) -> dict[str, int]:
         assert self.q is not None
@@ -430,7 +437,7 @@ class FormatEmitter:
             if wy or not fits32(*inner) or not fits32(*X) or not fits32(X[0] + (inner[0] >> sh), X[1] + (inner[1] >> sh)):
                 continue
             ex = a[xi] if m == sh else f"{a[xi]} * {1 << (m - sh)}"
-            return (f"({'-' if neg_x else ''}{ex} + (({'-' if neg_y else ''}{ey} + {h}) >> {sh}))")
+            return f"({_neg(ex) if neg_x else ex} + (({_neg(ey) if neg_y else ey} + {h}) >> {sh}))"
         return None
 
     def _q_add_half(self, k: str, a: list[str], d: dict[str, int], b: dict[str, Any]) -> str | None:

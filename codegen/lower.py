@@ -196,22 +196,22 @@ def chain_law(b: Builder, d: Derivation, spec: Spec, sigma: list[int], adapt: in
     clip = spec_param(b, spec, "sigma_clip", "rbfnn.sigma_clip", lo=0.0, hi=rb.sigma_clip)
     nclip = b.neg(clip)
     sig_nn = [b.clamp(s, nclip, clip, "") for s in sigma]
+    # The network's geometry (centres, widths) is the spec's structure, as a hand coder's
+    # #defines: literals, not parameters, so that equal values are one op (one -1/(2 r^2) and
+    # one 1/(sqrt(2 pi) r) for equal widths), a zero coordinate costs no subtraction (s - 0 is
+    # s in every format) and nothing is loaded per Gaussian. Changing it means `make gen`.
     h = []
-    for j, (cen, rj) in enumerate(zip(rb.centers, rb.widths), 1):
+    for cen, rj in zip(rb.centers, rb.widths):
         d2: int | None = None
-        for i, (s, ci) in enumerate(zip(sig_nn, cen), 1):
-            cp = b.param(f"c{j}_{i}", ci, ci - abs(ci) - 1.0, ci + abs(ci) + 1.0, spec.doc("rbfnn.centers")[0],
-                         f"centre c_{j}, component {i} (spec rbfnn.centers[{j - 1}][{i - 1}])")
-            diff = b.sub(s, cp)
+        for s, ci in zip(sig_nn, cen):
+            diff = s if ci == 0 else b.sub(s, b.const(ci))
             sq = b.mul(diff, diff)
             d2 = sq if d2 is None else b.add(d2, sq)
         assert d2 is not None
-        # the exponent's sign is folded into the parameter: one op less per neuron
+        # the exponent's sign is folded into the constant: one op less per neuron
         k = -mpmath.mpf(1) / (2 * mpmath.mpf(rj) ** 2)
-        kp = b.param(f"k{j}", k, 2.0 * float(k), 0.0, "1/sigma^2", f"-1/(2 r_{j}^2), r_{j} = {rj:g}")
         sc = mpmath.mpf(1) / (mpmath.sqrt(2 * mpmath.pi) * rj)
-        sp_ = b.param(f"s{j}", sc, 0.0, 2.0 * float(sc), "-", f"1/(sqrt(2 pi) r_{j})")
-        h.append(b.mul(b.exp(b.mul(d2, kp)), sp_))
+        h.append(b.mul(b.exp(b.mul(d2, b.const(k))), b.const(sc)))
     wl = rb.weight_limit
     ws = [b.state(f"w{j}", 0.0, -wl, wl, "control units", f"RBFNN weight w_{j}", wide=True) for j in range(1, len(h) + 1)]
     unn: int | None = None

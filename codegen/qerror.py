@@ -110,14 +110,17 @@ def _cbrt_prop(iv_lo: float, iv_hi: float, e: float) -> float:
     return h
 
 
-def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
+def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
     """Forward error propagation through the op list in format `fmt` (f64, f32 or q), at the
     default parameters (the magnitudes come from the range analysis with every parameter at
     its default; the formats from the one with the validated parameter ranges)."""
     iv = analyse(_at_defaults(p))
-    f = q.plan.op_frac
-    var = {v.name: v for v in p.inputs + p.params + p.states}
     isq = fmt == "q"
+    if isq and q is None:
+        raise ValueError("the q format's error plan needs its Q layout")
+    f = q.plan.op_frac if isq and q is not None else [0] * len(p.ops)
+    qops = q.op if isq and q is not None else [{}] * len(p.ops)
+    var = {v.name: v for v in p.inputs + p.params + p.states}
     u, tiny = UNIT.get(fmt, (0.0, 0.0))
     err: list[float] = []
     deps: list[frozenset[int]] = []
@@ -135,6 +138,7 @@ def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
         o = p.ops[i]
         if o.kind in ("const", "param"):
             value = mpmath.mpf(o.attr[0]) if o.kind == "const" else mpmath.mpf(var[o.attr[0]].default)
+            assert q is not None
             fo = f[i] if o.kind == "const" else q.plan.var_frac[o.attr[0]]
             raw = q_literal(value, fo)
             raw = (raw + (1 << (s - 1))) >> s if s > 0 else raw << -s
@@ -146,7 +150,7 @@ def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
             return float(abs(mpmath.mpf(q_literal(value, frac)) / mpmath.mpf(2) ** frac - value))
         return float(abs(mpmath.mpf(float_literal(value, fmt)) - value))
 
-    for o, d in zip(p.ops, q.op):
+    for o, d in zip(p.ops, qops):
         k = o.kind
         A = [err[i] for i in o.args]
         M = [iv[i].mag for i in o.args]
@@ -158,7 +162,7 @@ def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
             e = 0.0
         elif k == "param":
             v = var[o.attr[0]]
-            e = literal_err(mpmath.mpf(v.default), q.plan.var_frac[v.name])
+            e = literal_err(mpmath.mpf(v.default), q.plan.var_frac[v.name] if q is not None and isq else 0)
         elif k == "const":
             e = literal_err(mpmath.mpf(o.attr[0]), fy)
         elif k in ("add", "sub"):
@@ -168,6 +172,8 @@ def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
             else:
                 e = A[0] + A[1]
                 e += frnd(mag + e)
+        elif k == "mul" and o.attr and o.attr[0] == "rbf":  # a factorised Gaussian (codegen.rbf)
+            e = _rbf_err(p, o, err, iv, fmt)
         elif k == "mul" and _power(p, o.args) is not None:
             e = _power_err(p, o.args, err, kern, arg_err, iv)
             e += _half(d["sh"], fy) if isq else frnd(mag + e)
@@ -286,6 +292,89 @@ def error_plan(p: Program, q: QLayout, fmt: str) -> ErrorPlan:
         err.append(e)
         deps.append(dep)
     return ErrorPlan(fmt, err, deps, margin)
+
+
+#: ln of the smallest normal: exp_le0_* return 0 below it (docs/kernels.md)
+LN_MIN_NORMAL = {"f64": math.log(2.0**-1022), "f32": math.log(2.0**-126)}
+
+
+def _own(p: Program, i: int, iv: list[Any], fmt: str, leaves: set[int]) -> float:
+    """The error of op i from its own roundings only: the rules of error_plan for const, add,
+    sub and mul, the `leaves` (the Gaussians' inputs) taken as exact."""
+    u, tiny = UNIT[fmt]
+    o = p.ops[i]
+    if i in leaves:
+        return 0.0
+    if o.kind == "const":
+        v = mpmath.mpf(o.attr[0])
+        return float(abs(mpmath.mpf(float_literal(v, fmt)) - v))
+    if o.kind in ("add", "sub"):
+        e = _own(p, o.args[0], iv, fmt, leaves) + _own(p, o.args[1], iv, fmt, leaves)
+    elif o.kind == "mul":
+        a, b = o.args
+        ea, eb = _own(p, a, iv, fmt, leaves), _own(p, b, iv, fmt, leaves)
+        e = iv[a].mag * eb + iv[b].mag * ea + ea * eb
+    else:
+        return math.inf  # not an op codegen.rbf builds over the Gaussians' inputs
+    return e + u * (iv[i].mag + e) + tiny
+
+
+def _rel(p: Program, i: int, iv: list[Any], fmt: str, leaves: set[int]) -> float:
+    """Bound on the relative error of a product of exponentials and constants (the factors
+    codegen.rbf builds) from their own roundings, where no factor flushes to 0: exp by the
+    error of its argument (expm1 of it) and its kernel error; 1/x, x y one rounding each."""
+    u = UNIT[fmt][0]
+    o = p.ops[i]
+    if o.kind == "const":
+        v = mpmath.mpf(o.attr[0])
+        return float(abs(mpmath.mpf(float_literal(v, fmt)) - v) / abs(v))
+    if o.kind == "exp":
+        ea = _own(p, o.args[0], iv, fmt, leaves)
+        if iv[o.args[0]].hi + ea > 88.0:
+            return math.inf  # could overflow in f32 (not a range the pass is meant for)
+        ra, rk = math.expm1(ea), KERNEL_ULP[fmt]["exp"] * 2 * u
+        return ra + rk + ra * rk
+    if o.kind == "div" and p.ops[o.args[0]].kind == "const" and mpmath.mpf(p.ops[o.args[0]].attr[0]) == 1:
+        r = _rel(p, o.args[1], iv, fmt, leaves)
+        return math.inf if r >= 1 else r / (1 - r) + u
+    if o.kind == "mul":
+        ra, rb = _rel(p, o.args[0], iv, fmt, leaves), _rel(p, o.args[1], iv, fmt, leaves)
+        return ra + rb + ra * rb + u
+    return math.inf
+
+
+def _rbf_err(p: Program, o: Any, err: list[float], iv: list[Any], fmt: str) -> float:
+    """A factorised Gaussian h = (e_0 C) E^n = s exp(-k |x - c|^2) (codegen.rbf), exact value
+    in [0, hi], computed from inputs x' with errors err(x_i): |h'(x') - h(x)| <=
+    |h'(x') - h(x')| + |h(x') - h(x)|. The second term by the Gaussian's gradient (at most
+    hi 2 k max t exp(-k t^2) per coordinate, as for the unfactorised exp); the first by the
+    relative errors of the factors from their own roundings where e_0 is a normal number
+    (subnormal intermediates: half the smallest subnormal each, amplified by E^n), and where
+    e_0 flushes to 0 (its computed argument below ln of the smallest normal) by h(x') itself,
+    at most hi exp(-k (r - dist)^2) at the distance r from c_0 where that happens."""
+    if fmt not in UNIT:
+        return math.inf
+    u, tiny = UNIT[fmt]
+    hi, dist = float(o.attr[1]), float(o.attr[2])
+    a, pw = o.args
+    e0 = p.ops[a].args[0]
+    g = _gaussian(p, p.ops[e0].args[0], {})
+    if g is None:
+        return math.inf
+    kv, xs = g
+    leaves = set()
+    for x in xs:  # the inputs x_i of the squares (x_i - c_0i)^2
+        b = p.ops[x]
+        leaves.add(b.args[0] if b.kind == "sub" and p.ops[b.args[1]].kind == "const" else x)
+    rel = (1 + _rel(p, a, iv, fmt, leaves)) * (1 + _rel(p, pw, iv, fmt, leaves)) * (1 + u) - 1
+    e = hi * rel + tiny * (1 + iv[pw].mag)
+    t = LN_MIN_NORMAL[fmt] + _own(p, p.ops[e0].args[0], iv, fmt, leaves)  # flushed where h's argument < t
+    if t < 0:
+        e = max(e, hi * math.exp(-kv * max(math.sqrt(-t / kv) - dist, 0.0) ** 2))
+    else:
+        e = max(e, hi)
+    gmax = 1.0 / math.sqrt(2.0 * math.e * kv)  # max of t exp(-k t^2)
+    return e + hi * 2 * kv * gmax * sum(err[x] for x in leaves)
 
 
 def _squares(p: Program, i: int) -> list[int] | None:

@@ -74,6 +74,8 @@ def analyse(p: Program) -> list[Interval]:
                 r = Interval(lo, m * m)
             else:
                 r = _mul(A[0], A[1])
+            if o.attr and o.attr[0] == "rbf":  # a factorised Gaussian: the original's bound (codegen.rbf)
+                r = Interval(max(r.lo, 0.0), min(r.hi, float(o.attr[1])))
         elif k == "neg":
             r = Interval(-A[0].hi, -A[0].lo)
         elif k == "abs":

@@ -54,6 +54,7 @@ def fields(prog: Program, fmt: str, q: QLayout) -> list[dict[str, Any]]:
     """Every field of the replay records, in record order (inputs, then outputs, then state)."""
     T = C_TYPE[fmt]
     pl = q.plan
+    isq = fmt == "q"
 
     def kind(ctype: str, frac: int) -> dict[str, Any]:
         if ctype in ("double", "float"):
@@ -63,17 +64,17 @@ def fields(prog: Program, fmt: str, q: QLayout) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     for v in prog.inputs:
         out.append({"name": v.name, "role": "input", "ctype": T, "unit": v.unit, "range": [v.lo, v.hi],
-                    **kind(T, pl.var_frac[v.name])})
-    ep = error_plan(prog, q, fmt)
+                    **kind(T, pl.var_frac[v.name] if isq else 0)})
+    ep = error_plan(prog, q if isq else None, fmt)
     for v, i in prog.outputs:
-        iv = pl.intervals[i]
+        iv = pl.intervals[i] if isq else None
         out.append({"name": v.name, "role": "output", "ctype": T, "unit": v.unit,
-                    "range": [iv.lo, iv.hi] if fmt == "q" else None, **kind(T, pl.op_frac[i]),
+                    "range": [iv.lo, iv.hi] if iv is not None else None, **kind(T, pl.op_frac[i] if isq else 0),
                     "error_bound": stated(ep.err[i]), "error": error_line(prog, ep, v.name)})
     out.append({"name": "flags", "role": "output", "ctype": "uint32_t", "unit": "-", "range": None})
     for m in state_members(prog, fmt):
         out.append({"name": m.name, "role": "state", "ctype": m.ctype, "unit": m.var.unit,
-                    "range": [m.var.lo, m.var.hi], **kind(m.ctype, pl.var_frac[m.var.name])})
+                    "range": [m.var.lo, m.var.hi], **kind(m.ctype, pl.var_frac[m.var.name] if isq else 0)})
     return out
 
 

@@ -18,31 +18,6 @@ const chain_r3_paper_params_q_t chain_r3_paper_default_params_q = {
     .l2 = 805306368,
     .l3 = 536870912,
     .sigma_clip = 1073741824,
-    .c1_1 = -536870912,
-    .c1_2 = -536870912,
-    .c1_3 = -536870912,
-    .k1 = -536870912,
-    .s1 = 856722024,
-    .c2_1 = -268435456,
-    .c2_2 = -268435456,
-    .c2_3 = -268435456,
-    .k2 = -536870912,
-    .s2 = 856722024,
-    .c3_1 = 0,
-    .c3_2 = 0,
-    .c3_3 = 0,
-    .k3 = -536870912,
-    .s3 = 856722024,
-    .c4_1 = 268435456,
-    .c4_2 = 268435456,
-    .c4_3 = 268435456,
-    .k4 = -536870912,
-    .s4 = 856722024,
-    .c5_1 = 536870912,
-    .c5_2 = 536870912,
-    .c5_3 = 536870912,
-    .k5 = -536870912,
-    .s5 = 856722024,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -63,104 +38,29 @@ void chain_r3_paper_reset_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_s
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t chain_r3_paper_param_offset_q[32] = {
+static const size_t chain_r3_paper_param_offset_q[7] = {
     offsetof(chain_r3_paper_params_q_t, l1_pow_3_2),
     offsetof(chain_r3_paper_params_q_t, l2),
     offsetof(chain_r3_paper_params_q_t, l3),
     offsetof(chain_r3_paper_params_q_t, sigma_clip),
-    offsetof(chain_r3_paper_params_q_t, c1_1),
-    offsetof(chain_r3_paper_params_q_t, c1_2),
-    offsetof(chain_r3_paper_params_q_t, c1_3),
-    offsetof(chain_r3_paper_params_q_t, k1),
-    offsetof(chain_r3_paper_params_q_t, s1),
-    offsetof(chain_r3_paper_params_q_t, c2_1),
-    offsetof(chain_r3_paper_params_q_t, c2_2),
-    offsetof(chain_r3_paper_params_q_t, c2_3),
-    offsetof(chain_r3_paper_params_q_t, k2),
-    offsetof(chain_r3_paper_params_q_t, s2),
-    offsetof(chain_r3_paper_params_q_t, c3_1),
-    offsetof(chain_r3_paper_params_q_t, c3_2),
-    offsetof(chain_r3_paper_params_q_t, c3_3),
-    offsetof(chain_r3_paper_params_q_t, k3),
-    offsetof(chain_r3_paper_params_q_t, s3),
-    offsetof(chain_r3_paper_params_q_t, c4_1),
-    offsetof(chain_r3_paper_params_q_t, c4_2),
-    offsetof(chain_r3_paper_params_q_t, c4_3),
-    offsetof(chain_r3_paper_params_q_t, k4),
-    offsetof(chain_r3_paper_params_q_t, s4),
-    offsetof(chain_r3_paper_params_q_t, c5_1),
-    offsetof(chain_r3_paper_params_q_t, c5_2),
-    offsetof(chain_r3_paper_params_q_t, c5_3),
-    offsetof(chain_r3_paper_params_q_t, k5),
-    offsetof(chain_r3_paper_params_q_t, s5),
     offsetof(chain_r3_paper_params_q_t, psi_limit),
     offsetof(chain_r3_paper_params_q_t, eta_ts),
     offsetof(chain_r3_paper_params_q_t, weight_limit),
 };
-static const int32_t chain_r3_paper_param_lo_q[32] = {
+static const int32_t chain_r3_paper_param_lo_q[7] = {
     0,
     0,
     0,
-    0,
-    -1610612736,
-    -1610612736,
-    -1610612736,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
     0,
     0,
     0,
     0,
 };
-static const int32_t chain_r3_paper_param_hi_q[32] = {
+static const int32_t chain_r3_paper_param_hi_q[7] = {
     1972589688,
     1610612736,
     1073741824,
     1073741824,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1610612736,
-    1610612736,
-    1610612736,
-    0,
-    1713444047,
     2048000000,
     1759218604,
     2097152000,
@@ -172,7 +72,7 @@ int chain_r3_paper_init_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_sta
     if (p == NULL || s == NULL) {
         return CHAIN_R3_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 32u; i++) {
+    for (i = 0u; i < 7u; i++) {
         /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
         const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + chain_r3_paper_param_offset_q[i]);
         if (!(v >= chain_r3_paper_param_lo_q[i] && v <= chain_r3_paper_param_hi_q[i])) {
@@ -187,7 +87,7 @@ void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_st
                       const chain_r3_paper_input_q_t *in, chain_r3_paper_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (138) */
+    /* Intermediate terms (134) */
     const int32_t i_sigma1 = in->sigma1;
     const int32_t i_sigma2 = in->sigma2;
     const int32_t i_sigma3 = in->sigma3;
@@ -253,143 +153,139 @@ void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_st
     const int32_t t65_lo = t62;
     const int32_t t65_hi = p->sigma_clip;
     const int32_t t65 = (t33 < t65_lo) ? t65_lo : ((t33 > t65_hi) ? t65_hi : t33);
-    const int32_t t67 = (t63 + ((-p->c1_1 + 2) >> 2));
+    const int32_t t67 = (t63 + ((-(-1073741824) + 4) >> 3));
     const int32_t t68 = (int32_t)((((int64_t)t67 * t67) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t70 = (t64 + ((-p->c1_2 + 2) >> 2));
-    const int32_t t71 = (int32_t)((((int64_t)t70 * t70) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t72 = ((t68 >> 1) + (t71 >> 1) + ((t68 | t71) & 1));
-    const int32_t t74 = (t65 + ((-p->c1_3 + 2) >> 2));
-    const int32_t t75 = (int32_t)((((int64_t)t74 * t74) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t76 = (int32_t)(((((int64_t)t72 * ((int64_t)1 << 1)) + t75) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t79 = (int32_t)((((int64_t)t76 * p->k1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t80_x = t79;
-    int32_t t80 = 0;
-    if (t80_x >= -92274688) {
-        int32_t t80_k;
-        const uint32_t t80_e = hosmc_rt_exp_q_m31(-(int64_t)t80_x * ((int64_t)1 << 34), &t80_k);
-        t80 = hosmc_rt_exp_q_round(t80_e, t80_k + 1);
+    const int32_t t69 = (t64 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t70 = (int32_t)((((int64_t)t69 * t69) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t71 = ((t68 >> 1) + (t70 >> 1) + ((t68 | t70) & 1));
+    const int32_t t72 = (t65 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t73 = (int32_t)((((int64_t)t72 * t72) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t74 = (t71 + ((t73 + 1) >> 1));
+    const int32_t t76 = (int32_t)((((int64_t)t74 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t77_x = t76;
+    int32_t t77 = 0;
+    if (t77_x >= -369098752) {
+        int32_t t77_k;
+        const uint32_t t77_e = hosmc_rt_exp_q_m31(-(int64_t)t77_x * ((int64_t)1 << 32), &t77_k);
+        t77 = hosmc_rt_exp_q_round(t77_e, t77_k + 1);
     }
-    const int32_t t81 = (int32_t)((((int64_t)t80 * p->s1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t83 = (t63 + ((-p->c2_1 + 2) >> 2));
-    const int32_t t84 = (int32_t)((((int64_t)t83 * t83) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t86 = (t64 + ((-p->c2_2 + 2) >> 2));
-    const int32_t t87 = (int32_t)((((int64_t)t86 * t86) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t88 = ((t84 >> 1) + (t87 >> 1) + ((t84 | t87) & 1));
-    const int32_t t90 = (t65 + ((-p->c2_3 + 2) >> 2));
-    const int32_t t91 = (int32_t)((((int64_t)t90 * t90) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t92 = (int32_t)(((((int64_t)t88 * ((int64_t)1 << 1)) + t91) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t95 = (int32_t)((((int64_t)t92 * p->k2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t96_x = t95;
-    int32_t t96 = 0;
-    if (t96_x >= -92274688) {
-        int32_t t96_k;
-        const uint32_t t96_e = hosmc_rt_exp_q_m31(-(int64_t)t96_x * ((int64_t)1 << 34), &t96_k);
-        t96 = hosmc_rt_exp_q_round(t96_e, t96_k + 1);
+    const int32_t t79 = (int32_t)((((int64_t)t77 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t80 = (t63 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t81 = (int32_t)((((int64_t)t80 * t80) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t82 = (t64 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t83 = (int32_t)((((int64_t)t82 * t82) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t84 = ((t81 >> 1) + (t83 >> 1) + ((t81 | t83) & 1));
+    const int32_t t85 = (t65 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t86 = (int32_t)((((int64_t)t85 * t85) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t87 = (t84 + ((t86 + 1) >> 1));
+    const int32_t t88 = (int32_t)((((int64_t)t87 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t89_x = t88;
+    int32_t t89 = 0;
+    if (t89_x >= -369098752) {
+        int32_t t89_k;
+        const uint32_t t89_e = hosmc_rt_exp_q_m31(-(int64_t)t89_x * ((int64_t)1 << 32), &t89_k);
+        t89 = hosmc_rt_exp_q_round(t89_e, t89_k + 1);
     }
-    const int32_t t97 = (int32_t)((((int64_t)t96 * p->s2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t99 = (t63 + ((-p->c3_1 + 4) >> 3));
-    const int32_t t100 = (int32_t)((((int64_t)t99 * t99) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t102 = (t64 + ((-p->c3_2 + 4) >> 3));
+    const int32_t t90 = (int32_t)((((int64_t)t89 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t91 = (int32_t)((((int64_t)t63 * t63) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t92 = (int32_t)((((int64_t)t64 * t64) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t93 = ((t91 >> 1) + (t92 >> 1) + ((t91 | t92) & 1));
+    const int32_t t94 = (int32_t)((((int64_t)t65 * t65) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t95 = (t93 + ((t94 + 1) >> 1));
+    const int32_t t96 = (int32_t)((((int64_t)t95 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t97_x = t96;
+    int32_t t97 = 0;
+    if (t97_x >= -369098752) {
+        int32_t t97_k;
+        const uint32_t t97_e = hosmc_rt_exp_q_m31(-(int64_t)t97_x * ((int64_t)1 << 32), &t97_k);
+        t97 = hosmc_rt_exp_q_round(t97_e, t97_k + 1);
+    }
+    const int32_t t98 = (int32_t)((((int64_t)t97 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t100 = (t63 + ((-1073741824 + 8) >> 4));
+    const int32_t t101 = (int32_t)((((int64_t)t100 * t100) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t102 = (t64 + ((-1073741824 + 8) >> 4));
     const int32_t t103 = (int32_t)((((int64_t)t102 * t102) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t104 = ((t100 >> 1) + (t103 >> 1) + ((t100 | t103) & 1));
-    const int32_t t106 = (t65 + ((-p->c3_3 + 4) >> 3));
-    const int32_t t107 = (int32_t)((((int64_t)t106 * t106) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t108 = (t104 + ((t107 + 1) >> 1));
-    const int32_t t111 = (int32_t)((((int64_t)t108 * p->k3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t112_x = t111;
-    int32_t t112 = 0;
-    if (t112_x >= -184549376) {
-        int32_t t112_k;
-        const uint32_t t112_e = hosmc_rt_exp_q_m31(-(int64_t)t112_x * ((int64_t)1 << 33), &t112_k);
-        t112 = hosmc_rt_exp_q_round(t112_e, t112_k + 1);
+    const int32_t t104 = ((t101 >> 1) + (t103 >> 1) + ((t101 | t103) & 1));
+    const int32_t t105 = (t65 + ((-1073741824 + 8) >> 4));
+    const int32_t t106 = (int32_t)((((int64_t)t105 * t105) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t107 = (t104 + ((t106 + 1) >> 1));
+    const int32_t t108 = (int32_t)((((int64_t)t107 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t109_x = t108;
+    int32_t t109 = 0;
+    if (t109_x >= -369098752) {
+        int32_t t109_k;
+        const uint32_t t109_e = hosmc_rt_exp_q_m31(-(int64_t)t109_x * ((int64_t)1 << 32), &t109_k);
+        t109 = hosmc_rt_exp_q_round(t109_e, t109_k + 1);
     }
-    const int32_t t113 = (int32_t)((((int64_t)t112 * p->s3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t115 = (t63 + ((-p->c4_1 + 2) >> 2));
-    const int32_t t116 = (int32_t)((((int64_t)t115 * t115) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t118 = (t64 + ((-p->c4_2 + 2) >> 2));
-    const int32_t t119 = (int32_t)((((int64_t)t118 * t118) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t120 = ((t116 >> 1) + (t119 >> 1) + ((t116 | t119) & 1));
-    const int32_t t122 = (t65 + ((-p->c4_3 + 2) >> 2));
-    const int32_t t123 = (int32_t)((((int64_t)t122 * t122) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t124 = (int32_t)(((((int64_t)t120 * ((int64_t)1 << 1)) + t123) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t127 = (int32_t)((((int64_t)t124 * p->k4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t128_x = t127;
-    int32_t t128 = 0;
-    if (t128_x >= -92274688) {
-        int32_t t128_k;
-        const uint32_t t128_e = hosmc_rt_exp_q_m31(-(int64_t)t128_x * ((int64_t)1 << 34), &t128_k);
-        t128 = hosmc_rt_exp_q_round(t128_e, t128_k + 1);
+    const int32_t t110 = (int32_t)((((int64_t)t109 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t111 = (t63 + ((-1073741824 + 4) >> 3));
+    const int32_t t112 = (int32_t)((((int64_t)t111 * t111) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t113 = (t64 + ((-1073741824 + 4) >> 3));
+    const int32_t t114 = (int32_t)((((int64_t)t113 * t113) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t115 = ((t112 >> 1) + (t114 >> 1) + ((t112 | t114) & 1));
+    const int32_t t116 = (t65 + ((-1073741824 + 4) >> 3));
+    const int32_t t117 = (int32_t)((((int64_t)t116 * t116) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t118 = (t115 + ((t117 + 1) >> 1));
+    const int32_t t119 = (int32_t)((((int64_t)t118 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t120_x = t119;
+    int32_t t120 = 0;
+    if (t120_x >= -369098752) {
+        int32_t t120_k;
+        const uint32_t t120_e = hosmc_rt_exp_q_m31(-(int64_t)t120_x * ((int64_t)1 << 32), &t120_k);
+        t120 = hosmc_rt_exp_q_round(t120_e, t120_k + 1);
     }
-    const int32_t t129 = (int32_t)((((int64_t)t128 * p->s4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t131 = (t63 + ((-p->c5_1 + 2) >> 2));
-    const int32_t t132 = (int32_t)((((int64_t)t131 * t131) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t134 = (t64 + ((-p->c5_2 + 2) >> 2));
-    const int32_t t135 = (int32_t)((((int64_t)t134 * t134) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t136 = ((t132 >> 1) + (t135 >> 1) + ((t132 | t135) & 1));
-    const int32_t t138 = (t65 + ((-p->c5_3 + 2) >> 2));
-    const int32_t t139 = (int32_t)((((int64_t)t138 * t138) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t140 = (int32_t)(((((int64_t)t136 * ((int64_t)1 << 1)) + t139) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t143 = (int32_t)((((int64_t)t140 * p->k5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t144_x = t143;
-    int32_t t144 = 0;
-    if (t144_x >= -92274688) {
-        int32_t t144_k;
-        const uint32_t t144_e = hosmc_rt_exp_q_m31(-(int64_t)t144_x * ((int64_t)1 << 34), &t144_k);
-        t144 = hosmc_rt_exp_q_round(t144_e, t144_k + 1);
-    }
-    const int32_t t145 = (int32_t)((((int64_t)t144 * p->s5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t146 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t147 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t148 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t149 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t150 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t151 = (int32_t)((((int64_t)t146 * t81) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t152 = (int32_t)((((int64_t)t147 * t97) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t153 = ((t151 >> 1) + (t152 >> 1) + ((t151 | t152) & 1));
-    const int32_t t154 = (int32_t)((((int64_t)t148 * t113) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t155 = (int32_t)(((((int64_t)t153 * ((int64_t)1 << 1)) + t154) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t156 = (int32_t)((((int64_t)t149 * t129) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t157 = (t155 + ((t156 + 2) >> 2));
-    const int32_t t158 = (int32_t)((((int64_t)t150 * t145) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t159 = (t157 + ((t158 + 2) >> 2));
-    const int32_t t160 = (-t159 + ((t60 + 1024) >> 11));
-    const int32_t t161 = (-t55);
-    const int32_t t162 = (int32_t)((((int64_t)t65 * t65) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t163 = (int32_t)((((int64_t)t162 * t65) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t164 = (t65 < 0 ? -t65 : t65);
-    const int32_t t165 = (int32_t)((((int64_t)t163 * t164) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t166_lo = t62;
-    const int32_t t166_hi = p->sigma_clip;
-    const int32_t t166 = (t161 < t166_lo) ? t166_lo : ((t161 > t166_hi) ? t166_hi : t161);
-    const int32_t t167 = (int32_t)((((int64_t)t166 * t166) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t168 = (int32_t)((((int64_t)t167 * t166) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t169 = (t166 < 0 ? -t166 : t166);
-    const int32_t t170 = (int32_t)((((int64_t)t168 * t169) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t171 = ((t165 >> 1) - (t170 >> 1) + (t165 & ~t170 & 1));
-    const int32_t t173 = (-p->psi_limit);
-    const int32_t t174 = hosmc_q_clamp(t171, hosmc_q_bound(t173, -7), hosmc_q_bound(p->psi_limit, -7), CHAIN_R3_PAPER_FLAG_PSI_SAT, &flags);
-    const int32_t t176 = hosmc_q_sat(((((int64_t)p->eta_ts * t174) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int64_t t178 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t176 * t81 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t179 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t176 * t97 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t180 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t176 * t113 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t181 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t176 * t129 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t182 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t176 * t145 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int32_t t121 = (int32_t)((((int64_t)t120 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t122 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t123 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t124 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t125 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t126 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t127 = (int32_t)((((int64_t)t122 * t79) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t128 = (int32_t)((((int64_t)t123 * t90) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t129 = ((t127 >> 1) + (t128 >> 1) + ((t127 | t128) & 1));
+    const int32_t t130 = (int32_t)((((int64_t)t124 * t98) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t131 = (int32_t)(((((int64_t)t129 * ((int64_t)1 << 1)) + t130) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t132 = (int32_t)((((int64_t)t125 * t110) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t133 = (t131 + ((t132 + 2) >> 2));
+    const int32_t t134 = (int32_t)((((int64_t)t126 * t121) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t135 = (t133 + ((t134 + 2) >> 2));
+    const int32_t t136 = (-t135 + ((t60 + 512) >> 10));
+    const int32_t t137 = (-t55);
+    const int32_t t138 = (int32_t)((((int64_t)t94 * t65) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t139 = (t65 < 0 ? -t65 : t65);
+    const int32_t t140 = (int32_t)((((int64_t)t138 * t139) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t141_lo = t62;
+    const int32_t t141_hi = p->sigma_clip;
+    const int32_t t141 = (t137 < t141_lo) ? t141_lo : ((t137 > t141_hi) ? t141_hi : t137);
+    const int32_t t142 = (int32_t)((((int64_t)t141 * t141) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t143 = (int32_t)((((int64_t)t142 * t141) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t144 = (t141 < 0 ? -t141 : t141);
+    const int32_t t145 = (int32_t)((((int64_t)t143 * t144) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t146 = ((t140 >> 1) - (t145 >> 1) + (t140 & ~t145 & 1));
+    const int32_t t148 = (-p->psi_limit);
+    const int32_t t149 = hosmc_q_clamp(t146, hosmc_q_bound(t148, -7), hosmc_q_bound(p->psi_limit, -7), CHAIN_R3_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t151 = hosmc_q_sat(((((int64_t)p->eta_ts * t149) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int64_t t153 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t151 * t79 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t154 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t151 * t90 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t155 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t151 * t98 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t156 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t151 * t110 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t157 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t151 * t121 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->u = t160;
+    out->u = t136;
     out->u0 = t60;
-    out->unn = t159;
-    out->psi_r = t174;
+    out->unn = t135;
+    out->psi_r = t149;
     out->sw = t56;
     /* State update */
     s->sigma1_last = t12;
     s->sigma2_last = t22;
     s->sigma3_last = t33;
     s->bad_count = t43;
-    s->w1 = t178;
-    s->w2 = t179;
-    s->w3 = t180;
-    s->w4 = t181;
-    s->w5 = t182;
+    s->w1 = t153;
+    s->w2 = t154;
+    s->w3 = t155;
+    s->w4 = t156;
+    s->w5 = t157;
     out->flags = flags;
     (void)p;
     (void)s;

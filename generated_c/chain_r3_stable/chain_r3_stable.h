@@ -42,31 +42,6 @@ typedef struct {
     double l2; /**< l2 (from the spec's gains) [-], range [0, 3] */
     double l3; /**< l3 (from the spec's gains) [-], range [0, 10] */
     double sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
-    double c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
-    double c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
-    double c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
-    double k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
-    double s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
-    double c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1] */
-    double c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1] */
-    double c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1] */
-    double k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
-    double s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
-    double c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1] */
-    double c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1] */
-    double c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1] */
-    double k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
-    double s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
-    double c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2] */
-    double c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2] */
-    double c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2] */
-    double k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
-    double s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
-    double c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3] */
-    double c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3] */
-    double c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
-    double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
-    double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     double psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     double eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     double weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -99,9 +74,9 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double u; /**< u = u0 - uNN, the chain input [control units], range [-3999.42, 3999.42]; |error| vs the exact law <= 9.56e-11 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.33e-05) */
+    double u; /**< u = u0 - uNN, the chain input [control units], range [-2004.71, 2004.71]; |error| vs the exact law <= 8.93e-11 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.33e-05) */
     double u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-10, 10]; |error| vs the exact law <= 5.56e-16 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 6.33e-05) */
-    double unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42]; |error| vs the exact law <= 9.54e-11 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-1994.71, 1994.71]; |error| vs the exact law <= 8.91e-11 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 0.0427 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668]; |error| vs the exact law <= 6.33e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_STABLE_FLAG_* */
@@ -117,7 +92,7 @@ int chain_r3_stable_init_f64(const chain_r3_stable_params_f64_t *p, chain_r3_sta
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (138 operations); reports
+/** One controller step: never fails; bounded time (103 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s,
                       const chain_r3_stable_input_f64_t *in, chain_r3_stable_output_f64_t *out);
@@ -130,31 +105,6 @@ typedef struct {
     float l2; /**< l2 (from the spec's gains) [-], range [0, 3] */
     float l3; /**< l3 (from the spec's gains) [-], range [0, 10] */
     float sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
-    float c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
-    float c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
-    float c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
-    float k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
-    float s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
-    float c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1] */
-    float c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1] */
-    float c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1] */
-    float k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
-    float s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
-    float c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1] */
-    float c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1] */
-    float c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1] */
-    float k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
-    float s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
-    float c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2] */
-    float c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2] */
-    float c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2] */
-    float k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
-    float s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
-    float c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3] */
-    float c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3] */
-    float c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
-    float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
-    float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     float psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     float eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     float weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -187,9 +137,9 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float u; /**< u = u0 - uNN, the chain input [control units], range [-3999.42, 3999.42]; |error| vs the exact law <= 0.0514 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
+    float u; /**< u = u0 - uNN, the chain input [control units], range [-2004.71, 2004.71]; |error| vs the exact law <= 0.0479 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
     float u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-10, 10]; |error| vs the exact law <= 2.99e-07 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.0475) */
-    float unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42]; |error| vs the exact law <= 0.0512 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-1994.71, 1994.71]; |error| vs the exact law <= 0.0478 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192]; |error| vs the exact law <= 32.5 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668]; |error| vs the exact law <= 0.0475 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_STABLE_FLAG_* */
@@ -205,7 +155,7 @@ int chain_r3_stable_init_f32(const chain_r3_stable_params_f32_t *p, chain_r3_sta
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (138 operations); reports
+/** One controller step: never fails; bounded time (103 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s,
                       const chain_r3_stable_input_f32_t *in, chain_r3_stable_output_f32_t *out);
@@ -218,31 +168,6 @@ typedef struct {
     int32_t l2; /**< l2 (from the spec's gains) [-], range [0, 3], Q2.29 (raw = value * 2^29) */
     int32_t l3; /**< l3 (from the spec's gains) [-], range [0, 10], Q4.27 (raw = value * 2^27) */
     int32_t sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
-    int32_t c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06], Q21.10 (raw = value * 2^10) */
     int32_t eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002], Q-12.43 (raw = value * 2^43) */
     int32_t weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000], Q10.21 (raw = value * 2^21) */
@@ -270,9 +195,9 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t u; /**< u = u0 - uNN, the chain input [control units], range [-3999.42, 3999.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 0.000494 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00951) */
+    int32_t u; /**< u = u0 - uNN, the chain input [control units], range [-2004.71, 2004.71], Q11.20 (raw = value * 2^20); |error| vs the exact law <= 0.000285 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00951) */
     int32_t u0; /**< u0 = -l_r sgn(psi_r), Hong's HOSMC [control units], range [-10, 10], Q4.27 (raw = value * 2^27); |error| vs the exact law <= 3.73e-09 at the default parameters, where its 4 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.00951) */
-    int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 0.000493 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t unn; /**< uNN = w^T h(sigma), the RBFNN term [control units], range [-1994.71, 1994.71], Q11.20 (raw = value * 2^20); |error| vs the exact law <= 0.000285 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t psi_r; /**< dV0/dsigma_r = psi_r as the adaptation uses it (sigma_r and v_(r-1) clipped to +-sigma_clip, then +-psi_limit) [psi units], range [-8192, 8192], Q14.17 (raw = value * 2^17); |error| vs the exact law <= 6.43 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1), sign of psi_r [sigma units], range [-22.2668, 22.2668], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.00951 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: CHAIN_R3_STABLE_FLAG_* */
@@ -288,7 +213,7 @@ int chain_r3_stable_init_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s);
 
-/** One controller step: never fails; bounded time (138 operations); reports
+/** One controller step: never fails; bounded time (134 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s,
                       const chain_r3_stable_input_q_t *in, chain_r3_stable_output_q_t *out);

@@ -18,31 +18,6 @@ const chain_r3_stable_params_f32_t chain_r3_stable_default_params_f32 = {
     .l2 = 0x1.8000000000000p+0f,
     .l3 = 0x1.4000000000000p+2f,
     .sigma_clip = 0x1.0000000000000p+3f,
-    .c1_1 = -0x1.0000000000000p+0f,
-    .c1_2 = -0x1.0000000000000p+0f,
-    .c1_3 = -0x1.0000000000000p+0f,
-    .k1 = -0x1.0000000000000p-1f,
-    .s1 = 0x1.9884540000000p-2f,
-    .c2_1 = -0x1.0000000000000p-1f,
-    .c2_2 = -0x1.0000000000000p-1f,
-    .c2_3 = -0x1.0000000000000p-1f,
-    .k2 = -0x1.0000000000000p-1f,
-    .s2 = 0x1.9884540000000p-2f,
-    .c3_1 = 0x0p+0f,
-    .c3_2 = 0x0p+0f,
-    .c3_3 = 0x0p+0f,
-    .k3 = -0x1.0000000000000p-1f,
-    .s3 = 0x1.9884540000000p-2f,
-    .c4_1 = 0x1.0000000000000p-1f,
-    .c4_2 = 0x1.0000000000000p-1f,
-    .c4_3 = 0x1.0000000000000p-1f,
-    .k4 = -0x1.0000000000000p-1f,
-    .s4 = 0x1.9884540000000p-2f,
-    .c5_1 = 0x1.0000000000000p+0f,
-    .c5_2 = 0x1.0000000000000p+0f,
-    .c5_3 = 0x1.0000000000000p+0f,
-    .k5 = -0x1.0000000000000p-1f,
-    .s5 = 0x1.9884540000000p-2f,
     .psi_limit = 0x1.e848000000000p+19f,
     .eta_ts = 0x1.a36e2e0000000p-14f,
     .weight_limit = 0x1.f400000000000p+9f,
@@ -68,104 +43,29 @@ void chain_r3_stable_reset_f32(const chain_r3_stable_params_f32_t *p, chain_r3_s
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t chain_r3_stable_param_offset_f32[32] = {
+static const size_t chain_r3_stable_param_offset_f32[7] = {
     offsetof(chain_r3_stable_params_f32_t, l1_pow_3_2),
     offsetof(chain_r3_stable_params_f32_t, l2),
     offsetof(chain_r3_stable_params_f32_t, l3),
     offsetof(chain_r3_stable_params_f32_t, sigma_clip),
-    offsetof(chain_r3_stable_params_f32_t, c1_1),
-    offsetof(chain_r3_stable_params_f32_t, c1_2),
-    offsetof(chain_r3_stable_params_f32_t, c1_3),
-    offsetof(chain_r3_stable_params_f32_t, k1),
-    offsetof(chain_r3_stable_params_f32_t, s1),
-    offsetof(chain_r3_stable_params_f32_t, c2_1),
-    offsetof(chain_r3_stable_params_f32_t, c2_2),
-    offsetof(chain_r3_stable_params_f32_t, c2_3),
-    offsetof(chain_r3_stable_params_f32_t, k2),
-    offsetof(chain_r3_stable_params_f32_t, s2),
-    offsetof(chain_r3_stable_params_f32_t, c3_1),
-    offsetof(chain_r3_stable_params_f32_t, c3_2),
-    offsetof(chain_r3_stable_params_f32_t, c3_3),
-    offsetof(chain_r3_stable_params_f32_t, k3),
-    offsetof(chain_r3_stable_params_f32_t, s3),
-    offsetof(chain_r3_stable_params_f32_t, c4_1),
-    offsetof(chain_r3_stable_params_f32_t, c4_2),
-    offsetof(chain_r3_stable_params_f32_t, c4_3),
-    offsetof(chain_r3_stable_params_f32_t, k4),
-    offsetof(chain_r3_stable_params_f32_t, s4),
-    offsetof(chain_r3_stable_params_f32_t, c5_1),
-    offsetof(chain_r3_stable_params_f32_t, c5_2),
-    offsetof(chain_r3_stable_params_f32_t, c5_3),
-    offsetof(chain_r3_stable_params_f32_t, k5),
-    offsetof(chain_r3_stable_params_f32_t, s5),
     offsetof(chain_r3_stable_params_f32_t, psi_limit),
     offsetof(chain_r3_stable_params_f32_t, eta_ts),
     offsetof(chain_r3_stable_params_f32_t, weight_limit),
 };
-static const float chain_r3_stable_param_lo_f32[32] = {
+static const float chain_r3_stable_param_lo_f32[7] = {
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
-    0x0p+0f,
-    -0x1.8000000000000p+1f,
-    -0x1.8000000000000p+1f,
-    -0x1.8000000000000p+1f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
 };
-static const float chain_r3_stable_param_hi_f32[32] = {
+static const float chain_r3_stable_param_hi_f32[7] = {
     0x1.d64d520000000p+1f,
     0x1.8000000000000p+1f,
     0x1.4000000000000p+3f,
     0x1.0000000000000p+3f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
     0x1.e848000000000p+20f,
     0x1.a36e2e0000000p-13f,
     0x1.f400000000000p+9f,
@@ -177,7 +77,7 @@ int chain_r3_stable_init_f32(const chain_r3_stable_params_f32_t *p, chain_r3_sta
     if (p == NULL || s == NULL) {
         return CHAIN_R3_STABLE_ERR_NULL;
     }
-    for (i = 0u; i < 32u; i++) {
+    for (i = 0u; i < 7u; i++) {
         /* every member is a float: read member i through its offset (a NaN fails both tests) */
         const float v = *(const float *)(const void *)((const unsigned char *)p + chain_r3_stable_param_offset_f32[i]);
         if (!(v >= chain_r3_stable_param_lo_f32[i] && v <= chain_r3_stable_param_hi_f32[i])) {
@@ -192,7 +92,7 @@ void chain_r3_stable_step_f32(const chain_r3_stable_params_f32_t *p, chain_r3_st
                       const chain_r3_stable_input_f32_t *in, chain_r3_stable_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (138) */
+    /* Intermediate terms (103) */
     const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3f) && (in->sigma1 <= 0x1.8000000000000p+3f);
     const float t7 = (in->sigma1 < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->sigma1 > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->sigma1);
     const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3f) && (in->sigma1 <= 0x1.4000000000000p+3f);
@@ -242,134 +142,99 @@ void chain_r3_stable_step_f32(const chain_r3_stable_params_f32_t *p, chain_r3_st
     const float t63 = (t12 < t62) ? t62 : ((t12 > p->sigma_clip) ? p->sigma_clip : t12);
     const float t64 = (t22 < t62) ? t62 : ((t22 > p->sigma_clip) ? p->sigma_clip : t22);
     const float t65 = (t33 < t62) ? t62 : ((t33 > p->sigma_clip) ? p->sigma_clip : t33);
-    const float t67 = t63 - p->c1_1;
-    const float t68 = t67 * t67;
-    const float t70 = t64 - p->c1_2;
-    const float t71 = t70 * t70;
-    const float t72 = t68 + t71;
-    const float t74 = t65 - p->c1_3;
-    const float t75 = t74 * t74;
-    const float t76 = t72 + t75;
-    const float t79 = t76 * p->k1;
-    const float t80 = hosmc_rt_exp_le0_f32(t79);
-    const float t81 = t80 * p->s1;
-    const float t83 = t63 - p->c2_1;
-    const float t84 = t83 * t83;
-    const float t86 = t64 - p->c2_2;
-    const float t87 = t86 * t86;
-    const float t88 = t84 + t87;
-    const float t90 = t65 - p->c2_3;
-    const float t91 = t90 * t90;
-    const float t92 = t88 + t91;
-    const float t95 = t92 * p->k2;
-    const float t96 = hosmc_rt_exp_le0_f32(t95);
-    const float t97 = t96 * p->s2;
-    const float t99 = t63 - p->c3_1;
-    const float t100 = t99 * t99;
-    const float t102 = t64 - p->c3_2;
-    const float t103 = t102 * t102;
-    const float t104 = t100 + t103;
-    const float t106 = t65 - p->c3_3;
-    const float t107 = t106 * t106;
-    const float t108 = t104 + t107;
-    const float t111 = t108 * p->k3;
-    const float t112 = hosmc_rt_exp_le0_f32(t111);
-    const float t113 = t112 * p->s3;
-    const float t115 = t63 - p->c4_1;
-    const float t116 = t115 * t115;
-    const float t118 = t64 - p->c4_2;
-    const float t119 = t118 * t118;
-    const float t120 = t116 + t119;
-    const float t122 = t65 - p->c4_3;
-    const float t123 = t122 * t122;
-    const float t124 = t120 + t123;
-    const float t127 = t124 * p->k4;
-    const float t128 = hosmc_rt_exp_le0_f32(t127);
-    const float t129 = t128 * p->s4;
-    const float t131 = t63 - p->c5_1;
-    const float t132 = t131 * t131;
-    const float t134 = t64 - p->c5_2;
-    const float t135 = t134 * t134;
-    const float t136 = t132 + t135;
-    const float t138 = t65 - p->c5_3;
-    const float t139 = t138 * t138;
-    const float t140 = t136 + t139;
-    const float t143 = t140 * p->k5;
-    const float t144 = hosmc_rt_exp_le0_f32(t143);
-    const float t145 = t144 * p->s5;
-    const float t151 = s->w1 * t81;
-    const float t152 = s->w2 * t97;
-    const float t153 = t151 + t152;
-    const float t154 = s->w3 * t113;
-    const float t155 = t153 + t154;
-    const float t156 = s->w4 * t129;
-    const float t157 = t155 + t156;
-    const float t158 = s->w5 * t145;
-    const float t159 = t157 + t158;
-    const float t160 = t60 - t159;
-    const float t161 = -t55;
-    const float t162 = t65 * t65;
-    const float t163 = t162 * t65;
-    const float t164 = (t65 < 0x0p+0f) ? -t65 : t65;
-    const float t165 = t163 * t164;
-    const float t166 = (t161 < t62) ? t62 : ((t161 > p->sigma_clip) ? p->sigma_clip : t161);
-    const float t167 = t166 * t166;
-    const float t168 = t167 * t166;
-    const float t169 = (t166 < 0x0p+0f) ? -t166 : t166;
-    const float t170 = t168 * t169;
-    const float t171 = t165 - t170;
-    const float t173 = -p->psi_limit;
-    float t174;
-    if (t171 < t173) { t174 = t173; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else if (t171 > p->psi_limit) { t174 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else { t174 = t171; }
-    const float t176 = p->eta_ts * t174;
-    const float t178_y = t176 * t81 - s->w1_c;
-    float t178 = s->w1 + t178_y;
-    float t178_c = (t178 - s->w1) - t178_y;
-    if (t178 > p->weight_limit) { t178 = p->weight_limit; t178_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t178 < -p->weight_limit) { t178 = -p->weight_limit; t178_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t179_y = t176 * t97 - s->w2_c;
-    float t179 = s->w2 + t179_y;
-    float t179_c = (t179 - s->w2) - t179_y;
-    if (t179 > p->weight_limit) { t179 = p->weight_limit; t179_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t179 < -p->weight_limit) { t179 = -p->weight_limit; t179_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t180_y = t176 * t113 - s->w3_c;
-    float t180 = s->w3 + t180_y;
-    float t180_c = (t180 - s->w3) - t180_y;
-    if (t180 > p->weight_limit) { t180 = p->weight_limit; t180_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t180 < -p->weight_limit) { t180 = -p->weight_limit; t180_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t181_y = t176 * t129 - s->w4_c;
-    float t181 = s->w4 + t181_y;
-    float t181_c = (t181 - s->w4) - t181_y;
-    if (t181 > p->weight_limit) { t181 = p->weight_limit; t181_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t181 < -p->weight_limit) { t181 = -p->weight_limit; t181_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const float t182_y = t176 * t145 - s->w5_c;
-    float t182 = s->w5 + t182_y;
-    float t182_c = (t182 - s->w5) - t182_y;
-    if (t182 > p->weight_limit) { t182 = p->weight_limit; t182_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t182 < -p->weight_limit) { t182 = -p->weight_limit; t182_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t68 = t63 * t63;
+    const float t69 = t64 * t64;
+    const float t70 = t68 + t69;
+    const float t71 = t65 * t65;
+    const float t72 = t70 + t71;
+    const float t73 = t72 * -0x1.0000000000000p-1f;
+    const float t74 = hosmc_rt_exp_le0_f32(t73);
+    const float t76 = t74 * 0x1.6c9c1a0000000p-4f;
+    const float t77 = t63 + t64;
+    const float t78 = t77 + t65;
+    const float t79 = t78 * -0x1.0000000000000p-1f;
+    const float t80 = hosmc_rt_exp_f32(t79);
+    const float t81 = t80 * t80;
+    const float t82 = t76 * t81;
+    const float t84 = t74 * 0x1.18c4f00000000p-2f;
+    const float t85 = t84 * t80;
+    const float t86 = t74 * 0x1.9884540000000p-2f;
+    const float t87 = 0x1.0000000000000p+0f / t80;
+    const float t88 = t84 * t87;
+    const float t89 = t87 * t87;
+    const float t90 = t76 * t89;
+    const float t96 = s->w1 * t82;
+    const float t97 = s->w2 * t85;
+    const float t98 = t96 + t97;
+    const float t99 = s->w3 * t86;
+    const float t100 = t98 + t99;
+    const float t101 = s->w4 * t88;
+    const float t102 = t100 + t101;
+    const float t103 = s->w5 * t90;
+    const float t104 = t102 + t103;
+    const float t105 = t60 - t104;
+    const float t106 = -t55;
+    const float t107 = t71 * t65;
+    const float t108 = (t65 < 0x0p+0f) ? -t65 : t65;
+    const float t109 = t107 * t108;
+    const float t110 = (t106 < t62) ? t62 : ((t106 > p->sigma_clip) ? p->sigma_clip : t106);
+    const float t111 = t110 * t110;
+    const float t112 = t111 * t110;
+    const float t113 = (t110 < 0x0p+0f) ? -t110 : t110;
+    const float t114 = t112 * t113;
+    const float t115 = t109 - t114;
+    const float t117 = -p->psi_limit;
+    float t118;
+    if (t115 < t117) { t118 = t117; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else if (t115 > p->psi_limit) { t118 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else { t118 = t115; }
+    const float t120 = p->eta_ts * t118;
+    const float t122_y = t120 * t82 - s->w1_c;
+    float t122 = s->w1 + t122_y;
+    float t122_c = (t122 - s->w1) - t122_y;
+    if (t122 > p->weight_limit) { t122 = p->weight_limit; t122_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t122 < -p->weight_limit) { t122 = -p->weight_limit; t122_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t123_y = t120 * t85 - s->w2_c;
+    float t123 = s->w2 + t123_y;
+    float t123_c = (t123 - s->w2) - t123_y;
+    if (t123 > p->weight_limit) { t123 = p->weight_limit; t123_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t123 < -p->weight_limit) { t123 = -p->weight_limit; t123_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t124_y = t120 * t86 - s->w3_c;
+    float t124 = s->w3 + t124_y;
+    float t124_c = (t124 - s->w3) - t124_y;
+    if (t124 > p->weight_limit) { t124 = p->weight_limit; t124_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t124 < -p->weight_limit) { t124 = -p->weight_limit; t124_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t125_y = t120 * t88 - s->w4_c;
+    float t125 = s->w4 + t125_y;
+    float t125_c = (t125 - s->w4) - t125_y;
+    if (t125 > p->weight_limit) { t125 = p->weight_limit; t125_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t125 < -p->weight_limit) { t125 = -p->weight_limit; t125_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const float t126_y = t120 * t90 - s->w5_c;
+    float t126 = s->w5 + t126_y;
+    float t126_c = (t126 - s->w5) - t126_y;
+    if (t126 > p->weight_limit) { t126 = p->weight_limit; t126_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t126 < -p->weight_limit) { t126 = -p->weight_limit; t126_c = 0x0p+0f; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t160;
+    out->u = t105;
     out->u0 = t60;
-    out->unn = t159;
-    out->psi_r = t174;
+    out->unn = t104;
+    out->psi_r = t118;
     out->sw = t56;
     /* State update */
     s->sigma1_last = t12;
     s->sigma2_last = t22;
     s->sigma3_last = t33;
     s->bad_count = t43;
-    s->w1 = t178;
-    s->w1_c = t178_c;
-    s->w2 = t179;
-    s->w2_c = t179_c;
-    s->w3 = t180;
-    s->w3_c = t180_c;
-    s->w4 = t181;
-    s->w4_c = t181_c;
-    s->w5 = t182;
-    s->w5_c = t182_c;
+    s->w1 = t122;
+    s->w1_c = t122_c;
+    s->w2 = t123;
+    s->w2_c = t123_c;
+    s->w3 = t124;
+    s->w3_c = t124_c;
+    s->w4 = t125;
+    s->w4_c = t125_c;
+    s->w5 = t126;
+    s->w5_c = t126_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -18,31 +18,6 @@ const chain_r3_stable_params_f64_t chain_r3_stable_default_params_f64 = {
     .l2 = 0x1.8000000000000p+0,
     .l3 = 0x1.4000000000000p+2,
     .sigma_clip = 0x1.0000000000000p+3,
-    .c1_1 = -0x1.0000000000000p+0,
-    .c1_2 = -0x1.0000000000000p+0,
-    .c1_3 = -0x1.0000000000000p+0,
-    .k1 = -0x1.0000000000000p-1,
-    .s1 = 0x1.9884533d43651p-2,
-    .c2_1 = -0x1.0000000000000p-1,
-    .c2_2 = -0x1.0000000000000p-1,
-    .c2_3 = -0x1.0000000000000p-1,
-    .k2 = -0x1.0000000000000p-1,
-    .s2 = 0x1.9884533d43651p-2,
-    .c3_1 = 0x0p+0,
-    .c3_2 = 0x0p+0,
-    .c3_3 = 0x0p+0,
-    .k3 = -0x1.0000000000000p-1,
-    .s3 = 0x1.9884533d43651p-2,
-    .c4_1 = 0x1.0000000000000p-1,
-    .c4_2 = 0x1.0000000000000p-1,
-    .c4_3 = 0x1.0000000000000p-1,
-    .k4 = -0x1.0000000000000p-1,
-    .s4 = 0x1.9884533d43651p-2,
-    .c5_1 = 0x1.0000000000000p+0,
-    .c5_2 = 0x1.0000000000000p+0,
-    .c5_3 = 0x1.0000000000000p+0,
-    .k5 = -0x1.0000000000000p-1,
-    .s5 = 0x1.9884533d43651p-2,
     .psi_limit = 0x1.e848000000000p+19,
     .eta_ts = 0x1.a36e2eb1c432dp-14,
     .weight_limit = 0x1.f400000000000p+9,
@@ -68,104 +43,29 @@ void chain_r3_stable_reset_f64(const chain_r3_stable_params_f64_t *p, chain_r3_s
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t chain_r3_stable_param_offset_f64[32] = {
+static const size_t chain_r3_stable_param_offset_f64[7] = {
     offsetof(chain_r3_stable_params_f64_t, l1_pow_3_2),
     offsetof(chain_r3_stable_params_f64_t, l2),
     offsetof(chain_r3_stable_params_f64_t, l3),
     offsetof(chain_r3_stable_params_f64_t, sigma_clip),
-    offsetof(chain_r3_stable_params_f64_t, c1_1),
-    offsetof(chain_r3_stable_params_f64_t, c1_2),
-    offsetof(chain_r3_stable_params_f64_t, c1_3),
-    offsetof(chain_r3_stable_params_f64_t, k1),
-    offsetof(chain_r3_stable_params_f64_t, s1),
-    offsetof(chain_r3_stable_params_f64_t, c2_1),
-    offsetof(chain_r3_stable_params_f64_t, c2_2),
-    offsetof(chain_r3_stable_params_f64_t, c2_3),
-    offsetof(chain_r3_stable_params_f64_t, k2),
-    offsetof(chain_r3_stable_params_f64_t, s2),
-    offsetof(chain_r3_stable_params_f64_t, c3_1),
-    offsetof(chain_r3_stable_params_f64_t, c3_2),
-    offsetof(chain_r3_stable_params_f64_t, c3_3),
-    offsetof(chain_r3_stable_params_f64_t, k3),
-    offsetof(chain_r3_stable_params_f64_t, s3),
-    offsetof(chain_r3_stable_params_f64_t, c4_1),
-    offsetof(chain_r3_stable_params_f64_t, c4_2),
-    offsetof(chain_r3_stable_params_f64_t, c4_3),
-    offsetof(chain_r3_stable_params_f64_t, k4),
-    offsetof(chain_r3_stable_params_f64_t, s4),
-    offsetof(chain_r3_stable_params_f64_t, c5_1),
-    offsetof(chain_r3_stable_params_f64_t, c5_2),
-    offsetof(chain_r3_stable_params_f64_t, c5_3),
-    offsetof(chain_r3_stable_params_f64_t, k5),
-    offsetof(chain_r3_stable_params_f64_t, s5),
     offsetof(chain_r3_stable_params_f64_t, psi_limit),
     offsetof(chain_r3_stable_params_f64_t, eta_ts),
     offsetof(chain_r3_stable_params_f64_t, weight_limit),
 };
-static const double chain_r3_stable_param_lo_f64[32] = {
+static const double chain_r3_stable_param_lo_f64[7] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
-    0x0p+0,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
     0x0p+0,
     0x0p+0,
     0x0p+0,
     0x0p+0,
 };
-static const double chain_r3_stable_param_hi_f64[32] = {
+static const double chain_r3_stable_param_hi_f64[7] = {
     0x1.d64d51e0db1c6p+1,
     0x1.8000000000000p+1,
     0x1.4000000000000p+3,
     0x1.0000000000000p+3,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
     0x1.e848000000000p+20,
     0x1.a36e2eb1c432dp-13,
     0x1.f400000000000p+9,
@@ -177,7 +77,7 @@ int chain_r3_stable_init_f64(const chain_r3_stable_params_f64_t *p, chain_r3_sta
     if (p == NULL || s == NULL) {
         return CHAIN_R3_STABLE_ERR_NULL;
     }
-    for (i = 0u; i < 32u; i++) {
+    for (i = 0u; i < 7u; i++) {
         /* every member is a double: read member i through its offset (a NaN fails both tests) */
         const double v = *(const double *)(const void *)((const unsigned char *)p + chain_r3_stable_param_offset_f64[i]);
         if (!(v >= chain_r3_stable_param_lo_f64[i] && v <= chain_r3_stable_param_hi_f64[i])) {
@@ -192,7 +92,7 @@ void chain_r3_stable_step_f64(const chain_r3_stable_params_f64_t *p, chain_r3_st
                       const chain_r3_stable_input_f64_t *in, chain_r3_stable_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (138) */
+    /* Intermediate terms (103) */
     const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3) && (in->sigma1 <= 0x1.8000000000000p+3);
     const double t7 = (in->sigma1 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma1 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma1);
     const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3) && (in->sigma1 <= 0x1.4000000000000p+3);
@@ -242,134 +142,99 @@ void chain_r3_stable_step_f64(const chain_r3_stable_params_f64_t *p, chain_r3_st
     const double t63 = (t12 < t62) ? t62 : ((t12 > p->sigma_clip) ? p->sigma_clip : t12);
     const double t64 = (t22 < t62) ? t62 : ((t22 > p->sigma_clip) ? p->sigma_clip : t22);
     const double t65 = (t33 < t62) ? t62 : ((t33 > p->sigma_clip) ? p->sigma_clip : t33);
-    const double t67 = t63 - p->c1_1;
-    const double t68 = t67 * t67;
-    const double t70 = t64 - p->c1_2;
-    const double t71 = t70 * t70;
-    const double t72 = t68 + t71;
-    const double t74 = t65 - p->c1_3;
-    const double t75 = t74 * t74;
-    const double t76 = t72 + t75;
-    const double t79 = t76 * p->k1;
-    const double t80 = hosmc_rt_exp_le0_f64(t79);
-    const double t81 = t80 * p->s1;
-    const double t83 = t63 - p->c2_1;
-    const double t84 = t83 * t83;
-    const double t86 = t64 - p->c2_2;
-    const double t87 = t86 * t86;
-    const double t88 = t84 + t87;
-    const double t90 = t65 - p->c2_3;
-    const double t91 = t90 * t90;
-    const double t92 = t88 + t91;
-    const double t95 = t92 * p->k2;
-    const double t96 = hosmc_rt_exp_le0_f64(t95);
-    const double t97 = t96 * p->s2;
-    const double t99 = t63 - p->c3_1;
-    const double t100 = t99 * t99;
-    const double t102 = t64 - p->c3_2;
-    const double t103 = t102 * t102;
-    const double t104 = t100 + t103;
-    const double t106 = t65 - p->c3_3;
-    const double t107 = t106 * t106;
-    const double t108 = t104 + t107;
-    const double t111 = t108 * p->k3;
-    const double t112 = hosmc_rt_exp_le0_f64(t111);
-    const double t113 = t112 * p->s3;
-    const double t115 = t63 - p->c4_1;
-    const double t116 = t115 * t115;
-    const double t118 = t64 - p->c4_2;
-    const double t119 = t118 * t118;
-    const double t120 = t116 + t119;
-    const double t122 = t65 - p->c4_3;
-    const double t123 = t122 * t122;
-    const double t124 = t120 + t123;
-    const double t127 = t124 * p->k4;
-    const double t128 = hosmc_rt_exp_le0_f64(t127);
-    const double t129 = t128 * p->s4;
-    const double t131 = t63 - p->c5_1;
-    const double t132 = t131 * t131;
-    const double t134 = t64 - p->c5_2;
-    const double t135 = t134 * t134;
-    const double t136 = t132 + t135;
-    const double t138 = t65 - p->c5_3;
-    const double t139 = t138 * t138;
-    const double t140 = t136 + t139;
-    const double t143 = t140 * p->k5;
-    const double t144 = hosmc_rt_exp_le0_f64(t143);
-    const double t145 = t144 * p->s5;
-    const double t151 = s->w1 * t81;
-    const double t152 = s->w2 * t97;
-    const double t153 = t151 + t152;
-    const double t154 = s->w3 * t113;
-    const double t155 = t153 + t154;
-    const double t156 = s->w4 * t129;
-    const double t157 = t155 + t156;
-    const double t158 = s->w5 * t145;
-    const double t159 = t157 + t158;
-    const double t160 = t60 - t159;
-    const double t161 = -t55;
-    const double t162 = t65 * t65;
-    const double t163 = t162 * t65;
-    const double t164 = (t65 < 0x0p+0) ? -t65 : t65;
-    const double t165 = t163 * t164;
-    const double t166 = (t161 < t62) ? t62 : ((t161 > p->sigma_clip) ? p->sigma_clip : t161);
-    const double t167 = t166 * t166;
-    const double t168 = t167 * t166;
-    const double t169 = (t166 < 0x0p+0) ? -t166 : t166;
-    const double t170 = t168 * t169;
-    const double t171 = t165 - t170;
-    const double t173 = -p->psi_limit;
-    double t174;
-    if (t171 < t173) { t174 = t173; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else if (t171 > p->psi_limit) { t174 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
-    else { t174 = t171; }
-    const double t176 = p->eta_ts * t174;
-    const double t178_y = t176 * t81 - s->w1_c;
-    double t178 = s->w1 + t178_y;
-    double t178_c = (t178 - s->w1) - t178_y;
-    if (t178 > p->weight_limit) { t178 = p->weight_limit; t178_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t178 < -p->weight_limit) { t178 = -p->weight_limit; t178_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const double t179_y = t176 * t97 - s->w2_c;
-    double t179 = s->w2 + t179_y;
-    double t179_c = (t179 - s->w2) - t179_y;
-    if (t179 > p->weight_limit) { t179 = p->weight_limit; t179_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t179 < -p->weight_limit) { t179 = -p->weight_limit; t179_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const double t180_y = t176 * t113 - s->w3_c;
-    double t180 = s->w3 + t180_y;
-    double t180_c = (t180 - s->w3) - t180_y;
-    if (t180 > p->weight_limit) { t180 = p->weight_limit; t180_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t180 < -p->weight_limit) { t180 = -p->weight_limit; t180_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const double t181_y = t176 * t129 - s->w4_c;
-    double t181 = s->w4 + t181_y;
-    double t181_c = (t181 - s->w4) - t181_y;
-    if (t181 > p->weight_limit) { t181 = p->weight_limit; t181_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t181 < -p->weight_limit) { t181 = -p->weight_limit; t181_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    const double t182_y = t176 * t145 - s->w5_c;
-    double t182 = s->w5 + t182_y;
-    double t182_c = (t182 - s->w5) - t182_y;
-    if (t182 > p->weight_limit) { t182 = p->weight_limit; t182_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
-    else if (t182 < -p->weight_limit) { t182 = -p->weight_limit; t182_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const double t68 = t63 * t63;
+    const double t69 = t64 * t64;
+    const double t70 = t68 + t69;
+    const double t71 = t65 * t65;
+    const double t72 = t70 + t71;
+    const double t73 = t72 * -0x1.0000000000000p-1;
+    const double t74 = hosmc_rt_exp_le0_f64(t73);
+    const double t76 = t74 * 0x1.6c9c194aed5ebp-4;
+    const double t77 = t63 + t64;
+    const double t78 = t77 + t65;
+    const double t79 = t78 * -0x1.0000000000000p-1;
+    const double t80 = hosmc_rt_exp_f64(t79);
+    const double t81 = t80 * t80;
+    const double t82 = t76 * t81;
+    const double t84 = t74 * 0x1.18c4efae1d0d5p-2;
+    const double t85 = t84 * t80;
+    const double t86 = t74 * 0x1.9884533d43651p-2;
+    const double t87 = 0x1.0000000000000p+0 / t80;
+    const double t88 = t84 * t87;
+    const double t89 = t87 * t87;
+    const double t90 = t76 * t89;
+    const double t96 = s->w1 * t82;
+    const double t97 = s->w2 * t85;
+    const double t98 = t96 + t97;
+    const double t99 = s->w3 * t86;
+    const double t100 = t98 + t99;
+    const double t101 = s->w4 * t88;
+    const double t102 = t100 + t101;
+    const double t103 = s->w5 * t90;
+    const double t104 = t102 + t103;
+    const double t105 = t60 - t104;
+    const double t106 = -t55;
+    const double t107 = t71 * t65;
+    const double t108 = (t65 < 0x0p+0) ? -t65 : t65;
+    const double t109 = t107 * t108;
+    const double t110 = (t106 < t62) ? t62 : ((t106 > p->sigma_clip) ? p->sigma_clip : t106);
+    const double t111 = t110 * t110;
+    const double t112 = t111 * t110;
+    const double t113 = (t110 < 0x0p+0) ? -t110 : t110;
+    const double t114 = t112 * t113;
+    const double t115 = t109 - t114;
+    const double t117 = -p->psi_limit;
+    double t118;
+    if (t115 < t117) { t118 = t117; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else if (t115 > p->psi_limit) { t118 = p->psi_limit; flags |= CHAIN_R3_STABLE_FLAG_PSI_SAT; }
+    else { t118 = t115; }
+    const double t120 = p->eta_ts * t118;
+    const double t122_y = t120 * t82 - s->w1_c;
+    double t122 = s->w1 + t122_y;
+    double t122_c = (t122 - s->w1) - t122_y;
+    if (t122 > p->weight_limit) { t122 = p->weight_limit; t122_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t122 < -p->weight_limit) { t122 = -p->weight_limit; t122_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const double t123_y = t120 * t85 - s->w2_c;
+    double t123 = s->w2 + t123_y;
+    double t123_c = (t123 - s->w2) - t123_y;
+    if (t123 > p->weight_limit) { t123 = p->weight_limit; t123_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t123 < -p->weight_limit) { t123 = -p->weight_limit; t123_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const double t124_y = t120 * t86 - s->w3_c;
+    double t124 = s->w3 + t124_y;
+    double t124_c = (t124 - s->w3) - t124_y;
+    if (t124 > p->weight_limit) { t124 = p->weight_limit; t124_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t124 < -p->weight_limit) { t124 = -p->weight_limit; t124_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const double t125_y = t120 * t88 - s->w4_c;
+    double t125 = s->w4 + t125_y;
+    double t125_c = (t125 - s->w4) - t125_y;
+    if (t125 > p->weight_limit) { t125 = p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t125 < -p->weight_limit) { t125 = -p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    const double t126_y = t120 * t90 - s->w5_c;
+    double t126 = s->w5 + t126_y;
+    double t126_c = (t126 - s->w5) - t126_y;
+    if (t126 > p->weight_limit) { t126 = p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
+    else if (t126 < -p->weight_limit) { t126 = -p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_STABLE_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t160;
+    out->u = t105;
     out->u0 = t60;
-    out->unn = t159;
-    out->psi_r = t174;
+    out->unn = t104;
+    out->psi_r = t118;
     out->sw = t56;
     /* State update */
     s->sigma1_last = t12;
     s->sigma2_last = t22;
     s->sigma3_last = t33;
     s->bad_count = t43;
-    s->w1 = t178;
-    s->w1_c = t178_c;
-    s->w2 = t179;
-    s->w2_c = t179_c;
-    s->w3 = t180;
-    s->w3_c = t180_c;
-    s->w4 = t181;
-    s->w4_c = t181_c;
-    s->w5 = t182;
-    s->w5_c = t182_c;
+    s->w1 = t122;
+    s->w1_c = t122_c;
+    s->w2 = t123;
+    s->w2_c = t123_c;
+    s->w3 = t124;
+    s->w3_c = t124_c;
+    s->w4 = t125;
+    s->w4_c = t125_c;
+    s->w5 = t126;
+    s->w5_c = t126_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -58,31 +58,6 @@ typedef struct {
     double l2; /**< l2 (from the spec's gains) [-], range [0, 6] */
     double l3; /**< l3 (from the spec's gains) [-], range [0, 49.32] */
     double sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
-    double c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
-    double c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
-    double c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
-    double k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
-    double s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
-    double c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1] */
-    double c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1] */
-    double c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1] */
-    double k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
-    double s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
-    double c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1] */
-    double c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1] */
-    double c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1] */
-    double k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
-    double s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
-    double c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2] */
-    double c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2] */
-    double c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2] */
-    double k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
-    double s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
-    double c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3] */
-    double c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3] */
-    double c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
-    double k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
-    double s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     double psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     double eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     double weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -129,9 +104,9 @@ typedef struct {
 /** Outputs (f64). */
 typedef struct {
     double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 0.00123 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
-    double u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74]; |error| vs the exact law <= 0.0441 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
+    double u; /**< u = u0 - uNN [chain units], range [-2044.03, 2044.03]; |error| vs the exact law <= 0.0441 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
     double u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32]; |error| vs the exact law <= 2.74e-15 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 0.454) */
-    double unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42]; |error| vs the exact law <= 0.0441 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double unn; /**< uNN = w^T h [chain units], range [-1994.71, 1994.71]; |error| vs the exact law <= 0.0441 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84]; |error| vs the exact law <= 4.57e-15 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sigma1; /**< sigma_1 [chain units], range [-400, 400]; |error| vs the exact law <= 1.97e-10 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sigma2; /**< sigma_2 [chain units], range [-500, 500]; |error| vs the exact law <= 3.65e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
@@ -151,7 +126,7 @@ int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (210 operations); reports
+/** One controller step: never fails; bounded time (175 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s,
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out);
@@ -176,31 +151,6 @@ typedef struct {
     float l2; /**< l2 (from the spec's gains) [-], range [0, 6] */
     float l3; /**< l3 (from the spec's gains) [-], range [0, 49.32] */
     float sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8] */
-    float c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1] */
-    float c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1] */
-    float c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1] */
-    float k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0] */
-    float s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885] */
-    float c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1] */
-    float c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1] */
-    float c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1] */
-    float k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0] */
-    float s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885] */
-    float c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1] */
-    float c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1] */
-    float c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1] */
-    float k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0] */
-    float s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885] */
-    float c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2] */
-    float c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2] */
-    float c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2] */
-    float k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0] */
-    float s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885] */
-    float c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3] */
-    float c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3] */
-    float c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3] */
-    float k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0] */
-    float s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885] */
     float psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06] */
     float eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002] */
     float weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000] */
@@ -247,9 +197,9 @@ typedef struct {
 /** Outputs (f32). */
 typedef struct {
     float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 1.04 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.27) */
-    float u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74]; |error| vs the exact law <= 37.2 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.27) */
+    float u; /**< u = u0 - uNN [chain units], range [-2044.03, 2044.03]; |error| vs the exact law <= 37.2 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.27) */
     float u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32]; |error| vs the exact law <= 1.63e-06 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.27) */
-    float unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42]; |error| vs the exact law <= 37.2 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float unn; /**< uNN = w^T h [chain units], range [-1994.71, 1994.71]; |error| vs the exact law <= 37.2 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84]; |error| vs the exact law <= 2.82e-06 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sigma1; /**< sigma_1 [chain units], range [-400, 400]; |error| vs the exact law <= 0.000163 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sigma2; /**< sigma_2 [chain units], range [-500, 500]; |error| vs the exact law <= 0.0303 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
@@ -269,7 +219,7 @@ int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (210 operations); reports
+/** One controller step: never fails; bounded time (175 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s,
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out);
@@ -294,31 +244,6 @@ typedef struct {
     int32_t l2; /**< l2 (from the spec's gains) [-], range [0, 6], Q3.28 (raw = value * 2^28) */
     int32_t l3; /**< l3 (from the spec's gains) [-], range [0, 49.32], Q6.25 (raw = value * 2^25) */
     int32_t sigma_clip; /**< the adaptation evaluates psi_r = [sigma_r]^b - [v_(r-1)]^b with both degree-1 terms clamped to +-sigma_clip: outside the RBF support h is negligible, and the clamp bounds psi_r's range so that its Q format resolves it (spec rbfnn.sigma_clip) [sigma units], range [0, 8], Q4.27 (raw = value * 2^27) */
-    int32_t c1_1; /**< centre c_1, component 1 (spec rbfnn.centers[0][0]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c1_2; /**< centre c_1, component 2 (spec rbfnn.centers[0][1]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c1_3; /**< centre c_1, component 3 (spec rbfnn.centers[0][2]) [sigma units], range [-3, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k1; /**< -1/(2 r_1^2), r_1 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s1; /**< 1/(sqrt(2 pi) r_1) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c2_1; /**< centre c_2, component 1 (spec rbfnn.centers[1][0]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c2_2; /**< centre c_2, component 2 (spec rbfnn.centers[1][1]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t c2_3; /**< centre c_2, component 3 (spec rbfnn.centers[1][2]) [sigma units], range [-2, 1], Q2.29 (raw = value * 2^29) */
-    int32_t k2; /**< -1/(2 r_2^2), r_2 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s2; /**< 1/(sqrt(2 pi) r_2) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c3_1; /**< centre c_3, component 1 (spec rbfnn.centers[2][0]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t c3_2; /**< centre c_3, component 2 (spec rbfnn.centers[2][1]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t c3_3; /**< centre c_3, component 3 (spec rbfnn.centers[2][2]) [sigma units], range [-1, 1], Q1.30 (raw = value * 2^30) */
-    int32_t k3; /**< -1/(2 r_3^2), r_3 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s3; /**< 1/(sqrt(2 pi) r_3) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c4_1; /**< centre c_4, component 1 (spec rbfnn.centers[3][0]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t c4_2; /**< centre c_4, component 2 (spec rbfnn.centers[3][1]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t c4_3; /**< centre c_4, component 3 (spec rbfnn.centers[3][2]) [sigma units], range [-1, 2], Q2.29 (raw = value * 2^29) */
-    int32_t k4; /**< -1/(2 r_4^2), r_4 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s4; /**< 1/(sqrt(2 pi) r_4) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
-    int32_t c5_1; /**< centre c_5, component 1 (spec rbfnn.centers[4][0]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t c5_2; /**< centre c_5, component 2 (spec rbfnn.centers[4][1]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t c5_3; /**< centre c_5, component 3 (spec rbfnn.centers[4][2]) [sigma units], range [-1, 3], Q2.29 (raw = value * 2^29) */
-    int32_t k5; /**< -1/(2 r_5^2), r_5 = 1 [1/sigma^2], range [-1, 0], Q1.30 (raw = value * 2^30) */
-    int32_t s5; /**< 1/(sqrt(2 pi) r_5) [-], range [0, 0.797885], Q0.31 (raw = value * 2^31) */
     int32_t psi_limit; /**< clamp of dV0/dsigma_r in the adaptation (an addition; keeps the product bounded in Q) (spec rbfnn.psi_limit) [psi units], range [0, 2e+06], Q21.10 (raw = value * 2^10) */
     int32_t eta_ts; /**< eta * Ts (forward Euler) [-], range [0, 0.0002], Q-12.43 (raw = value * 2^43) */
     int32_t weight_limit; /**< projection bound |w_j| <= weight_limit (an addition to the paper) (spec rbfnn.weight_limit) [control units], range [0, 1000], Q10.21 (raw = value * 2^21) */
@@ -360,9 +285,9 @@ typedef struct {
 /** Outputs (q). */
 typedef struct {
     int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q8.23 (raw = value * 2^23); |error| vs the exact law <= 0.207 at the default parameters, where its 11 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.51) */
-    int32_t u; /**< u = u0 - uNN [chain units], range [-4038.74, 4038.74], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 7.43 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.51) */
+    int32_t u; /**< u = u0 - uNN [chain units], range [-2044.03, 2044.03], Q11.20 (raw = value * 2^20); |error| vs the exact law <= 7.43 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.51) */
     int32_t u0; /**< u0 = -l3 sgn(sw) [chain units], range [-49.32, 49.32], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 1.85e-08 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 2.51) */
-    int32_t unn; /**< uNN = w^T h [chain units], range [-3989.42, 3989.42], Q12.19 (raw = value * 2^19); |error| vs the exact law <= 7.43 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t unn; /**< uNN = w^T h [chain units], range [-1994.71, 1994.71], Q11.20 (raw = value * 2^20); |error| vs the exact law <= 7.43 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t e; /**< composite error e = w_r - w_rd (1 - k_y w_y) [rpm], range [-29.04, 34.84], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 2.36e-08 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sigma1; /**< sigma_1 [chain units], range [-400, 400], Q9.22 (raw = value * 2^22); |error| vs the exact law <= 1.05e-05 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sigma2; /**< sigma_2 [chain units], range [-500, 500], Q9.22 (raw = value * 2^22); |error| vs the exact law <= 0.00613 at the default parameters, where its 3 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
@@ -382,7 +307,7 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 
-/** One controller step: never fails; bounded time (210 operations); reports
+/** One controller step: never fails; bounded time (206 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out);

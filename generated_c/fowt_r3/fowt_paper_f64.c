@@ -30,31 +30,6 @@ const fowt_paper_params_f64_t fowt_paper_default_params_f64 = {
     .l2 = 0x1.8000000000000p+1,
     .l3 = 0x1.8a8f5c28f5c29p+4,
     .sigma_clip = 0x1.0000000000000p+3,
-    .c1_1 = -0x1.0000000000000p+0,
-    .c1_2 = -0x1.0000000000000p+0,
-    .c1_3 = -0x1.0000000000000p+0,
-    .k1 = -0x1.0000000000000p-1,
-    .s1 = 0x1.9884533d43651p-2,
-    .c2_1 = -0x1.0000000000000p-1,
-    .c2_2 = -0x1.0000000000000p-1,
-    .c2_3 = -0x1.0000000000000p-1,
-    .k2 = -0x1.0000000000000p-1,
-    .s2 = 0x1.9884533d43651p-2,
-    .c3_1 = 0x0p+0,
-    .c3_2 = 0x0p+0,
-    .c3_3 = 0x0p+0,
-    .k3 = -0x1.0000000000000p-1,
-    .s3 = 0x1.9884533d43651p-2,
-    .c4_1 = 0x1.0000000000000p-1,
-    .c4_2 = 0x1.0000000000000p-1,
-    .c4_3 = 0x1.0000000000000p-1,
-    .k4 = -0x1.0000000000000p-1,
-    .s4 = 0x1.9884533d43651p-2,
-    .c5_1 = 0x1.0000000000000p+0,
-    .c5_2 = 0x1.0000000000000p+0,
-    .c5_3 = 0x1.0000000000000p+0,
-    .k5 = -0x1.0000000000000p-1,
-    .s5 = 0x1.9884533d43651p-2,
     .psi_limit = 0x1.e848000000000p+19,
     .eta_ts = 0x1.a36e2eb1c432dp-14,
     .weight_limit = 0x1.f400000000000p+9,
@@ -93,7 +68,7 @@ void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t fowt_paper_param_offset_f64[51] = {
+static const size_t fowt_paper_param_offset_f64[26] = {
     offsetof(fowt_paper_params_f64_t, w_rd),
     offsetof(fowt_paper_params_f64_t, w_rd_k_y),
     offsetof(fowt_paper_params_f64_t, diff_k0),
@@ -110,31 +85,6 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, l2),
     offsetof(fowt_paper_params_f64_t, l3),
     offsetof(fowt_paper_params_f64_t, sigma_clip),
-    offsetof(fowt_paper_params_f64_t, c1_1),
-    offsetof(fowt_paper_params_f64_t, c1_2),
-    offsetof(fowt_paper_params_f64_t, c1_3),
-    offsetof(fowt_paper_params_f64_t, k1),
-    offsetof(fowt_paper_params_f64_t, s1),
-    offsetof(fowt_paper_params_f64_t, c2_1),
-    offsetof(fowt_paper_params_f64_t, c2_2),
-    offsetof(fowt_paper_params_f64_t, c2_3),
-    offsetof(fowt_paper_params_f64_t, k2),
-    offsetof(fowt_paper_params_f64_t, s2),
-    offsetof(fowt_paper_params_f64_t, c3_1),
-    offsetof(fowt_paper_params_f64_t, c3_2),
-    offsetof(fowt_paper_params_f64_t, c3_3),
-    offsetof(fowt_paper_params_f64_t, k3),
-    offsetof(fowt_paper_params_f64_t, s3),
-    offsetof(fowt_paper_params_f64_t, c4_1),
-    offsetof(fowt_paper_params_f64_t, c4_2),
-    offsetof(fowt_paper_params_f64_t, c4_3),
-    offsetof(fowt_paper_params_f64_t, k4),
-    offsetof(fowt_paper_params_f64_t, s4),
-    offsetof(fowt_paper_params_f64_t, c5_1),
-    offsetof(fowt_paper_params_f64_t, c5_2),
-    offsetof(fowt_paper_params_f64_t, c5_3),
-    offsetof(fowt_paper_params_f64_t, k5),
-    offsetof(fowt_paper_params_f64_t, s5),
     offsetof(fowt_paper_params_f64_t, psi_limit),
     offsetof(fowt_paper_params_f64_t, eta_ts),
     offsetof(fowt_paper_params_f64_t, weight_limit),
@@ -146,7 +96,7 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, act_k_rate),
     offsetof(fowt_paper_params_f64_t, act_k_acc),
 };
-static const double fowt_paper_param_lo_f64[51] = {
+static const double fowt_paper_param_lo_f64[26] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
@@ -162,31 +112,6 @@ static const double fowt_paper_param_lo_f64[51] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
-    0x0p+0,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
     0x0p+0,
     0x0p+0,
     0x0p+0,
@@ -199,7 +124,7 @@ static const double fowt_paper_param_lo_f64[51] = {
     0x0p+0,
     0x0p+0,
 };
-static const double fowt_paper_param_hi_f64[51] = {
+static const double fowt_paper_param_hi_f64[26] = {
     0x1.8333333333333p+4,
     0x1.ef9db22d0e560p-2,
     0x1.8db9cb7511e9ep+3,
@@ -216,31 +141,6 @@ static const double fowt_paper_param_hi_f64[51] = {
     0x1.8000000000000p+2,
     0x1.8a8f5c28f5c29p+5,
     0x1.0000000000000p+3,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
     0x1.e848000000000p+20,
     0x1.a36e2eb1c432dp-13,
     0x1.f400000000000p+9,
@@ -259,7 +159,7 @@ int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t
     if (p == NULL || s == NULL) {
         return FOWT_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 51u; i++) {
+    for (i = 0u; i < 26u; i++) {
         /* every member is a double: read member i through its offset (a NaN fails both tests) */
         const double v = *(const double *)(const void *)((const unsigned char *)p + fowt_paper_param_offset_f64[i]);
         if (!(v >= fowt_paper_param_lo_f64[i] && v <= fowt_paper_param_hi_f64[i])) {
@@ -274,7 +174,7 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (210) */
+    /* Intermediate terms (175) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
     const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
@@ -371,170 +271,135 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const double t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
     const double t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
     const double t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
-    const double t130 = t126 - p->c1_1;
-    const double t131 = t130 * t130;
-    const double t133 = t127 - p->c1_2;
-    const double t134 = t133 * t133;
-    const double t135 = t131 + t134;
-    const double t137 = t128 - p->c1_3;
-    const double t138 = t137 * t137;
-    const double t139 = t135 + t138;
-    const double t142 = t139 * p->k1;
-    const double t143 = hosmc_rt_exp_le0_f64(t142);
-    const double t144 = t143 * p->s1;
-    const double t146 = t126 - p->c2_1;
-    const double t147 = t146 * t146;
-    const double t149 = t127 - p->c2_2;
-    const double t150 = t149 * t149;
-    const double t151 = t147 + t150;
-    const double t153 = t128 - p->c2_3;
-    const double t154 = t153 * t153;
-    const double t155 = t151 + t154;
-    const double t158 = t155 * p->k2;
-    const double t159 = hosmc_rt_exp_le0_f64(t158);
-    const double t160 = t159 * p->s2;
-    const double t162 = t126 - p->c3_1;
-    const double t163 = t162 * t162;
-    const double t165 = t127 - p->c3_2;
-    const double t166 = t165 * t165;
-    const double t167 = t163 + t166;
-    const double t169 = t128 - p->c3_3;
-    const double t170 = t169 * t169;
-    const double t171 = t167 + t170;
-    const double t174 = t171 * p->k3;
-    const double t175 = hosmc_rt_exp_le0_f64(t174);
-    const double t176 = t175 * p->s3;
-    const double t178 = t126 - p->c4_1;
-    const double t179 = t178 * t178;
-    const double t181 = t127 - p->c4_2;
-    const double t182 = t181 * t181;
-    const double t183 = t179 + t182;
-    const double t185 = t128 - p->c4_3;
-    const double t186 = t185 * t185;
-    const double t187 = t183 + t186;
-    const double t190 = t187 * p->k4;
-    const double t191 = hosmc_rt_exp_le0_f64(t190);
-    const double t192 = t191 * p->s4;
-    const double t194 = t126 - p->c5_1;
-    const double t195 = t194 * t194;
-    const double t197 = t127 - p->c5_2;
-    const double t198 = t197 * t197;
-    const double t199 = t195 + t198;
-    const double t201 = t128 - p->c5_3;
-    const double t202 = t201 * t201;
-    const double t203 = t199 + t202;
-    const double t206 = t203 * p->k5;
-    const double t207 = hosmc_rt_exp_le0_f64(t206);
-    const double t208 = t207 * p->s5;
-    const double t214 = s->w1 * t144;
-    const double t215 = s->w2 * t160;
-    const double t216 = t214 + t215;
-    const double t217 = s->w3 * t176;
-    const double t218 = t216 + t217;
-    const double t219 = s->w4 * t192;
-    const double t220 = t218 + t219;
-    const double t221 = s->w5 * t208;
-    const double t222 = t220 + t221;
-    const double t223 = t123 - t222;
-    const double t224 = -t118;
-    const double t225 = t128 * t128;
-    const double t226 = t225 * t128;
-    const double t227 = (t128 < 0x0p+0) ? -t128 : t128;
-    const double t228 = t226 * t227;
-    const double t229 = (t224 < t125) ? t125 : ((t224 > p->sigma_clip) ? p->sigma_clip : t224);
-    const double t230 = t229 * t229;
-    const double t231 = t230 * t229;
-    const double t232 = (t229 < 0x0p+0) ? -t229 : t229;
-    const double t233 = t231 * t232;
-    const double t234 = t228 - t233;
-    const double t236 = -p->psi_limit;
-    double t237;
-    if (t234 < t236) { t237 = t236; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t234 > p->psi_limit) { t237 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t237 = t234; }
-    const double t239 = p->eta_ts * t237;
-    const double t242 = t223 * p->a_per_u;
-    const double t245 = t61 ? s->rho : 0x0p+0;
-    double t248;
-    if (t41 < p->pitch_min) { t248 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t248 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t248 = t41; }
-    const double t249 = t61 ? s->beta_ref : t248;
-    const double t251 = p->ts * t242;
-    const double t252 = t245 + t251;
-    const double t253 = -p->rate_max;
-    double t254;
-    if (t252 < t253) { t254 = t253; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t252 > p->rate_max) { t254 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t254 = t252; }
-    const double t255 = p->ts * t254;
-    const double t256 = t249 + t255;
-    double t257;
-    if (t256 < p->pitch_min) { t257 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t256 > p->pitch_max) { t257 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t257 = t256; }
-    const double t258 = p->pitch_max - t249;
-    const bool t259 = t255 > t258;
-    const double t260 = p->pitch_min - t249;
-    const bool t261 = t260 > t255;
-    const bool t262 = t254 > 0x0p+0;
-    const double t263 = t262 ? 0x0p+0 : t254;
-    const bool t264 = 0x0p+0 > t254;
-    const double t265 = t264 ? 0x0p+0 : t254;
-    const double t266 = t261 ? t265 : t254;
-    const double t267 = t259 ? t263 : t266;
-    const bool t268 = t252 > p->rate_max;
-    const bool t269 = t253 > t252;
-    const bool t270 = t268 || t269;
-    const bool t271 = t259 || t261;
-    const bool t272 = t270 || t271;
-    const double t274 = t267 - t245;
-    const double t275 = t274 * p->inv_ts;
-    const double t278 = p->act_k_rate * t267;
-    const double t279 = t257 + t278;
-    const double t280 = t275 * p->act_k_acc;
-    const double t281 = t279 + t280;
-    double t282;
-    if (t281 < p->pitch_min) { t282 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t281 > p->pitch_max) { t282 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t282 = t281; }
-    const double t283 = t272 ? 0x0p+0 : t239;
-    const double t284_y = t283 * t144 - s->w1_c;
-    double t284 = s->w1 + t284_y;
-    double t284_c = (t284 - s->w1) - t284_y;
-    if (t284 > p->weight_limit) { t284 = p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t284 < -p->weight_limit) { t284 = -p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t285_y = t283 * t160 - s->w2_c;
-    double t285 = s->w2 + t285_y;
-    double t285_c = (t285 - s->w2) - t285_y;
-    if (t285 > p->weight_limit) { t285 = p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t285 < -p->weight_limit) { t285 = -p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t286_y = t283 * t176 - s->w3_c;
-    double t286 = s->w3 + t286_y;
-    double t286_c = (t286 - s->w3) - t286_y;
-    if (t286 > p->weight_limit) { t286 = p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t286 < -p->weight_limit) { t286 = -p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t287_y = t283 * t192 - s->w4_c;
-    double t287 = s->w4 + t287_y;
-    double t287_c = (t287 - s->w4) - t287_y;
-    if (t287 > p->weight_limit) { t287 = p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t287 < -p->weight_limit) { t287 = -p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t288_y = t283 * t208 - s->w5_c;
-    double t288 = s->w5 + t288_y;
-    double t288_c = (t288 - s->w5) - t288_y;
-    if (t288 > p->weight_limit) { t288 = p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t288 < -p->weight_limit) { t288 = -p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t131 = t126 * t126;
+    const double t132 = t127 * t127;
+    const double t133 = t131 + t132;
+    const double t134 = t128 * t128;
+    const double t135 = t133 + t134;
+    const double t136 = t135 * -0x1.0000000000000p-1;
+    const double t137 = hosmc_rt_exp_le0_f64(t136);
+    const double t139 = t137 * 0x1.6c9c194aed5ebp-4;
+    const double t140 = t126 + t127;
+    const double t141 = t140 + t128;
+    const double t142 = t141 * -0x1.0000000000000p-1;
+    const double t143 = hosmc_rt_exp_f64(t142);
+    const double t144 = t143 * t143;
+    const double t145 = t139 * t144;
+    const double t147 = t137 * 0x1.18c4efae1d0d5p-2;
+    const double t148 = t147 * t143;
+    const double t149 = t137 * 0x1.9884533d43651p-2;
+    const double t150 = 0x1.0000000000000p+0 / t143;
+    const double t151 = t147 * t150;
+    const double t152 = t150 * t150;
+    const double t153 = t139 * t152;
+    const double t159 = s->w1 * t145;
+    const double t160 = s->w2 * t148;
+    const double t161 = t159 + t160;
+    const double t162 = s->w3 * t149;
+    const double t163 = t161 + t162;
+    const double t164 = s->w4 * t151;
+    const double t165 = t163 + t164;
+    const double t166 = s->w5 * t153;
+    const double t167 = t165 + t166;
+    const double t168 = t123 - t167;
+    const double t169 = -t118;
+    const double t170 = t134 * t128;
+    const double t171 = (t128 < 0x0p+0) ? -t128 : t128;
+    const double t172 = t170 * t171;
+    const double t173 = (t169 < t125) ? t125 : ((t169 > p->sigma_clip) ? p->sigma_clip : t169);
+    const double t174 = t173 * t173;
+    const double t175 = t174 * t173;
+    const double t176 = (t173 < 0x0p+0) ? -t173 : t173;
+    const double t177 = t175 * t176;
+    const double t178 = t172 - t177;
+    const double t180 = -p->psi_limit;
+    double t181;
+    if (t178 < t180) { t181 = t180; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t181 = t178; }
+    const double t183 = p->eta_ts * t181;
+    const double t186 = t168 * p->a_per_u;
+    const double t189 = t61 ? s->rho : 0x0p+0;
+    double t192;
+    if (t41 < p->pitch_min) { t192 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t41 > p->pitch_max) { t192 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t192 = t41; }
+    const double t193 = t61 ? s->beta_ref : t192;
+    const double t195 = p->ts * t186;
+    const double t196 = t189 + t195;
+    const double t197 = -p->rate_max;
+    double t198;
+    if (t196 < t197) { t198 = t197; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t196 > p->rate_max) { t198 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t198 = t196; }
+    const double t199 = p->ts * t198;
+    const double t200 = t193 + t199;
+    double t201;
+    if (t200 < p->pitch_min) { t201 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t200 > p->pitch_max) { t201 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t201 = t200; }
+    const double t202 = p->pitch_max - t193;
+    const bool t203 = t199 > t202;
+    const double t204 = p->pitch_min - t193;
+    const bool t205 = t204 > t199;
+    const bool t206 = t198 > 0x0p+0;
+    const double t207 = t206 ? 0x0p+0 : t198;
+    const bool t208 = 0x0p+0 > t198;
+    const double t209 = t208 ? 0x0p+0 : t198;
+    const double t210 = t205 ? t209 : t198;
+    const double t211 = t203 ? t207 : t210;
+    const bool t212 = t196 > p->rate_max;
+    const bool t213 = t197 > t196;
+    const bool t214 = t212 || t213;
+    const bool t215 = t203 || t205;
+    const bool t216 = t214 || t215;
+    const double t218 = t211 - t189;
+    const double t219 = t218 * p->inv_ts;
+    const double t222 = p->act_k_rate * t211;
+    const double t223 = t201 + t222;
+    const double t224 = t219 * p->act_k_acc;
+    const double t225 = t223 + t224;
+    double t226;
+    if (t225 < p->pitch_min) { t226 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t225 > p->pitch_max) { t226 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t226 = t225; }
+    const double t227 = t216 ? 0x0p+0 : t183;
+    const double t228_y = t227 * t145 - s->w1_c;
+    double t228 = s->w1 + t228_y;
+    double t228_c = (t228 - s->w1) - t228_y;
+    if (t228 > p->weight_limit) { t228 = p->weight_limit; t228_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t228 < -p->weight_limit) { t228 = -p->weight_limit; t228_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t229_y = t227 * t148 - s->w2_c;
+    double t229 = s->w2 + t229_y;
+    double t229_c = (t229 - s->w2) - t229_y;
+    if (t229 > p->weight_limit) { t229 = p->weight_limit; t229_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t229 < -p->weight_limit) { t229 = -p->weight_limit; t229_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t230_y = t227 * t149 - s->w3_c;
+    double t230 = s->w3 + t230_y;
+    double t230_c = (t230 - s->w3) - t230_y;
+    if (t230 > p->weight_limit) { t230 = p->weight_limit; t230_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t230 < -p->weight_limit) { t230 = -p->weight_limit; t230_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t231_y = t227 * t151 - s->w4_c;
+    double t231 = s->w4 + t231_y;
+    double t231_c = (t231 - s->w4) - t231_y;
+    if (t231 > p->weight_limit) { t231 = p->weight_limit; t231_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t231 < -p->weight_limit) { t231 = -p->weight_limit; t231_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t232_y = t227 * t153 - s->w5_c;
+    double t232 = s->w5 + t232_y;
+    double t232_c = (t232 - s->w5) - t232_y;
+    if (t232 > p->weight_limit) { t232 = p->weight_limit; t232_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t232 < -p->weight_limit) { t232 = -p->weight_limit; t232_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t282;
-    out->u = t223;
+    out->pitch_cmd = t226;
+    out->u = t168;
     out->u0 = t123;
-    out->unn = t222;
+    out->unn = t167;
     out->e = t58;
     out->sigma1 = t105;
     out->sigma2 = t107;
     out->sigma3 = t109;
-    out->psi_r = t237;
-    out->beta_ref = t257;
+    out->psi_r = t181;
+    out->beta_ref = t201;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
@@ -544,18 +409,18 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     s->z0 = t91;
     s->z1 = t97;
     s->z2 = t103;
-    s->rho = t267;
-    s->beta_ref = t257;
-    s->w1 = t284;
-    s->w1_c = t284_c;
-    s->w2 = t285;
-    s->w2_c = t285_c;
-    s->w3 = t286;
-    s->w3_c = t286_c;
-    s->w4 = t287;
-    s->w4_c = t287_c;
-    s->w5 = t288;
-    s->w5_c = t288_c;
+    s->rho = t211;
+    s->beta_ref = t201;
+    s->w1 = t228;
+    s->w1_c = t228_c;
+    s->w2 = t229;
+    s->w2_c = t229_c;
+    s->w3 = t230;
+    s->w3_c = t230_c;
+    s->w4 = t231;
+    s->w4_c = t231_c;
+    s->w5 = t232;
+    s->w5_c = t232_c;
     out->flags = flags;
     (void)p;
     (void)s;

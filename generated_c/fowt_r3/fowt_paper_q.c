@@ -30,31 +30,6 @@ const fowt_paper_params_q_t fowt_paper_default_params_q = {
     .l2 = 805306368,
     .l3 = 827452293,
     .sigma_clip = 1073741824,
-    .c1_1 = -536870912,
-    .c1_2 = -536870912,
-    .c1_3 = -536870912,
-    .k1 = -536870912,
-    .s1 = 856722024,
-    .c2_1 = -268435456,
-    .c2_2 = -268435456,
-    .c2_3 = -268435456,
-    .k2 = -536870912,
-    .s2 = 856722024,
-    .c3_1 = 0,
-    .c3_2 = 0,
-    .c3_3 = 0,
-    .k3 = -536870912,
-    .s3 = 856722024,
-    .c4_1 = 268435456,
-    .c4_2 = 268435456,
-    .c4_3 = 268435456,
-    .k4 = -536870912,
-    .s4 = 856722024,
-    .c5_1 = 536870912,
-    .c5_2 = 536870912,
-    .c5_3 = 536870912,
-    .k5 = -536870912,
-    .s5 = 856722024,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -88,7 +63,7 @@ void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s)
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t fowt_paper_param_offset_q[51] = {
+static const size_t fowt_paper_param_offset_q[26] = {
     offsetof(fowt_paper_params_q_t, w_rd),
     offsetof(fowt_paper_params_q_t, w_rd_k_y),
     offsetof(fowt_paper_params_q_t, diff_k0),
@@ -105,31 +80,6 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, l2),
     offsetof(fowt_paper_params_q_t, l3),
     offsetof(fowt_paper_params_q_t, sigma_clip),
-    offsetof(fowt_paper_params_q_t, c1_1),
-    offsetof(fowt_paper_params_q_t, c1_2),
-    offsetof(fowt_paper_params_q_t, c1_3),
-    offsetof(fowt_paper_params_q_t, k1),
-    offsetof(fowt_paper_params_q_t, s1),
-    offsetof(fowt_paper_params_q_t, c2_1),
-    offsetof(fowt_paper_params_q_t, c2_2),
-    offsetof(fowt_paper_params_q_t, c2_3),
-    offsetof(fowt_paper_params_q_t, k2),
-    offsetof(fowt_paper_params_q_t, s2),
-    offsetof(fowt_paper_params_q_t, c3_1),
-    offsetof(fowt_paper_params_q_t, c3_2),
-    offsetof(fowt_paper_params_q_t, c3_3),
-    offsetof(fowt_paper_params_q_t, k3),
-    offsetof(fowt_paper_params_q_t, s3),
-    offsetof(fowt_paper_params_q_t, c4_1),
-    offsetof(fowt_paper_params_q_t, c4_2),
-    offsetof(fowt_paper_params_q_t, c4_3),
-    offsetof(fowt_paper_params_q_t, k4),
-    offsetof(fowt_paper_params_q_t, s4),
-    offsetof(fowt_paper_params_q_t, c5_1),
-    offsetof(fowt_paper_params_q_t, c5_2),
-    offsetof(fowt_paper_params_q_t, c5_3),
-    offsetof(fowt_paper_params_q_t, k5),
-    offsetof(fowt_paper_params_q_t, s5),
     offsetof(fowt_paper_params_q_t, psi_limit),
     offsetof(fowt_paper_params_q_t, eta_ts),
     offsetof(fowt_paper_params_q_t, weight_limit),
@@ -141,7 +91,7 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, act_k_rate),
     offsetof(fowt_paper_params_q_t, act_k_acc),
 };
-static const int32_t fowt_paper_param_lo_q[51] = {
+static const int32_t fowt_paper_param_lo_q[26] = {
     0,
     0,
     0,
@@ -157,31 +107,6 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     0,
     0,
     0,
-    0,
-    -1610612736,
-    -1610612736,
-    -1610612736,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
     0,
     0,
     0,
@@ -194,7 +119,7 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     0,
     0,
 };
-static const int32_t fowt_paper_param_hi_q[51] = {
+static const int32_t fowt_paper_param_hi_q[26] = {
     1624034509,
     2078764171,
     1668182749,
@@ -211,31 +136,6 @@ static const int32_t fowt_paper_param_hi_q[51] = {
     1610612736,
     1654904586,
     1073741824,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1610612736,
-    1610612736,
-    1610612736,
-    0,
-    1713444047,
     2048000000,
     1759218604,
     2097152000,
@@ -254,7 +154,7 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s)
     if (p == NULL || s == NULL) {
         return FOWT_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 51u; i++) {
+    for (i = 0u; i < 26u; i++) {
         /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
         const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + fowt_paper_param_offset_q[i]);
         if (!(v >= fowt_paper_param_lo_q[i] && v <= fowt_paper_param_hi_q[i])) {
@@ -269,7 +169,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (210) */
+    /* Intermediate terms (206) */
     const int32_t i_rotor_speed = in->rotor_speed;
     const int32_t i_platform_pitch_rate = in->platform_pitch_rate;
     const int32_t i_blade_pitch = in->blade_pitch;
@@ -374,172 +274,168 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t128_lo = ((t125 + 256) >> 9);
     const int32_t t128_hi = ((p->sigma_clip + 256) >> 9);
     const int32_t t128 = (t109 < t128_lo) ? t128_lo : ((t109 > t128_hi) ? t128_hi : t109);
-    const int32_t t130 = (t126 * 32 + ((-p->c1_1 + 2) >> 2));
-    const int32_t t131 = (int32_t)((((int64_t)t130 * t130) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t133 = (t127 * 32 + ((-p->c1_2 + 2) >> 2));
-    const int32_t t134 = (int32_t)((((int64_t)t133 * t133) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t135 = ((t131 >> 1) + (t134 >> 1) + ((t131 | t134) & 1));
-    const int32_t t137 = (t128 * 512 + ((-p->c1_3 + 2) >> 2));
-    const int32_t t138 = (int32_t)((((int64_t)t137 * t137) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t139 = (int32_t)(((((int64_t)t135 * ((int64_t)1 << 1)) + t138) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t142 = (int32_t)((((int64_t)t139 * p->k1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t143_x = t142;
-    int32_t t143 = 0;
-    if (t143_x >= -92274688) {
-        int32_t t143_k;
-        const uint32_t t143_e = hosmc_rt_exp_q_m31(-(int64_t)t143_x * ((int64_t)1 << 34), &t143_k);
-        t143 = hosmc_rt_exp_q_round(t143_e, t143_k + 1);
+    const int32_t t129 = (t126 * 32 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t130 = (int32_t)((((int64_t)t129 * t129) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t131 = (t127 * 32 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t132 = (int32_t)((((int64_t)t131 * t131) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t133 = ((t130 >> 1) + (t132 >> 1) + ((t130 | t132) & 1));
+    const int32_t t134 = (t128 * 512 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t135 = (int32_t)((((int64_t)t134 * t134) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t136 = (t133 + ((t135 + 1) >> 1));
+    const int32_t t138 = (int32_t)((((int64_t)t136 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t139_x = t138;
+    int32_t t139 = 0;
+    if (t139_x >= -369098752) {
+        int32_t t139_k;
+        const uint32_t t139_e = hosmc_rt_exp_q_m31(-(int64_t)t139_x * ((int64_t)1 << 32), &t139_k);
+        t139 = hosmc_rt_exp_q_round(t139_e, t139_k + 1);
     }
-    const int32_t t144 = (int32_t)((((int64_t)t143 * p->s1) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t146 = (t126 * 32 + ((-p->c2_1 + 2) >> 2));
-    const int32_t t147 = (int32_t)((((int64_t)t146 * t146) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t149 = (t127 * 32 + ((-p->c2_2 + 2) >> 2));
-    const int32_t t150 = (int32_t)((((int64_t)t149 * t149) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t151 = ((t147 >> 1) + (t150 >> 1) + ((t147 | t150) & 1));
-    const int32_t t153 = (t128 * 512 + ((-p->c2_3 + 2) >> 2));
-    const int32_t t154 = (int32_t)((((int64_t)t153 * t153) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t155 = (int32_t)(((((int64_t)t151 * ((int64_t)1 << 1)) + t154) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t158 = (int32_t)((((int64_t)t155 * p->k2) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t141 = (int32_t)((((int64_t)t139 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t142 = (t126 * 32 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t143 = (int32_t)((((int64_t)t142 * t142) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t144 = (t127 * 32 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t145 = (int32_t)((((int64_t)t144 * t144) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t146 = ((t143 >> 1) + (t145 >> 1) + ((t143 | t145) & 1));
+    const int32_t t147 = (t128 * 512 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t148 = (int32_t)((((int64_t)t147 * t147) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t149 = (t146 + ((t148 + 1) >> 1));
+    const int32_t t150 = (int32_t)((((int64_t)t149 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t151_x = t150;
+    int32_t t151 = 0;
+    if (t151_x >= -369098752) {
+        int32_t t151_k;
+        const uint32_t t151_e = hosmc_rt_exp_q_m31(-(int64_t)t151_x * ((int64_t)1 << 32), &t151_k);
+        t151 = hosmc_rt_exp_q_round(t151_e, t151_k + 1);
+    }
+    const int32_t t152 = (int32_t)((((int64_t)t151 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t153 = (int32_t)((((int64_t)t126 * t126) + ((int64_t)1 << 19)) >> 20);
+    const int32_t t154 = (int32_t)((((int64_t)t127 * t127) + ((int64_t)1 << 19)) >> 20);
+    const int32_t t155 = ((t153 >> 1) + (t154 >> 1) + ((t153 | t154) & 1));
+    const int32_t t156 = (int32_t)((((int64_t)t128 * t128) + ((int64_t)1 << 11)) >> 12);
+    const int32_t t157 = (t155 + ((t156 + 1) >> 1));
+    const int32_t t158 = (int32_t)((((int64_t)t157 * -1073741824) + ((int64_t)1 << 29)) >> 30);
     const int32_t t159_x = t158;
     int32_t t159 = 0;
-    if (t159_x >= -92274688) {
+    if (t159_x >= -369098752) {
         int32_t t159_k;
-        const uint32_t t159_e = hosmc_rt_exp_q_m31(-(int64_t)t159_x * ((int64_t)1 << 34), &t159_k);
+        const uint32_t t159_e = hosmc_rt_exp_q_m31(-(int64_t)t159_x * ((int64_t)1 << 32), &t159_k);
         t159 = hosmc_rt_exp_q_round(t159_e, t159_k + 1);
     }
-    const int32_t t160 = (int32_t)((((int64_t)t159 * p->s2) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t162 = (t126 * 32 + ((-p->c3_1 + 4) >> 3));
-    const int32_t t163 = (int32_t)((((int64_t)t162 * t162) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t165 = (t127 * 32 + ((-p->c3_2 + 4) >> 3));
-    const int32_t t166 = (int32_t)((((int64_t)t165 * t165) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t167 = ((t163 >> 1) + (t166 >> 1) + ((t163 | t166) & 1));
-    const int32_t t169 = (t128 * 512 + ((-p->c3_3 + 4) >> 3));
-    const int32_t t170 = (int32_t)((((int64_t)t169 * t169) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t171 = (t167 + ((t170 + 1) >> 1));
-    const int32_t t174 = (int32_t)((((int64_t)t171 * p->k3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t175_x = t174;
-    int32_t t175 = 0;
-    if (t175_x >= -184549376) {
-        int32_t t175_k;
-        const uint32_t t175_e = hosmc_rt_exp_q_m31(-(int64_t)t175_x * ((int64_t)1 << 33), &t175_k);
-        t175 = hosmc_rt_exp_q_round(t175_e, t175_k + 1);
+    const int32_t t160 = (int32_t)((((int64_t)t159 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t161 = (t126 * 32 + ((-1073741824 + 8) >> 4));
+    const int32_t t162 = (int32_t)((((int64_t)t161 * t161) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t163 = (t127 * 32 + ((-1073741824 + 8) >> 4));
+    const int32_t t164 = (int32_t)((((int64_t)t163 * t163) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t165 = ((t162 >> 1) + (t164 >> 1) + ((t162 | t164) & 1));
+    const int32_t t166 = (t128 * 512 + ((-1073741824 + 8) >> 4));
+    const int32_t t167 = (int32_t)((((int64_t)t166 * t166) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t168 = (t165 + ((t167 + 1) >> 1));
+    const int32_t t169 = (int32_t)((((int64_t)t168 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t170_x = t169;
+    int32_t t170 = 0;
+    if (t170_x >= -369098752) {
+        int32_t t170_k;
+        const uint32_t t170_e = hosmc_rt_exp_q_m31(-(int64_t)t170_x * ((int64_t)1 << 32), &t170_k);
+        t170 = hosmc_rt_exp_q_round(t170_e, t170_k + 1);
     }
-    const int32_t t176 = (int32_t)((((int64_t)t175 * p->s3) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t178 = (t126 * 32 + ((-p->c4_1 + 2) >> 2));
-    const int32_t t179 = (int32_t)((((int64_t)t178 * t178) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t181 = (t127 * 32 + ((-p->c4_2 + 2) >> 2));
-    const int32_t t182 = (int32_t)((((int64_t)t181 * t181) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t183 = ((t179 >> 1) + (t182 >> 1) + ((t179 | t182) & 1));
-    const int32_t t185 = (t128 * 512 + ((-p->c4_3 + 2) >> 2));
-    const int32_t t186 = (int32_t)((((int64_t)t185 * t185) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t187 = (int32_t)(((((int64_t)t183 * ((int64_t)1 << 1)) + t186) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t190 = (int32_t)((((int64_t)t187 * p->k4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t191_x = t190;
-    int32_t t191 = 0;
-    if (t191_x >= -92274688) {
-        int32_t t191_k;
-        const uint32_t t191_e = hosmc_rt_exp_q_m31(-(int64_t)t191_x * ((int64_t)1 << 34), &t191_k);
-        t191 = hosmc_rt_exp_q_round(t191_e, t191_k + 1);
+    const int32_t t171 = (int32_t)((((int64_t)t170 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t172 = (t126 * 32 + ((-1073741824 + 4) >> 3));
+    const int32_t t173 = (int32_t)((((int64_t)t172 * t172) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t174 = (t127 * 32 + ((-1073741824 + 4) >> 3));
+    const int32_t t175 = (int32_t)((((int64_t)t174 * t174) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t176 = ((t173 >> 1) + (t175 >> 1) + ((t173 | t175) & 1));
+    const int32_t t177 = (t128 * 512 + ((-1073741824 + 4) >> 3));
+    const int32_t t178 = (int32_t)((((int64_t)t177 * t177) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t179 = (t176 + ((t178 + 1) >> 1));
+    const int32_t t180 = (int32_t)((((int64_t)t179 * -1073741824) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t181_x = t180;
+    int32_t t181 = 0;
+    if (t181_x >= -369098752) {
+        int32_t t181_k;
+        const uint32_t t181_e = hosmc_rt_exp_q_m31(-(int64_t)t181_x * ((int64_t)1 << 32), &t181_k);
+        t181 = hosmc_rt_exp_q_round(t181_e, t181_k + 1);
     }
-    const int32_t t192 = (int32_t)((((int64_t)t191 * p->s4) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t194 = (t126 * 32 + ((-p->c5_1 + 2) >> 2));
-    const int32_t t195 = (int32_t)((((int64_t)t194 * t194) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t197 = (t127 * 32 + ((-p->c5_2 + 2) >> 2));
-    const int32_t t198 = (int32_t)((((int64_t)t197 * t197) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t199 = ((t195 >> 1) + (t198 >> 1) + ((t195 | t198) & 1));
-    const int32_t t201 = (t128 * 512 + ((-p->c5_3 + 2) >> 2));
-    const int32_t t202 = (int32_t)((((int64_t)t201 * t201) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t203 = (int32_t)(((((int64_t)t199 * ((int64_t)1 << 1)) + t202) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t206 = (int32_t)((((int64_t)t203 * p->k5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t207_x = t206;
-    int32_t t207 = 0;
-    if (t207_x >= -92274688) {
-        int32_t t207_k;
-        const uint32_t t207_e = hosmc_rt_exp_q_m31(-(int64_t)t207_x * ((int64_t)1 << 34), &t207_k);
-        t207 = hosmc_rt_exp_q_round(t207_e, t207_k + 1);
-    }
-    const int32_t t208 = (int32_t)((((int64_t)t207 * p->s5) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t209 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t210 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t211 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t212 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t213 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
-    const int32_t t214 = (int32_t)((((int64_t)t209 * t144) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t215 = (int32_t)((((int64_t)t210 * t160) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t216 = ((t214 >> 1) + (t215 >> 1) + ((t214 | t215) & 1));
-    const int32_t t217 = (int32_t)((((int64_t)t211 * t176) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t218 = (int32_t)(((((int64_t)t216 * ((int64_t)1 << 1)) + t217) + ((int64_t)1 << 1)) >> 2);
-    const int32_t t219 = (int32_t)((((int64_t)t212 * t192) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t220 = (t218 + ((t219 + 2) >> 2));
-    const int32_t t221 = (int32_t)((((int64_t)t213 * t208) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t222 = (t220 + ((t221 + 2) >> 2));
-    const int32_t t223 = (-t222 + ((t123 + 32) >> 6));
-    const int32_t t224 = (-t118);
-    const int32_t t225 = (int32_t)((((int64_t)t128 * t128) + ((int64_t)1 << 11)) >> 12);
-    const int32_t t226 = (int32_t)((((int64_t)t225 * t128) + ((int64_t)1 << 20)) >> 21);
-    const int32_t t227 = ((t128 < 0 ? -t128 : t128) * 512);
-    const int32_t t228 = (int32_t)((((int64_t)t226 * t227) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t229_lo = ((t125 + 8) >> 4);
-    const int32_t t229_hi = ((p->sigma_clip + 8) >> 4);
-    const int32_t t229 = (t224 < t229_lo) ? t229_lo : ((t224 > t229_hi) ? t229_hi : t224);
-    const int32_t t230 = (int32_t)((((int64_t)t229 * t229) + ((int64_t)1 << 21)) >> 22);
-    const int32_t t231 = (int32_t)((((int64_t)t230 * t229) + ((int64_t)1 << 25)) >> 26);
-    const int32_t t232 = ((t229 < 0 ? -t229 : t229) * 16);
-    const int32_t t233 = (int32_t)((((int64_t)t231 * t232) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t234 = ((t228 >> 1) - (t233 >> 1) + (t228 & ~t233 & 1));
-    const int32_t t236 = (-p->psi_limit);
-    const int32_t t237 = hosmc_q_clamp(t234, hosmc_q_bound(t236, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_PAPER_FLAG_PSI_SAT, &flags);
-    const int32_t t239 = hosmc_q_sat(((((int64_t)p->eta_ts * t237) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int32_t t242 = (int32_t)((((int64_t)t223 * p->a_per_u) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t245 = t61 ? s->rho : (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19);
-    const int32_t t248 = hosmc_q_clamp(t41, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const int32_t t249 = t61 ? s->beta_ref : t248;
-    const int32_t t251 = (int32_t)((((int64_t)p->ts * t242) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t252 = (t251 + ((t245 + 8) >> 4));
-    const int32_t t253 = (-p->rate_max);
-    const int32_t t254 = hosmc_q_clamp(t252, ((t253 + 8) >> 4), ((p->rate_max + 8) >> 4), FOWT_PAPER_FLAG_RATE_SAT, &flags);
-    const int32_t t255 = (int32_t)((((int64_t)p->ts * t254) + ((int64_t)1 << 25)) >> 26);
-    const int32_t t256 = (t249 + ((t255 + 256) >> 9));
-    const int32_t t257 = hosmc_q_clamp(t256, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const int32_t t258 = (p->pitch_max - t249);
-    const bool t259 = t255 > ((int64_t)t258 * ((int64_t)1 << 9));
-    const int32_t t260 = (p->pitch_min - t249);
-    const bool t261 = ((int64_t)t260 * ((int64_t)1 << 9)) > t255;
-    const bool t262 = ((int64_t)t254 * ((int64_t)1 << 23)) > 0;
-    const int32_t t263 = t262 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t254 * 16);
-    const bool t264 = 0 > ((int64_t)t254 * ((int64_t)1 << 23));
-    const int32_t t265 = t264 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t254 * 16);
-    const int32_t t266 = t261 ? t265 : (t254 * 16);
-    const int32_t t267 = t259 ? t263 : t266;
-    const bool t268 = ((int64_t)t252 * ((int64_t)1 << 4)) > p->rate_max;
-    const bool t269 = t253 > ((int64_t)t252 * ((int64_t)1 << 4));
-    const bool t270 = t268 || t269;
-    const bool t271 = t259 || t261;
-    const bool t272 = t270 || t271;
-    const int32_t t274 = ((t267 >> 1) - (t245 >> 1) + (t267 & ~t245 & 1));
-    const int32_t t275 = (int32_t)((((int64_t)t274 * p->inv_ts) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t278 = (int32_t)((((int64_t)p->act_k_rate * t267) + ((int64_t)1 << 29)) >> 30);
-    const int32_t t279 = (t257 + ((t278 + 16) >> 5));
-    const int32_t t280 = (int32_t)((((int64_t)t275 * p->act_k_acc) + ((int64_t)1 << 30)) >> 31);
-    const int32_t t281 = (t280 + ((t279 + 1) >> 1));
-    const int32_t t282 = hosmc_q_clamp(t281, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
-    const int32_t t283 = t272 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 15)) >> 16) : t239;
-    const int64_t t284 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t283 * t144 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t285 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t283 * t160 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t286 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t283 * t176 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t287 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t283 * t192 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t288 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t283 * t208 + ((int64_t)1 << 8)) >> 9), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int32_t t182 = (int32_t)((((int64_t)t181 * 1713444047) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t183 = (int32_t)((s->w1 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t184 = (int32_t)((s->w2 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t185 = (int32_t)((s->w3 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t186 = (int32_t)((s->w4 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t187 = (int32_t)((s->w5 + ((int64_t)1 << 30)) >> 31);
+    const int32_t t188 = (int32_t)((((int64_t)t183 * t141) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t189 = (int32_t)((((int64_t)t184 * t152) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t190 = ((t188 >> 1) + (t189 >> 1) + ((t188 | t189) & 1));
+    const int32_t t191 = (int32_t)((((int64_t)t185 * t160) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t192 = (int32_t)(((((int64_t)t190 * ((int64_t)1 << 1)) + t191) + ((int64_t)1 << 1)) >> 2);
+    const int32_t t193 = (int32_t)((((int64_t)t186 * t171) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t194 = (t192 + ((t193 + 2) >> 2));
+    const int32_t t195 = (int32_t)((((int64_t)t187 * t182) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t196 = (t194 + ((t195 + 2) >> 2));
+    const int32_t t197 = (-t196 + ((t123 + 16) >> 5));
+    const int32_t t198 = (-t118);
+    const int32_t t199 = (int32_t)((((int64_t)t156 * t128) + ((int64_t)1 << 20)) >> 21);
+    const int32_t t200 = ((t128 < 0 ? -t128 : t128) * 512);
+    const int32_t t201 = (int32_t)((((int64_t)t199 * t200) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t202_lo = ((t125 + 8) >> 4);
+    const int32_t t202_hi = ((p->sigma_clip + 8) >> 4);
+    const int32_t t202 = (t198 < t202_lo) ? t202_lo : ((t198 > t202_hi) ? t202_hi : t198);
+    const int32_t t203 = (int32_t)((((int64_t)t202 * t202) + ((int64_t)1 << 21)) >> 22);
+    const int32_t t204 = (int32_t)((((int64_t)t203 * t202) + ((int64_t)1 << 25)) >> 26);
+    const int32_t t205 = ((t202 < 0 ? -t202 : t202) * 16);
+    const int32_t t206 = (int32_t)((((int64_t)t204 * t205) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t207 = ((t201 >> 1) - (t206 >> 1) + (t201 & ~t206 & 1));
+    const int32_t t209 = (-p->psi_limit);
+    const int32_t t210 = hosmc_q_clamp(t207, hosmc_q_bound(t209, -7), hosmc_q_bound(p->psi_limit, -7), FOWT_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t212 = hosmc_q_sat(((((int64_t)p->eta_ts * t210) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int32_t t215 = (int32_t)((((int64_t)t197 * p->a_per_u) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t218 = t61 ? s->rho : (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19);
+    const int32_t t221 = hosmc_q_clamp(t41, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t222 = t61 ? s->beta_ref : t221;
+    const int32_t t224 = (int32_t)((((int64_t)p->ts * t215) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t225 = (t224 + ((t218 + 4) >> 3));
+    const int32_t t226 = (-p->rate_max);
+    const int32_t t227 = hosmc_q_clamp(t225, ((t226 + 4) >> 3), ((p->rate_max + 4) >> 3), FOWT_PAPER_FLAG_RATE_SAT, &flags);
+    const int32_t t228 = (int32_t)((((int64_t)p->ts * t227) + ((int64_t)1 << 26)) >> 27);
+    const int32_t t229 = (t222 + ((t228 + 256) >> 9));
+    const int32_t t230 = hosmc_q_clamp(t229, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t231 = (p->pitch_max - t222);
+    const bool t232 = t228 > ((int64_t)t231 * ((int64_t)1 << 9));
+    const int32_t t233 = (p->pitch_min - t222);
+    const bool t234 = ((int64_t)t233 * ((int64_t)1 << 9)) > t228;
+    const bool t235 = ((int64_t)t227 * ((int64_t)1 << 22)) > 0;
+    const int32_t t236 = t235 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t227 * 8);
+    const bool t237 = 0 > ((int64_t)t227 * ((int64_t)1 << 22));
+    const int32_t t238 = t237 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 18)) >> 19) : (t227 * 8);
+    const int32_t t239 = t234 ? t238 : (t227 * 8);
+    const int32_t t240 = t232 ? t236 : t239;
+    const bool t241 = ((int64_t)t225 * ((int64_t)1 << 3)) > p->rate_max;
+    const bool t242 = t226 > ((int64_t)t225 * ((int64_t)1 << 3));
+    const bool t243 = t241 || t242;
+    const bool t244 = t232 || t234;
+    const bool t245 = t243 || t244;
+    const int32_t t247 = ((t240 >> 1) - (t218 >> 1) + (t240 & ~t218 & 1));
+    const int32_t t248 = (int32_t)((((int64_t)t247 * p->inv_ts) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t251 = (int32_t)((((int64_t)p->act_k_rate * t240) + ((int64_t)1 << 29)) >> 30);
+    const int32_t t252 = (t230 + ((t251 + 16) >> 5));
+    const int32_t t253 = (int32_t)((((int64_t)t248 * p->act_k_acc) + ((int64_t)1 << 30)) >> 31);
+    const int32_t t254 = (t253 + ((t252 + 1) >> 1));
+    const int32_t t255 = hosmc_q_clamp(t254, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
+    const int32_t t256 = t245 ? (int32_t)(((int64_t)0 + ((int64_t)1 << 15)) >> 16) : t212;
+    const int64_t t257 = hosmc_q_acc_clamp(s->w1 + (((int64_t)t256 * t141 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t258 = hosmc_q_acc_clamp(s->w2 + (((int64_t)t256 * t152 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t259 = hosmc_q_acc_clamp(s->w3 + (((int64_t)t256 * t160 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t260 = hosmc_q_acc_clamp(s->w4 + (((int64_t)t256 * t171 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t261 = hosmc_q_acc_clamp(s->w5 + (((int64_t)t256 * t182 + ((int64_t)1 << 9)) >> 10), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->pitch_cmd = t282;
-    out->u = t223;
+    out->pitch_cmd = t255;
+    out->u = t197;
     out->u0 = t123;
-    out->unn = t222;
+    out->unn = t196;
     out->e = t58;
     out->sigma1 = t105;
     out->sigma2 = t107;
     out->sigma3 = t109;
-    out->psi_r = t237;
-    out->beta_ref = t257;
+    out->psi_r = t210;
+    out->beta_ref = t230;
     /* State update */
     s->rotor_speed_last = t12;
     s->platform_pitch_rate_last = t26;
@@ -549,13 +445,13 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     s->z0 = t91;
     s->z1 = t97;
     s->z2 = t103;
-    s->rho = t267;
-    s->beta_ref = t257;
-    s->w1 = t284;
-    s->w2 = t285;
-    s->w3 = t286;
-    s->w4 = t287;
-    s->w5 = t288;
+    s->rho = t240;
+    s->beta_ref = t230;
+    s->w1 = t257;
+    s->w2 = t258;
+    s->w3 = t259;
+    s->w4 = t260;
+    s->w5 = t261;
     out->flags = flags;
     (void)p;
     (void)s;
