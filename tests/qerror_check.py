@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import Any
 import numpy as np
 
 from codegen.controller import Controller, shipped
@@ -131,12 +132,15 @@ def _to_format(x: np.ndarray, fmt: str, frac: int, wide: bool = False) -> np.nda
 
 def measure(ctrl: Controller, ins: dict[str, np.ndarray], st: dict[str, np.ndarray],
             formats: tuple[str, ...] = FORMATS) -> list[Row]:
-    p = ctrl.program
-    exact, margins = evaluate(p, ins, st)
     rows: list[Row] = []
     n = len(next(iter(ins.values())))
     sat = 1 << 31
+    law: dict[int, Any] = {}  # the exact law of each op list (the floats' may differ from q's)
     for fmt in formats:
+        p = ctrl.program_for(fmt)
+        if id(p) not in law:
+            law[id(p)] = evaluate(p, ins, st)
+        exact, margins = law[id(p)]
         ref = ctrl.reference(fmt)
         ep = error_plan(p, ctrl.q, fmt)
         frac = ctrl.q.plan.var_frac

@@ -50,9 +50,9 @@ def _check_points(ctrl: Any, spec: str, pts: Any, near: bool) -> None:
     # an output without decisions is checked everywhere; one with decisions where they go as in
     # the law: near the manifold that may be nowhere (the decision is the point), at random
     # points most of them (the chain's f32 u0: 99 %)
-    ep = {fmt: error_plan(ctrl.program, ctrl.q, fmt) for fmt in ("f64", "f32", "q")}
+    ep = {fmt: error_plan(ctrl.program_for(fmt), ctrl.q, fmt) for fmt in ("f64", "f32", "q")}
     for r in rows:
-        free = not ep[r.fmt].output(ctrl.program, r.output)[1]
+        free = not ep[r.fmt].output(ctrl.program_for(r.fmt), r.output)[1]
         need = r.total if free else 0 if near else r.total // 10
         assert r.checked >= need, f"{spec}: {r.output} {r.fmt} checked at {r.checked} of {r.total} points"
 
@@ -126,7 +126,7 @@ def test_no_output_can_saturate(spec):
 @pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
 def test_bounds_in_the_header_and_describe(fmt):
     ctrl = shipped("fowt_r3.toml")
-    p = ctrl.program
+    p = ctrl.program_for(fmt)
     ep = error_plan(p, ctrl.q, fmt)
     members = {m.name: m.doc for m in ctrl.emitter(fmt).output_members()}
     header = ctrl.texts[f"{ctrl.name}.h"]
