@@ -187,7 +187,10 @@ class FormatEmitter:
         if k == "abs":
             return [f"const {T} {t} = ({a[0]} < {z}) ? -{a[0]} : {a[0]};"]
         if k == "sgn":
-            return [f"const {T} {t} = ({T})(({a[0]} > {z}) - ({a[0]} < {z}));"]
+            # two selects of literals, not an int difference converted: no int -> float
+            # conversion (VCVT and a core-FPU move on a Cortex-M4F); the same value, NaN -> 0
+            one, mone = c_float(1.0, self.fmt), c_float(-1.0, self.fmt)
+            return [f"const {T} {t} = ({a[0]} > {z}) ? {one} : (({a[0]} < {z}) ? {mone} : {z});"]
         if k == "exp" and self._signs[o.args[0]] < 0:  # proven <= 0: no overflow branch
             return [f"const {T} {t} = hosmc_rt_exp_le0_{K}({a[0]});"]
         if k in ("sqrt", "cbrt", "exp"):

@@ -285,10 +285,11 @@ def prune(p: Program) -> Program:
 
 
 def check_raw_inputs(p: Program) -> None:
-    """Every input op is read only by its check (inrange) and its clamp: the analyses bound an
-    input by its declared range, which holds for the clamped value, not for the raw sample."""
+    """Every input op is read only by its check (inrange, gt: decisions) and its clamp: the
+    analyses bound an input by its declared range, which holds for the clamped value, not for
+    the raw sample."""
     for o in p.ops:
         for j, a in enumerate(o.args):
-            if p.ops[a].kind == "input" and not (o.kind == "inrange" or (o.kind == "clamp" and j == 0)):
+            if p.ops[a].kind == "input" and not (o.kind in ("inrange", "gt") or (o.kind == "clamp" and j == 0)):
                 raise ValueError(f"{p.name}: op {o.id} ({o.kind}) reads the raw input "
                                  f"{p.ops[a].attr[0]}: use codegen.lower.checked_inputs")

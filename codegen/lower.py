@@ -153,7 +153,9 @@ def checked_inputs(b: Builder, spec: Spec) -> list[int]:
         last = b.state(f"{s.name}_last", io.hold(s), s.min, s.max, s.unit,
                        f"last valid sample of {s.name} (the value used when a sample is invalid)")
         xc = b.clamp(x, lo, hi, "")
-        b.setflag(b.and_(ok, b.not_(b.inrange(x, lo, hi))), "IN_CLAMP")
+        # outside [lo, hi] as the clamp's own two comparisons (x < lo, x > hi): the C compiler
+        # shares them with the clamp (not inrange: !(x >= lo && x <= hi) differs at NaN)
+        b.setflag(b.and_(ok, b.or_(b.gt(lo, x), b.gt(x, hi))), "IN_CLAMP")
         v = b.select(ok, xc, last)
         b.update(f"{s.name}_last", v)
         used.append(v)

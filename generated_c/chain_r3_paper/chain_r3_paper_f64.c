@@ -92,149 +92,152 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
                       const chain_r3_paper_input_f64_t *in, chain_r3_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (103) */
+    /* Intermediate terms (106) */
     const bool t3 = (in->sigma1 >= -0x1.8000000000000p+3) && (in->sigma1 <= 0x1.8000000000000p+3);
     const double t7 = (in->sigma1 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma1 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma1);
-    const bool t8 = (in->sigma1 >= -0x1.4000000000000p+3) && (in->sigma1 <= 0x1.4000000000000p+3);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const double t12 = t3 ? t7 : s->sigma1_last;
-    const bool t13 = !t3;
-    const bool t15 = (in->sigma2 >= -0x1.8000000000000p+3) && (in->sigma2 <= 0x1.8000000000000p+3);
-    const double t17 = (in->sigma2 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma2 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma2);
-    const bool t18 = (in->sigma2 >= -0x1.4000000000000p+3) && (in->sigma2 <= 0x1.4000000000000p+3);
-    const bool t19 = !t18;
-    const bool t20 = t15 && t19;
-    if (t20) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const double t22 = t15 ? t17 : s->sigma2_last;
-    const bool t23 = !t15;
-    const bool t24 = t13 || t23;
-    const bool t26 = (in->sigma3 >= -0x1.8000000000000p+3) && (in->sigma3 <= 0x1.8000000000000p+3);
-    const double t28 = (in->sigma3 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma3 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma3);
-    const bool t29 = (in->sigma3 >= -0x1.4000000000000p+3) && (in->sigma3 <= 0x1.4000000000000p+3);
-    const bool t30 = !t29;
-    const bool t31 = t26 && t30;
-    if (t31) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const double t33 = t26 ? t28 : s->sigma3_last;
-    const bool t34 = !t26;
-    const bool t35 = t24 || t34;
-    if (t35) { flags |= CHAIN_R3_PAPER_FLAG_IN_BAD; }
-    const double t39 = s->bad_count + 0x1.0000000000000p+0;
-    const bool t40 = t39 > 0x1.4000000000000p+3;
-    const double t41 = t40 ? 0x1.4000000000000p+3 : t39;
-    const double t43 = t35 ? t41 : 0x0p+0;
-    const bool t44 = 0x1.4000000000000p+3 > t43;
-    const bool t45 = !t44;
-    if (t45) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
-    const double t48 = t12 * p->l1_pow_3_2;
-    const double t49 = (t22 < 0x0p+0) ? -t22 : t22;
-    const double t50 = hosmc_rt_sqrt_f64(t49);
-    const double t51 = t22 * t50;
-    const double t52 = t48 + t51;
-    const double t53 = hosmc_rt_cbrt_f64(t52);
-    const double t55 = t53 * p->l2;
-    const double t56 = t33 + t55;
-    const double t58 = (double)((t56 > 0x0p+0) - (t56 < 0x0p+0));
-    const double t59 = t58 * p->l3;
-    const double t60 = -t59;
-    const double t62 = -p->sigma_clip;
-    const double t63 = (t12 < t62) ? t62 : ((t12 > p->sigma_clip) ? p->sigma_clip : t12);
-    const double t64 = (t22 < t62) ? t62 : ((t22 > p->sigma_clip) ? p->sigma_clip : t22);
-    const double t65 = (t33 < t62) ? t62 : ((t33 > p->sigma_clip) ? p->sigma_clip : t33);
-    const double t68 = t63 * t63;
-    const double t69 = t64 * t64;
-    const double t70 = t68 + t69;
-    const double t71 = t65 * t65;
-    const double t72 = t70 + t71;
-    const double t73 = t72 * -0x1.0000000000000p-1;
-    const double t74 = hosmc_rt_exp_le0_f64(t73);
-    const double t76 = t74 * 0x1.6c9c194aed5ebp-4;
-    const double t77 = t63 + t64;
-    const double t78 = t77 + t65;
-    const double t79 = t78 * -0x1.0000000000000p-1;
-    const double t80 = hosmc_rt_exp_f64(t79);
-    const double t81 = t80 * t80;
-    const double t82 = t76 * t81;
-    const double t84 = t74 * 0x1.18c4efae1d0d5p-2;
-    const double t85 = t84 * t80;
-    const double t86 = t74 * 0x1.9884533d43651p-2;
-    const double t87 = 0x1.0000000000000p+0 / t80;
-    const double t88 = t84 * t87;
-    const double t89 = t87 * t87;
-    const double t90 = t76 * t89;
-    const double t96 = s->w1 * t82;
-    const double t97 = s->w2 * t85;
-    const double t98 = t96 + t97;
-    const double t99 = s->w3 * t86;
-    const double t100 = t98 + t99;
-    const double t101 = s->w4 * t88;
-    const double t102 = t100 + t101;
-    const double t103 = s->w5 * t90;
-    const double t104 = t102 + t103;
-    const double t105 = t60 - t104;
-    const double t106 = -t55;
-    const double t107 = t71 * t65;
-    const double t108 = (t65 < 0x0p+0) ? -t65 : t65;
-    const double t109 = t107 * t108;
-    const double t110 = (t106 < t62) ? t62 : ((t106 > p->sigma_clip) ? p->sigma_clip : t106);
-    const double t111 = t110 * t110;
-    const double t112 = t111 * t110;
-    const double t113 = (t110 < 0x0p+0) ? -t110 : t110;
-    const double t114 = t112 * t113;
-    const double t115 = t109 - t114;
-    const double t117 = -p->psi_limit;
-    double t118;
-    if (t115 < t117) { t118 = t117; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else if (t115 > p->psi_limit) { t118 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
-    else { t118 = t115; }
-    const double t120 = p->eta_ts * t118;
-    const double t122_y = t120 * t82 - s->w1_c;
-    double t122 = s->w1 + t122_y;
-    double t122_c = (t122 - s->w1) - t122_y;
-    if (t122 > p->weight_limit) { t122 = p->weight_limit; t122_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t122 < -p->weight_limit) { t122 = -p->weight_limit; t122_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t123_y = t120 * t85 - s->w2_c;
-    double t123 = s->w2 + t123_y;
-    double t123_c = (t123 - s->w2) - t123_y;
-    if (t123 > p->weight_limit) { t123 = p->weight_limit; t123_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t123 < -p->weight_limit) { t123 = -p->weight_limit; t123_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t124_y = t120 * t86 - s->w3_c;
-    double t124 = s->w3 + t124_y;
-    double t124_c = (t124 - s->w3) - t124_y;
-    if (t124 > p->weight_limit) { t124 = p->weight_limit; t124_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t124 < -p->weight_limit) { t124 = -p->weight_limit; t124_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t125_y = t120 * t88 - s->w4_c;
-    double t125 = s->w4 + t125_y;
-    double t125_c = (t125 - s->w4) - t125_y;
+    const bool t8 = -0x1.4000000000000p+3 > in->sigma1;
+    const bool t9 = in->sigma1 > 0x1.4000000000000p+3;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t13 = t3 ? t7 : s->sigma1_last;
+    const bool t14 = !t3;
+    const bool t16 = (in->sigma2 >= -0x1.8000000000000p+3) && (in->sigma2 <= 0x1.8000000000000p+3);
+    const double t18 = (in->sigma2 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma2 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma2);
+    const bool t19 = -0x1.4000000000000p+3 > in->sigma2;
+    const bool t20 = in->sigma2 > 0x1.4000000000000p+3;
+    const bool t21 = t19 || t20;
+    const bool t22 = t16 && t21;
+    if (t22) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t24 = t16 ? t18 : s->sigma2_last;
+    const bool t25 = !t16;
+    const bool t26 = t14 || t25;
+    const bool t28 = (in->sigma3 >= -0x1.8000000000000p+3) && (in->sigma3 <= 0x1.8000000000000p+3);
+    const double t30 = (in->sigma3 < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->sigma3 > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->sigma3);
+    const bool t31 = -0x1.4000000000000p+3 > in->sigma3;
+    const bool t32 = in->sigma3 > 0x1.4000000000000p+3;
+    const bool t33 = t31 || t32;
+    const bool t34 = t28 && t33;
+    if (t34) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const double t36 = t28 ? t30 : s->sigma3_last;
+    const bool t37 = !t28;
+    const bool t38 = t26 || t37;
+    if (t38) { flags |= CHAIN_R3_PAPER_FLAG_IN_BAD; }
+    const double t42 = s->bad_count + 0x1.0000000000000p+0;
+    const bool t43 = t42 > 0x1.4000000000000p+3;
+    const double t44 = t43 ? 0x1.4000000000000p+3 : t42;
+    const double t46 = t38 ? t44 : 0x0p+0;
+    const bool t47 = 0x1.4000000000000p+3 > t46;
+    const bool t48 = !t47;
+    if (t48) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
+    const double t51 = t13 * p->l1_pow_3_2;
+    const double t52 = (t24 < 0x0p+0) ? -t24 : t24;
+    const double t53 = hosmc_rt_sqrt_f64(t52);
+    const double t54 = t24 * t53;
+    const double t55 = t51 + t54;
+    const double t56 = hosmc_rt_cbrt_f64(t55);
+    const double t58 = t56 * p->l2;
+    const double t59 = t36 + t58;
+    const double t61 = (t59 > 0x0p+0) ? 0x1.0000000000000p+0 : ((t59 < 0x0p+0) ? -0x1.0000000000000p+0 : 0x0p+0);
+    const double t62 = t61 * p->l3;
+    const double t63 = -t62;
+    const double t65 = -p->sigma_clip;
+    const double t66 = (t13 < t65) ? t65 : ((t13 > p->sigma_clip) ? p->sigma_clip : t13);
+    const double t67 = (t24 < t65) ? t65 : ((t24 > p->sigma_clip) ? p->sigma_clip : t24);
+    const double t68 = (t36 < t65) ? t65 : ((t36 > p->sigma_clip) ? p->sigma_clip : t36);
+    const double t71 = t66 * t66;
+    const double t72 = t67 * t67;
+    const double t73 = t71 + t72;
+    const double t74 = t68 * t68;
+    const double t75 = t73 + t74;
+    const double t76 = t75 * -0x1.0000000000000p-1;
+    const double t77 = hosmc_rt_exp_le0_f64(t76);
+    const double t79 = t77 * 0x1.6c9c194aed5ebp-4;
+    const double t80 = t66 + t67;
+    const double t81 = t80 + t68;
+    const double t82 = t81 * -0x1.0000000000000p-1;
+    const double t83 = hosmc_rt_exp_f64(t82);
+    const double t84 = t83 * t83;
+    const double t85 = t79 * t84;
+    const double t87 = t77 * 0x1.18c4efae1d0d5p-2;
+    const double t88 = t87 * t83;
+    const double t89 = t77 * 0x1.9884533d43651p-2;
+    const double t90 = 0x1.0000000000000p+0 / t83;
+    const double t91 = t87 * t90;
+    const double t92 = t90 * t90;
+    const double t93 = t79 * t92;
+    const double t99 = s->w1 * t85;
+    const double t100 = s->w2 * t88;
+    const double t101 = t99 + t100;
+    const double t102 = s->w3 * t89;
+    const double t103 = t101 + t102;
+    const double t104 = s->w4 * t91;
+    const double t105 = t103 + t104;
+    const double t106 = s->w5 * t93;
+    const double t107 = t105 + t106;
+    const double t108 = t63 - t107;
+    const double t109 = -t58;
+    const double t110 = t74 * t68;
+    const double t111 = (t68 < 0x0p+0) ? -t68 : t68;
+    const double t112 = t110 * t111;
+    const double t113 = (t109 < t65) ? t65 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
+    const double t114 = t113 * t113;
+    const double t115 = t114 * t113;
+    const double t116 = (t113 < 0x0p+0) ? -t113 : t113;
+    const double t117 = t115 * t116;
+    const double t118 = t112 - t117;
+    const double t120 = -p->psi_limit;
+    double t121;
+    if (t118 < t120) { t121 = t120; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else if (t118 > p->psi_limit) { t121 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
+    else { t121 = t118; }
+    const double t123 = p->eta_ts * t121;
+    const double t125_y = t123 * t85 - s->w1_c;
+    double t125 = s->w1 + t125_y;
+    double t125_c = (t125 - s->w1) - t125_y;
     if (t125 > p->weight_limit) { t125 = p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     else if (t125 < -p->weight_limit) { t125 = -p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t126_y = t120 * t90 - s->w5_c;
-    double t126 = s->w5 + t126_y;
-    double t126_c = (t126 - s->w5) - t126_y;
+    const double t126_y = t123 * t88 - s->w2_c;
+    double t126 = s->w2 + t126_y;
+    double t126_c = (t126 - s->w2) - t126_y;
     if (t126 > p->weight_limit) { t126 = p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     else if (t126 < -p->weight_limit) { t126 = -p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t127_y = t123 * t89 - s->w3_c;
+    double t127 = s->w3 + t127_y;
+    double t127_c = (t127 - s->w3) - t127_y;
+    if (t127 > p->weight_limit) { t127 = p->weight_limit; t127_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t127 < -p->weight_limit) { t127 = -p->weight_limit; t127_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t128_y = t123 * t91 - s->w4_c;
+    double t128 = s->w4 + t128_y;
+    double t128_c = (t128 - s->w4) - t128_y;
+    if (t128 > p->weight_limit) { t128 = p->weight_limit; t128_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t128 < -p->weight_limit) { t128 = -p->weight_limit; t128_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t129_y = t123 * t93 - s->w5_c;
+    double t129 = s->w5 + t129_y;
+    double t129_c = (t129 - s->w5) - t129_y;
+    if (t129 > p->weight_limit) { t129 = p->weight_limit; t129_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    else if (t129 < -p->weight_limit) { t129 = -p->weight_limit; t129_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->u = t105;
-    out->u0 = t60;
-    out->unn = t104;
-    out->psi_r = t118;
-    out->sw = t56;
+    out->u = t108;
+    out->u0 = t63;
+    out->unn = t107;
+    out->psi_r = t121;
+    out->sw = t59;
     /* State update */
-    s->sigma1_last = t12;
-    s->sigma2_last = t22;
-    s->sigma3_last = t33;
-    s->bad_count = t43;
-    s->w1 = t122;
-    s->w1_c = t122_c;
-    s->w2 = t123;
-    s->w2_c = t123_c;
-    s->w3 = t124;
-    s->w3_c = t124_c;
-    s->w4 = t125;
-    s->w4_c = t125_c;
-    s->w5 = t126;
-    s->w5_c = t126_c;
+    s->sigma1_last = t13;
+    s->sigma2_last = t24;
+    s->sigma3_last = t36;
+    s->bad_count = t46;
+    s->w1 = t125;
+    s->w1_c = t125_c;
+    s->w2 = t126;
+    s->w2_c = t126_c;
+    s->w3 = t127;
+    s->w3_c = t127_c;
+    s->w4 = t128;
+    s->w4_c = t128_c;
+    s->w5 = t129;
+    s->w5_c = t129_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -92,7 +92,7 @@ int chain_r3_stable_init_f64(const chain_r3_stable_params_f64_t *p, chain_r3_sta
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (103 operations); reports
+/** One controller step: never fails; bounded time (106 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_f64(const chain_r3_stable_params_f64_t *p, chain_r3_stable_state_f64_t *s,
                       const chain_r3_stable_input_f64_t *in, chain_r3_stable_output_f64_t *out);
@@ -155,7 +155,7 @@ int chain_r3_stable_init_f32(const chain_r3_stable_params_f32_t *p, chain_r3_sta
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (103 operations); reports
+/** One controller step: never fails; bounded time (106 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_f32(const chain_r3_stable_params_f32_t *p, chain_r3_stable_state_f32_t *s,
                       const chain_r3_stable_input_f32_t *in, chain_r3_stable_output_f32_t *out);
@@ -213,7 +213,7 @@ int chain_r3_stable_init_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void chain_r3_stable_reset_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s);
 
-/** One controller step: never fails; bounded time (134 operations); reports
+/** One controller step: never fails; bounded time (137 operations); reports
  *  clamps and saturations in out->flags. */
 void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s,
                       const chain_r3_stable_input_q_t *in, chain_r3_stable_output_q_t *out);

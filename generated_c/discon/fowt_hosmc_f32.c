@@ -291,207 +291,210 @@ void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (146) */
+    /* Intermediate terms (149) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1f) && (in->rotor_speed <= 0x1.0800000000000p+5f);
     const float t7 = (in->rotor_speed < 0x0p+0f) ? 0x0p+0f : ((in->rotor_speed > 0x1.e000000000000p+4f) ? 0x1.e000000000000p+4f : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0f) && (in->rotor_speed <= 0x1.e000000000000p+4f);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const float t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
-    const float t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3f) && (in->platform_pitch_rate <= 0x1.4000000000000p+3f);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const float t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
-    const float t36 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2f) && (in->blade_pitch <= 0x1.7c00000000000p+6f);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const float t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_HOSMC_FLAG_IN_BAD; }
-    const float t47 = s->bad_count + 0x1.0000000000000p+0f;
-    const bool t48 = t47 > 0x1.4000000000000p+3f;
-    const float t49 = t48 ? 0x1.4000000000000p+3f : t47;
-    const float t50 = t43 ? t49 : 0x0p+0f;
-    const bool t51 = 0x1.4000000000000p+3f > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_HOSMC_FLAG_IN_FAULT; }
-    const bool t56 = s->started > 0x1.0000000000000p-1f;
-    const float t70 = p->lpf_b2 * t12;
-    const float t71 = p->lpf_b1 * s->lpf_u1;
-    const float t72 = t70 + t71;
-    const float t73 = p->lpf_b0 * s->lpf_u2;
-    const float t74 = t72 + t73;
-    const float t75 = p->lpf_a1 * s->lpf_y1;
-    const float t76 = t74 - t75;
-    const float t77 = p->lpf_a0 * s->lpf_y2;
-    const float t78 = t76 - t77;
-    float t79;
-    if (t78 < -0x1.e000000000000p+2f) { t79 = -0x1.e000000000000p+2f; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
-    else if (t78 > 0x1.2c00000000000p+5f) { t79 = 0x1.2c00000000000p+5f; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
-    else { t79 = t78; }
-    const float t80 = t56 ? t79 : t12;
-    const float t81 = t56 ? s->lpf_u1 : t12;
-    const float t82 = t56 ? s->lpf_y1 : t12;
-    const float t84 = t80 - p->w_rd;
-    const float t92 = p->diff_h_pow1 * s->z1;
-    const float t93 = s->z0 + t92;
-    const float t94 = t93 - t84;
-    const float t97 = (t94 < 0x0p+0f) ? -t94 : t94;
-    const bool t98 = t97 > p->diff_dead;
-    const bool t99 = t93 > t84;
-    const bool t100 = t84 > t93;
-    const float t102 = t100 ? -0x1.0000000000000p+0f : 0x0p+0f;
-    const float t103 = t99 ? 0x1.0000000000000p+0f : t102;
-    const float t104 = -p->diff_dead;
-    const float t105 = (t94 < t104) ? t104 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
-    const float t106 = t105 * p->diff_inv_dead;
-    const float t107 = t98 ? t103 : t106;
-    const float t108 = t97 - p->diff_dead;
-    const float t109 = t98 ? t108 : 0x0p+0f;
-    const float t113 = 0x1.0000000000000p+1f * t109;
-    const float t115 = 0x1.0000000000000p+2f * t109;
-    const float t116 = p->diff_q0_2 + t115;
-    const float t117 = hosmc_rt_sqrt_f32(t116);
-    const float t118 = p->diff_q0 + t117;
-    const float t119 = t113 / t118;
-    const float t120 = p->diff_hk1 * t107;
-    const float t121 = s->z1 - t120;
-    const float t122 = p->diff_h_pow1 * t121;
-    const float t123 = s->z0 + t122;
-    const float t124 = t107 * t119;
-    const float t125 = p->diff_hk0 * t124;
-    const float t126 = t123 - t125;
-    const float t127 = -p->z0_max;
-    float t128;
-    if (t126 < t127) { t128 = t127; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t126 > p->z0_max) { t128 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t128 = t126; }
-    const float t129 = -p->z1_max;
-    float t130;
-    if (t121 < t129) { t130 = t129; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t121 > p->z1_max) { t130 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t130 = t121; }
-    const float t131 = t56 ? t128 : t84;
-    const float t132 = t56 ? t130 : 0x0p+0f;
-    const float t134 = p->sigma_gain1 * t131;
-    const float t136 = p->sigma_gain2 * t132;
-    float t140;
-    if (t41 < p->pitch_min) { t140 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t140 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t140 = t41; }
-    const float t141 = t56 ? s->beta_ref : t140;
-    float t168_f = (t141 - 0x0p+0f) * 0x1.0000000000000p-1f;
-    if (!(t168_f > 0x0p+0f)) { t168_f = 0x0p+0f; } else if (t168_f > 0x1.8000000000000p+3f) { t168_f = 0x1.8000000000000p+3f; }
-    int32_t t168_i = (int32_t)t168_f;
-    if (t168_i > 11) { t168_i = 11; }
-    const float t168_t = t168_f - (float)t168_i;
-    const float t168_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
-    const float t168 = t168_tab[t168_i] + t168_t * (t168_tab[t168_i + 1] - t168_tab[t168_i]);
-    float t169_f = (t141 - 0x0p+0f) * 0x1.0000000000000p-1f;
-    if (!(t169_f > 0x0p+0f)) { t169_f = 0x0p+0f; } else if (t169_f > 0x1.8000000000000p+3f) { t169_f = 0x1.8000000000000p+3f; }
-    int32_t t169_i = (int32_t)t169_f;
-    if (t169_i > 11) { t169_i = 11; }
-    const float t169_t = t169_f - (float)t169_i;
-    const float t169_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
-    const float t169 = t169_tab[t169_i] + t169_t * (t169_tab[t169_i + 1] - t169_tab[t169_i]);
-    const float t171 = -p->rate_max;
-    const float t172 = p->pitch_min - t141;
-    const float t173_p = t172 * p->inv_ts;
-    const float t173 = (t173_p < t171) ? t171 : ((t173_p > 0x0p+0f) ? 0x0p+0f : t173_p);
-    const float t174 = p->pitch_max - t141;
-    const float t175_p = t174 * p->inv_ts;
-    const float t175 = (t175_p < 0x0p+0f) ? 0x0p+0f : ((t175_p > p->rate_max) ? p->rate_max : t175_p);
-    const float t176 = (t175 < 0x0p+0f) ? -t175 : t175;
-    const float t177 = (t173 < 0x0p+0f) ? -t173 : t173;
-    const bool t178 = t176 > t177;
-    const float t179 = t178 ? t173 : t175;
-    const bool t180 = t173 > t175;
-    const float t181 = t180 ? t179 : t173;
-    const float t182 = t180 ? t179 : t175;
-    const float t183 = (t182 < 0x0p+0f) ? -t182 : t182;
-    const float t184 = (t181 < 0x0p+0f) ? -t181 : t181;
-    const bool t185 = t183 > t184;
-    const float t186 = t185 ? t181 : t182;
-    const bool t187 = t181 > t182;
-    const float t188 = t187 ? t186 : t181;
-    const float t189 = t187 ? t186 : t182;
-    const float t190 = t168 * t189;
-    const float t191 = t168 * t188;
-    const float t194 = -p->l2;
-    const bool t195 = t194 > t190;
-    const float t196 = t195 ? t194 : t190;
-    const bool t197 = t191 > p->l2;
-    const float t198 = t197 ? p->l2 : t191;
-    const float t200 = p->law_t12 * t136;
-    const float t201 = t134 + t200;
-    const float t204 = (t201 < 0x0p+0f) ? -t201 : t201;
-    const float t205 = 0x1.0000000000000p+1f * t204;
-    const float t206 = 0x1.0000000000000p+2f * t204;
-    const float t207 = p->law_h2_l1_2 + t206;
-    const float t208 = hosmc_rt_sqrt_f32(t207);
-    const float t209 = p->law_h_l1 + t208;
-    const float t210 = t205 / t209;
-    const float t211 = t210 * t210;
-    const bool t212 = 0x0p+0f > t201;
-    const float t213 = -t211;
-    const float t214 = t212 ? t213 : t211;
-    const float t215 = t214 - t201;
-    const float t216 = t215 * p->law_inv_h;
-    const float t217 = t216 - t136;
-    const float t218_p = t217 * p->law_inv_h;
-    const float t218 = (t218_p < t196) ? t196 : ((t218_p > t198) ? t198 : t218_p);
-    const bool t219 = t196 > t198;
-    const bool t220 = t194 > t191;
-    const float t221 = t220 ? t191 : t190;
-    const float t222 = t219 ? t221 : t218;
-    const float t223_p = t222 * t169;
-    const float t223 = (t223_p < t181) ? t181 : ((t223_p > t182) ? t182 : t223_p);
-    const float t224 = p->ts * t223;
-    const float t225 = t141 + t224;
-    const float t226 = (t225 < p->pitch_min) ? p->pitch_min : ((t225 > p->pitch_max) ? p->pitch_max : t225);
-    const float t227 = (float)((t134 > 0x0p+0f) - (t134 < 0x0p+0f));
-    const float t228 = (t134 < 0x0p+0f) ? -t134 : t134;
-    const float t229 = hosmc_rt_sqrt_f32(t228);
-    const float t230 = t227 * t229;
-    const float t232 = t230 * p->l1;
-    const float t233 = t136 + t232;
+    const bool t8 = 0x0p+0f > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4f;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const float t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
+    const float t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3f > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3f;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const float t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
+    const float t38 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2f > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6f;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const float t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_HOSMC_FLAG_IN_BAD; }
+    const float t50 = s->bad_count + 0x1.0000000000000p+0f;
+    const bool t51 = t50 > 0x1.4000000000000p+3f;
+    const float t52 = t51 ? 0x1.4000000000000p+3f : t50;
+    const float t53 = t46 ? t52 : 0x0p+0f;
+    const bool t54 = 0x1.4000000000000p+3f > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_HOSMC_FLAG_IN_FAULT; }
+    const bool t59 = s->started > 0x1.0000000000000p-1f;
+    const float t73 = p->lpf_b2 * t13;
+    const float t74 = p->lpf_b1 * s->lpf_u1;
+    const float t75 = t73 + t74;
+    const float t76 = p->lpf_b0 * s->lpf_u2;
+    const float t77 = t75 + t76;
+    const float t78 = p->lpf_a1 * s->lpf_y1;
+    const float t79 = t77 - t78;
+    const float t80 = p->lpf_a0 * s->lpf_y2;
+    const float t81 = t79 - t80;
+    float t82;
+    if (t81 < -0x1.e000000000000p+2f) { t82 = -0x1.e000000000000p+2f; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
+    else if (t81 > 0x1.2c00000000000p+5f) { t82 = 0x1.2c00000000000p+5f; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
+    else { t82 = t81; }
+    const float t83 = t59 ? t82 : t13;
+    const float t84 = t59 ? s->lpf_u1 : t13;
+    const float t85 = t59 ? s->lpf_y1 : t13;
+    const float t87 = t83 - p->w_rd;
+    const float t95 = p->diff_h_pow1 * s->z1;
+    const float t96 = s->z0 + t95;
+    const float t97 = t96 - t87;
+    const float t100 = (t97 < 0x0p+0f) ? -t97 : t97;
+    const bool t101 = t100 > p->diff_dead;
+    const bool t102 = t96 > t87;
+    const bool t103 = t87 > t96;
+    const float t105 = t103 ? -0x1.0000000000000p+0f : 0x0p+0f;
+    const float t106 = t102 ? 0x1.0000000000000p+0f : t105;
+    const float t107 = -p->diff_dead;
+    const float t108 = (t97 < t107) ? t107 : ((t97 > p->diff_dead) ? p->diff_dead : t97);
+    const float t109 = t108 * p->diff_inv_dead;
+    const float t110 = t101 ? t106 : t109;
+    const float t111 = t100 - p->diff_dead;
+    const float t112 = t101 ? t111 : 0x0p+0f;
+    const float t116 = 0x1.0000000000000p+1f * t112;
+    const float t118 = 0x1.0000000000000p+2f * t112;
+    const float t119 = p->diff_q0_2 + t118;
+    const float t120 = hosmc_rt_sqrt_f32(t119);
+    const float t121 = p->diff_q0 + t120;
+    const float t122 = t116 / t121;
+    const float t123 = p->diff_hk1 * t110;
+    const float t124 = s->z1 - t123;
+    const float t125 = p->diff_h_pow1 * t124;
+    const float t126 = s->z0 + t125;
+    const float t127 = t110 * t122;
+    const float t128 = p->diff_hk0 * t127;
+    const float t129 = t126 - t128;
+    const float t130 = -p->z0_max;
+    float t131;
+    if (t129 < t130) { t131 = t130; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t129 > p->z0_max) { t131 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t131 = t129; }
+    const float t132 = -p->z1_max;
+    float t133;
+    if (t124 < t132) { t133 = t132; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t124 > p->z1_max) { t133 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t133 = t124; }
+    const float t134 = t59 ? t131 : t87;
+    const float t135 = t59 ? t133 : 0x0p+0f;
+    const float t137 = p->sigma_gain1 * t134;
+    const float t139 = p->sigma_gain2 * t135;
+    float t143;
+    if (t44 < p->pitch_min) { t143 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t143 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t143 = t44; }
+    const float t144 = t59 ? s->beta_ref : t143;
+    float t171_f = (t144 - 0x0p+0f) * 0x1.0000000000000p-1f;
+    if (!(t171_f > 0x0p+0f)) { t171_f = 0x0p+0f; } else if (t171_f > 0x1.8000000000000p+3f) { t171_f = 0x1.8000000000000p+3f; }
+    int32_t t171_i = (int32_t)t171_f;
+    if (t171_i > 11) { t171_i = 11; }
+    const float t171_t = t171_f - (float)t171_i;
+    const float t171_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
+    const float t171 = t171_tab[t171_i] + t171_t * (t171_tab[t171_i + 1] - t171_tab[t171_i]);
+    float t172_f = (t144 - 0x0p+0f) * 0x1.0000000000000p-1f;
+    if (!(t172_f > 0x0p+0f)) { t172_f = 0x0p+0f; } else if (t172_f > 0x1.8000000000000p+3f) { t172_f = 0x1.8000000000000p+3f; }
+    int32_t t172_i = (int32_t)t172_f;
+    if (t172_i > 11) { t172_i = 11; }
+    const float t172_t = t172_f - (float)t172_i;
+    const float t172_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
+    const float t172 = t172_tab[t172_i] + t172_t * (t172_tab[t172_i + 1] - t172_tab[t172_i]);
+    const float t174 = -p->rate_max;
+    const float t175 = p->pitch_min - t144;
+    const float t176_p = t175 * p->inv_ts;
+    const float t176 = (t176_p < t174) ? t174 : ((t176_p > 0x0p+0f) ? 0x0p+0f : t176_p);
+    const float t177 = p->pitch_max - t144;
+    const float t178_p = t177 * p->inv_ts;
+    const float t178 = (t178_p < 0x0p+0f) ? 0x0p+0f : ((t178_p > p->rate_max) ? p->rate_max : t178_p);
+    const float t179 = (t178 < 0x0p+0f) ? -t178 : t178;
+    const float t180 = (t176 < 0x0p+0f) ? -t176 : t176;
+    const bool t181 = t179 > t180;
+    const float t182 = t181 ? t176 : t178;
+    const bool t183 = t176 > t178;
+    const float t184 = t183 ? t182 : t176;
+    const float t185 = t183 ? t182 : t178;
+    const float t186 = (t185 < 0x0p+0f) ? -t185 : t185;
+    const float t187 = (t184 < 0x0p+0f) ? -t184 : t184;
+    const bool t188 = t186 > t187;
+    const float t189 = t188 ? t184 : t185;
+    const bool t190 = t184 > t185;
+    const float t191 = t190 ? t189 : t184;
+    const float t192 = t190 ? t189 : t185;
+    const float t193 = t171 * t192;
+    const float t194 = t171 * t191;
+    const float t197 = -p->l2;
+    const bool t198 = t197 > t193;
+    const float t199 = t198 ? t197 : t193;
+    const bool t200 = t194 > p->l2;
+    const float t201 = t200 ? p->l2 : t194;
+    const float t203 = p->law_t12 * t139;
+    const float t204 = t137 + t203;
+    const float t207 = (t204 < 0x0p+0f) ? -t204 : t204;
+    const float t208 = 0x1.0000000000000p+1f * t207;
+    const float t209 = 0x1.0000000000000p+2f * t207;
+    const float t210 = p->law_h2_l1_2 + t209;
+    const float t211 = hosmc_rt_sqrt_f32(t210);
+    const float t212 = p->law_h_l1 + t211;
+    const float t213 = t208 / t212;
+    const float t214 = t213 * t213;
+    const bool t215 = 0x0p+0f > t204;
+    const float t216 = -t214;
+    const float t217 = t215 ? t216 : t214;
+    const float t218 = t217 - t204;
+    const float t219 = t218 * p->law_inv_h;
+    const float t220 = t219 - t139;
+    const float t221_p = t220 * p->law_inv_h;
+    const float t221 = (t221_p < t199) ? t199 : ((t221_p > t201) ? t201 : t221_p);
+    const bool t222 = t199 > t201;
+    const bool t223 = t197 > t194;
+    const float t224 = t223 ? t194 : t193;
+    const float t225 = t222 ? t224 : t221;
+    const float t226_p = t225 * t172;
+    const float t226 = (t226_p < t184) ? t184 : ((t226_p > t185) ? t185 : t226_p);
+    const float t227 = p->ts * t226;
+    const float t228 = t144 + t227;
+    const float t229 = (t228 < p->pitch_min) ? p->pitch_min : ((t228 > p->pitch_max) ? p->pitch_max : t228);
+    const float t230 = (t137 > 0x0p+0f) ? 0x1.0000000000000p+0f : ((t137 < 0x0p+0f) ? -0x1.0000000000000p+0f : 0x0p+0f);
+    const float t231 = (t137 < 0x0p+0f) ? -t137 : t137;
+    const float t232 = hosmc_rt_sqrt_f32(t231);
+    const float t233 = t230 * t232;
+    const float t235 = t233 * p->l1;
+    const float t236 = t139 + t235;
     /* Outputs */
-    out->pitch_cmd = t226;
-    out->u = t222;
-    out->u0 = t222;
+    out->pitch_cmd = t229;
+    out->u = t225;
+    out->u0 = t225;
     out->unn = 0x0p+0f;
-    out->e = t84;
-    out->sigma1 = t134;
-    out->sigma2 = t136;
-    out->sw = t233;
-    out->ku = t168;
-    out->beta_ref = t226;
-    out->rho = t223;
+    out->e = t87;
+    out->sigma1 = t137;
+    out->sigma2 = t139;
+    out->sw = t236;
+    out->ku = t171;
+    out->beta_ref = t229;
+    out->rho = t226;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0f;
-    s->lpf_u2 = t81;
-    s->lpf_u1 = t12;
-    s->lpf_y2 = t82;
-    s->lpf_y1 = t80;
-    s->z0 = t131;
-    s->z1 = t132;
-    s->rho = t223;
-    s->beta_ref = t226;
+    s->lpf_u2 = t84;
+    s->lpf_u1 = t13;
+    s->lpf_y2 = t85;
+    s->lpf_y1 = t83;
+    s->z0 = t134;
+    s->z1 = t135;
+    s->rho = t226;
+    s->beta_ref = t229;
     out->flags = flags;
     (void)p;
     (void)s;

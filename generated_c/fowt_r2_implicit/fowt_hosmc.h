@@ -148,7 +148,7 @@ int fowt_hosmc_init_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (146 operations); reports
+/** One controller step: never fails; bounded time (149 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_t *s,
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out);
@@ -266,7 +266,7 @@ int fowt_hosmc_init_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (146 operations); reports
+/** One controller step: never fails; bounded time (149 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_f32(const fowt_hosmc_params_f32_t *p, fowt_hosmc_state_f32_t *s,
                       const fowt_hosmc_input_f32_t *in, fowt_hosmc_output_f32_t *out);
@@ -384,7 +384,7 @@ int fowt_hosmc_init_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_hosmc_reset_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s);
 
-/** One controller step: never fails; bounded time (146 operations); reports
+/** One controller step: never fails; bounded time (149 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
                       const fowt_hosmc_input_q_t *in, fowt_hosmc_output_q_t *out);

@@ -291,207 +291,210 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
                       const fowt_hosmc_input_f64_t *in, fowt_hosmc_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (146) */
+    /* Intermediate terms (149) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const double t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
-    const double t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3) && (in->platform_pitch_rate <= 0x1.4000000000000p+3);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const double t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
-    const double t36 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2) && (in->blade_pitch <= 0x1.7c00000000000p+6);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
-    const double t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_HOSMC_FLAG_IN_BAD; }
-    const double t47 = s->bad_count + 0x1.0000000000000p+0;
-    const bool t48 = t47 > 0x1.4000000000000p+3;
-    const double t49 = t48 ? 0x1.4000000000000p+3 : t47;
-    const double t50 = t43 ? t49 : 0x0p+0;
-    const bool t51 = 0x1.4000000000000p+3 > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_HOSMC_FLAG_IN_FAULT; }
-    const bool t56 = s->started > 0x1.0000000000000p-1;
-    const double t70 = p->lpf_b2 * t12;
-    const double t71 = p->lpf_b1 * s->lpf_u1;
-    const double t72 = t70 + t71;
-    const double t73 = p->lpf_b0 * s->lpf_u2;
-    const double t74 = t72 + t73;
-    const double t75 = p->lpf_a1 * s->lpf_y1;
-    const double t76 = t74 - t75;
-    const double t77 = p->lpf_a0 * s->lpf_y2;
-    const double t78 = t76 - t77;
-    double t79;
-    if (t78 < -0x1.e000000000000p+2) { t79 = -0x1.e000000000000p+2; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
-    else if (t78 > 0x1.2c00000000000p+5) { t79 = 0x1.2c00000000000p+5; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
-    else { t79 = t78; }
-    const double t80 = t56 ? t79 : t12;
-    const double t81 = t56 ? s->lpf_u1 : t12;
-    const double t82 = t56 ? s->lpf_y1 : t12;
-    const double t84 = t80 - p->w_rd;
-    const double t92 = p->diff_h_pow1 * s->z1;
-    const double t93 = s->z0 + t92;
-    const double t94 = t93 - t84;
-    const double t97 = (t94 < 0x0p+0) ? -t94 : t94;
-    const bool t98 = t97 > p->diff_dead;
-    const bool t99 = t93 > t84;
-    const bool t100 = t84 > t93;
-    const double t102 = t100 ? -0x1.0000000000000p+0 : 0x0p+0;
-    const double t103 = t99 ? 0x1.0000000000000p+0 : t102;
-    const double t104 = -p->diff_dead;
-    const double t105 = (t94 < t104) ? t104 : ((t94 > p->diff_dead) ? p->diff_dead : t94);
-    const double t106 = t105 * p->diff_inv_dead;
-    const double t107 = t98 ? t103 : t106;
-    const double t108 = t97 - p->diff_dead;
-    const double t109 = t98 ? t108 : 0x0p+0;
-    const double t113 = 0x1.0000000000000p+1 * t109;
-    const double t115 = 0x1.0000000000000p+2 * t109;
-    const double t116 = p->diff_q0_2 + t115;
-    const double t117 = hosmc_rt_sqrt_f64(t116);
-    const double t118 = p->diff_q0 + t117;
-    const double t119 = t113 / t118;
-    const double t120 = p->diff_hk1 * t107;
-    const double t121 = s->z1 - t120;
-    const double t122 = p->diff_h_pow1 * t121;
-    const double t123 = s->z0 + t122;
-    const double t124 = t107 * t119;
-    const double t125 = p->diff_hk0 * t124;
-    const double t126 = t123 - t125;
-    const double t127 = -p->z0_max;
-    double t128;
-    if (t126 < t127) { t128 = t127; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t126 > p->z0_max) { t128 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t128 = t126; }
-    const double t129 = -p->z1_max;
-    double t130;
-    if (t121 < t129) { t130 = t129; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else if (t121 > p->z1_max) { t130 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
-    else { t130 = t121; }
-    const double t131 = t56 ? t128 : t84;
-    const double t132 = t56 ? t130 : 0x0p+0;
-    const double t134 = p->sigma_gain1 * t131;
-    const double t136 = p->sigma_gain2 * t132;
-    double t140;
-    if (t41 < p->pitch_min) { t140 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t140 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
-    else { t140 = t41; }
-    const double t141 = t56 ? s->beta_ref : t140;
-    double t168_f = (t141 - 0x0p+0) * 0x1.0000000000000p-1;
-    if (!(t168_f > 0x0p+0)) { t168_f = 0x0p+0; } else if (t168_f > 0x1.8000000000000p+3) { t168_f = 0x1.8000000000000p+3; }
-    int32_t t168_i = (int32_t)t168_f;
-    if (t168_i > 11) { t168_i = 11; }
-    const double t168_t = t168_f - (double)t168_i;
-    const double t168_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
-    const double t168 = t168_tab[t168_i] + t168_t * (t168_tab[t168_i + 1] - t168_tab[t168_i]);
-    double t169_f = (t141 - 0x0p+0) * 0x1.0000000000000p-1;
-    if (!(t169_f > 0x0p+0)) { t169_f = 0x0p+0; } else if (t169_f > 0x1.8000000000000p+3) { t169_f = 0x1.8000000000000p+3; }
-    int32_t t169_i = (int32_t)t169_f;
-    if (t169_i > 11) { t169_i = 11; }
-    const double t169_t = t169_f - (double)t169_i;
-    const double t169_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
-    const double t169 = t169_tab[t169_i] + t169_t * (t169_tab[t169_i + 1] - t169_tab[t169_i]);
-    const double t171 = -p->rate_max;
-    const double t172 = p->pitch_min - t141;
-    const double t173_p = t172 * p->inv_ts;
-    const double t173 = (t173_p < t171) ? t171 : ((t173_p > 0x0p+0) ? 0x0p+0 : t173_p);
-    const double t174 = p->pitch_max - t141;
-    const double t175_p = t174 * p->inv_ts;
-    const double t175 = (t175_p < 0x0p+0) ? 0x0p+0 : ((t175_p > p->rate_max) ? p->rate_max : t175_p);
-    const double t176 = (t175 < 0x0p+0) ? -t175 : t175;
-    const double t177 = (t173 < 0x0p+0) ? -t173 : t173;
-    const bool t178 = t176 > t177;
-    const double t179 = t178 ? t173 : t175;
-    const bool t180 = t173 > t175;
-    const double t181 = t180 ? t179 : t173;
-    const double t182 = t180 ? t179 : t175;
-    const double t183 = (t182 < 0x0p+0) ? -t182 : t182;
-    const double t184 = (t181 < 0x0p+0) ? -t181 : t181;
-    const bool t185 = t183 > t184;
-    const double t186 = t185 ? t181 : t182;
-    const bool t187 = t181 > t182;
-    const double t188 = t187 ? t186 : t181;
-    const double t189 = t187 ? t186 : t182;
-    const double t190 = t168 * t189;
-    const double t191 = t168 * t188;
-    const double t194 = -p->l2;
-    const bool t195 = t194 > t190;
-    const double t196 = t195 ? t194 : t190;
-    const bool t197 = t191 > p->l2;
-    const double t198 = t197 ? p->l2 : t191;
-    const double t200 = p->law_t12 * t136;
-    const double t201 = t134 + t200;
-    const double t204 = (t201 < 0x0p+0) ? -t201 : t201;
-    const double t205 = 0x1.0000000000000p+1 * t204;
-    const double t206 = 0x1.0000000000000p+2 * t204;
-    const double t207 = p->law_h2_l1_2 + t206;
-    const double t208 = hosmc_rt_sqrt_f64(t207);
-    const double t209 = p->law_h_l1 + t208;
-    const double t210 = t205 / t209;
-    const double t211 = t210 * t210;
-    const bool t212 = 0x0p+0 > t201;
-    const double t213 = -t211;
-    const double t214 = t212 ? t213 : t211;
-    const double t215 = t214 - t201;
-    const double t216 = t215 * p->law_inv_h;
-    const double t217 = t216 - t136;
-    const double t218_p = t217 * p->law_inv_h;
-    const double t218 = (t218_p < t196) ? t196 : ((t218_p > t198) ? t198 : t218_p);
-    const bool t219 = t196 > t198;
-    const bool t220 = t194 > t191;
-    const double t221 = t220 ? t191 : t190;
-    const double t222 = t219 ? t221 : t218;
-    const double t223_p = t222 * t169;
-    const double t223 = (t223_p < t181) ? t181 : ((t223_p > t182) ? t182 : t223_p);
-    const double t224 = p->ts * t223;
-    const double t225 = t141 + t224;
-    const double t226 = (t225 < p->pitch_min) ? p->pitch_min : ((t225 > p->pitch_max) ? p->pitch_max : t225);
-    const double t227 = (double)((t134 > 0x0p+0) - (t134 < 0x0p+0));
-    const double t228 = (t134 < 0x0p+0) ? -t134 : t134;
-    const double t229 = hosmc_rt_sqrt_f64(t228);
-    const double t230 = t227 * t229;
-    const double t232 = t230 * p->l1;
-    const double t233 = t136 + t232;
+    const bool t8 = 0x0p+0 > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const double t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
+    const double t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3 > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const double t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
+    const double t38 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2 > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const double t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_HOSMC_FLAG_IN_BAD; }
+    const double t50 = s->bad_count + 0x1.0000000000000p+0;
+    const bool t51 = t50 > 0x1.4000000000000p+3;
+    const double t52 = t51 ? 0x1.4000000000000p+3 : t50;
+    const double t53 = t46 ? t52 : 0x0p+0;
+    const bool t54 = 0x1.4000000000000p+3 > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_HOSMC_FLAG_IN_FAULT; }
+    const bool t59 = s->started > 0x1.0000000000000p-1;
+    const double t73 = p->lpf_b2 * t13;
+    const double t74 = p->lpf_b1 * s->lpf_u1;
+    const double t75 = t73 + t74;
+    const double t76 = p->lpf_b0 * s->lpf_u2;
+    const double t77 = t75 + t76;
+    const double t78 = p->lpf_a1 * s->lpf_y1;
+    const double t79 = t77 - t78;
+    const double t80 = p->lpf_a0 * s->lpf_y2;
+    const double t81 = t79 - t80;
+    double t82;
+    if (t81 < -0x1.e000000000000p+2) { t82 = -0x1.e000000000000p+2; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
+    else if (t81 > 0x1.2c00000000000p+5) { t82 = 0x1.2c00000000000p+5; flags |= FOWT_HOSMC_FLAG_FILT_SAT; }
+    else { t82 = t81; }
+    const double t83 = t59 ? t82 : t13;
+    const double t84 = t59 ? s->lpf_u1 : t13;
+    const double t85 = t59 ? s->lpf_y1 : t13;
+    const double t87 = t83 - p->w_rd;
+    const double t95 = p->diff_h_pow1 * s->z1;
+    const double t96 = s->z0 + t95;
+    const double t97 = t96 - t87;
+    const double t100 = (t97 < 0x0p+0) ? -t97 : t97;
+    const bool t101 = t100 > p->diff_dead;
+    const bool t102 = t96 > t87;
+    const bool t103 = t87 > t96;
+    const double t105 = t103 ? -0x1.0000000000000p+0 : 0x0p+0;
+    const double t106 = t102 ? 0x1.0000000000000p+0 : t105;
+    const double t107 = -p->diff_dead;
+    const double t108 = (t97 < t107) ? t107 : ((t97 > p->diff_dead) ? p->diff_dead : t97);
+    const double t109 = t108 * p->diff_inv_dead;
+    const double t110 = t101 ? t106 : t109;
+    const double t111 = t100 - p->diff_dead;
+    const double t112 = t101 ? t111 : 0x0p+0;
+    const double t116 = 0x1.0000000000000p+1 * t112;
+    const double t118 = 0x1.0000000000000p+2 * t112;
+    const double t119 = p->diff_q0_2 + t118;
+    const double t120 = hosmc_rt_sqrt_f64(t119);
+    const double t121 = p->diff_q0 + t120;
+    const double t122 = t116 / t121;
+    const double t123 = p->diff_hk1 * t110;
+    const double t124 = s->z1 - t123;
+    const double t125 = p->diff_h_pow1 * t124;
+    const double t126 = s->z0 + t125;
+    const double t127 = t110 * t122;
+    const double t128 = p->diff_hk0 * t127;
+    const double t129 = t126 - t128;
+    const double t130 = -p->z0_max;
+    double t131;
+    if (t129 < t130) { t131 = t130; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t129 > p->z0_max) { t131 = p->z0_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t131 = t129; }
+    const double t132 = -p->z1_max;
+    double t133;
+    if (t124 < t132) { t133 = t132; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else if (t124 > p->z1_max) { t133 = p->z1_max; flags |= FOWT_HOSMC_FLAG_EST_SAT; }
+    else { t133 = t124; }
+    const double t134 = t59 ? t131 : t87;
+    const double t135 = t59 ? t133 : 0x0p+0;
+    const double t137 = p->sigma_gain1 * t134;
+    const double t139 = p->sigma_gain2 * t135;
+    double t143;
+    if (t44 < p->pitch_min) { t143 = p->pitch_min; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t143 = p->pitch_max; flags |= FOWT_HOSMC_FLAG_PITCH_SAT; }
+    else { t143 = t44; }
+    const double t144 = t59 ? s->beta_ref : t143;
+    double t171_f = (t144 - 0x0p+0) * 0x1.0000000000000p-1;
+    if (!(t171_f > 0x0p+0)) { t171_f = 0x0p+0; } else if (t171_f > 0x1.8000000000000p+3) { t171_f = 0x1.8000000000000p+3; }
+    int32_t t171_i = (int32_t)t171_f;
+    if (t171_i > 11) { t171_i = 11; }
+    const double t171_t = t171_f - (double)t171_i;
+    const double t171_tab[13] = {p->sched_ku0, p->sched_ku1, p->sched_ku2, p->sched_ku3, p->sched_ku4, p->sched_ku5, p->sched_ku6, p->sched_ku7, p->sched_ku8, p->sched_ku9, p->sched_ku10, p->sched_ku11, p->sched_ku12};
+    const double t171 = t171_tab[t171_i] + t171_t * (t171_tab[t171_i + 1] - t171_tab[t171_i]);
+    double t172_f = (t144 - 0x0p+0) * 0x1.0000000000000p-1;
+    if (!(t172_f > 0x0p+0)) { t172_f = 0x0p+0; } else if (t172_f > 0x1.8000000000000p+3) { t172_f = 0x1.8000000000000p+3; }
+    int32_t t172_i = (int32_t)t172_f;
+    if (t172_i > 11) { t172_i = 11; }
+    const double t172_t = t172_f - (double)t172_i;
+    const double t172_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
+    const double t172 = t172_tab[t172_i] + t172_t * (t172_tab[t172_i + 1] - t172_tab[t172_i]);
+    const double t174 = -p->rate_max;
+    const double t175 = p->pitch_min - t144;
+    const double t176_p = t175 * p->inv_ts;
+    const double t176 = (t176_p < t174) ? t174 : ((t176_p > 0x0p+0) ? 0x0p+0 : t176_p);
+    const double t177 = p->pitch_max - t144;
+    const double t178_p = t177 * p->inv_ts;
+    const double t178 = (t178_p < 0x0p+0) ? 0x0p+0 : ((t178_p > p->rate_max) ? p->rate_max : t178_p);
+    const double t179 = (t178 < 0x0p+0) ? -t178 : t178;
+    const double t180 = (t176 < 0x0p+0) ? -t176 : t176;
+    const bool t181 = t179 > t180;
+    const double t182 = t181 ? t176 : t178;
+    const bool t183 = t176 > t178;
+    const double t184 = t183 ? t182 : t176;
+    const double t185 = t183 ? t182 : t178;
+    const double t186 = (t185 < 0x0p+0) ? -t185 : t185;
+    const double t187 = (t184 < 0x0p+0) ? -t184 : t184;
+    const bool t188 = t186 > t187;
+    const double t189 = t188 ? t184 : t185;
+    const bool t190 = t184 > t185;
+    const double t191 = t190 ? t189 : t184;
+    const double t192 = t190 ? t189 : t185;
+    const double t193 = t171 * t192;
+    const double t194 = t171 * t191;
+    const double t197 = -p->l2;
+    const bool t198 = t197 > t193;
+    const double t199 = t198 ? t197 : t193;
+    const bool t200 = t194 > p->l2;
+    const double t201 = t200 ? p->l2 : t194;
+    const double t203 = p->law_t12 * t139;
+    const double t204 = t137 + t203;
+    const double t207 = (t204 < 0x0p+0) ? -t204 : t204;
+    const double t208 = 0x1.0000000000000p+1 * t207;
+    const double t209 = 0x1.0000000000000p+2 * t207;
+    const double t210 = p->law_h2_l1_2 + t209;
+    const double t211 = hosmc_rt_sqrt_f64(t210);
+    const double t212 = p->law_h_l1 + t211;
+    const double t213 = t208 / t212;
+    const double t214 = t213 * t213;
+    const bool t215 = 0x0p+0 > t204;
+    const double t216 = -t214;
+    const double t217 = t215 ? t216 : t214;
+    const double t218 = t217 - t204;
+    const double t219 = t218 * p->law_inv_h;
+    const double t220 = t219 - t139;
+    const double t221_p = t220 * p->law_inv_h;
+    const double t221 = (t221_p < t199) ? t199 : ((t221_p > t201) ? t201 : t221_p);
+    const bool t222 = t199 > t201;
+    const bool t223 = t197 > t194;
+    const double t224 = t223 ? t194 : t193;
+    const double t225 = t222 ? t224 : t221;
+    const double t226_p = t225 * t172;
+    const double t226 = (t226_p < t184) ? t184 : ((t226_p > t185) ? t185 : t226_p);
+    const double t227 = p->ts * t226;
+    const double t228 = t144 + t227;
+    const double t229 = (t228 < p->pitch_min) ? p->pitch_min : ((t228 > p->pitch_max) ? p->pitch_max : t228);
+    const double t230 = (t137 > 0x0p+0) ? 0x1.0000000000000p+0 : ((t137 < 0x0p+0) ? -0x1.0000000000000p+0 : 0x0p+0);
+    const double t231 = (t137 < 0x0p+0) ? -t137 : t137;
+    const double t232 = hosmc_rt_sqrt_f64(t231);
+    const double t233 = t230 * t232;
+    const double t235 = t233 * p->l1;
+    const double t236 = t139 + t235;
     /* Outputs */
-    out->pitch_cmd = t226;
-    out->u = t222;
-    out->u0 = t222;
+    out->pitch_cmd = t229;
+    out->u = t225;
+    out->u0 = t225;
     out->unn = 0x0p+0;
-    out->e = t84;
-    out->sigma1 = t134;
-    out->sigma2 = t136;
-    out->sw = t233;
-    out->ku = t168;
-    out->beta_ref = t226;
-    out->rho = t223;
+    out->e = t87;
+    out->sigma1 = t137;
+    out->sigma2 = t139;
+    out->sw = t236;
+    out->ku = t171;
+    out->beta_ref = t229;
+    out->rho = t226;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0;
-    s->lpf_u2 = t81;
-    s->lpf_u1 = t12;
-    s->lpf_y2 = t82;
-    s->lpf_y1 = t80;
-    s->z0 = t131;
-    s->z1 = t132;
-    s->rho = t223;
-    s->beta_ref = t226;
+    s->lpf_u2 = t84;
+    s->lpf_u1 = t13;
+    s->lpf_y2 = t85;
+    s->lpf_y1 = t83;
+    s->z0 = t134;
+    s->z1 = t135;
+    s->rho = t226;
+    s->beta_ref = t229;
     out->flags = flags;
     (void)p;
     (void)s;

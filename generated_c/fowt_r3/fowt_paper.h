@@ -126,7 +126,7 @@ int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s);
 
-/** One controller step: never fails; bounded time (175 operations); reports
+/** One controller step: never fails; bounded time (178 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t *s,
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out);
@@ -219,7 +219,7 @@ int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s);
 
-/** One controller step: never fails; bounded time (175 operations); reports
+/** One controller step: never fails; bounded time (178 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t *s,
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out);
@@ -307,7 +307,7 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 /** Reset the state to its initial values (weights and accumulators to zero). */
 void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s);
 
-/** One controller step: never fails; bounded time (206 operations); reports
+/** One controller step: never fails; bounded time (209 operations); reports
  *  clamps and saturations in out->flags. */
 void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out);

@@ -174,253 +174,256 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (175) */
+    /* Intermediate terms (178) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1f) && (in->rotor_speed <= 0x1.0800000000000p+5f);
     const float t7 = (in->rotor_speed < 0x0p+0f) ? 0x0p+0f : ((in->rotor_speed > 0x1.e000000000000p+4f) ? 0x1.e000000000000p+4f : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0f) && (in->rotor_speed <= 0x1.e000000000000p+4f);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
-    const float t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3f) && (in->platform_pitch_rate <= 0x1.4000000000000p+3f);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
-    const float t36 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2f) && (in->blade_pitch <= 0x1.7c00000000000p+6f);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
-    const float t47 = s->bad_count + 0x1.0000000000000p+0f;
-    const bool t48 = t47 > 0x1.4000000000000p+3f;
-    const float t49 = t48 ? 0x1.4000000000000p+3f : t47;
-    const float t50 = t43 ? t49 : 0x0p+0f;
-    const bool t51 = 0x1.4000000000000p+3f > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
-    const float t56 = t12 - p->w_rd;
-    const float t57 = p->w_rd_k_y * t26;
-    const float t58 = t56 + t57;
-    const bool t61 = s->started > 0x1.0000000000000p-1f;
-    const float t68 = s->z0 - t58;
-    const float t69 = hosmc_rt_cbrt_f32(t68);
-    const float t70 = (t69 < 0x0p+0f) ? -t69 : t69;
-    const float t71 = t69 * t70;
-    const float t72 = p->diff_k0 * t71;
-    const float t73 = s->z1 - t72;
-    const float t74 = hosmc_rt_sqrt_f32(p->diff_k0);
-    const float t75 = p->diff_k1 * t74;
-    const float t76 = t75 * t69;
-    const float t77 = s->z2 - t76;
-    const bool t78 = s->z0 > t58;
-    const bool t79 = t58 > s->z0;
-    const float t81 = t79 ? -0x1.0000000000000p+0f : 0x0p+0f;
-    const float t82 = t78 ? 0x1.0000000000000p+0f : t81;
-    const float t83 = p->diff_k2 * t82;
-    const float t84 = -t83;
-    const float t86 = p->ts * t73;
-    const float t87 = s->z0 + t86;
-    const float t89 = -p->z0_max;
-    float t90;
-    if (t87 < t89) { t90 = t89; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t87 > p->z0_max) { t90 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t90 = t87; }
-    const float t91 = t61 ? t90 : t58;
-    const float t92 = p->ts * t77;
-    const float t93 = s->z1 + t92;
-    const float t95 = -p->z1_max;
-    float t96;
-    if (t93 < t95) { t96 = t95; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t93 > p->z1_max) { t96 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t96 = t93; }
-    const float t97 = t61 ? t96 : 0x0p+0f;
-    const float t98 = p->ts * t84;
-    const float t99 = s->z2 + t98;
-    const float t101 = -p->z2_max;
-    float t102;
-    if (t99 < t101) { t102 = t101; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t99 > p->z2_max) { t102 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t102 = t99; }
-    const float t103 = t61 ? t102 : 0x0p+0f;
-    const float t105 = p->sigma_gain1 * t91;
-    const float t107 = p->sigma_gain2 * t97;
-    const float t109 = p->sigma_gain3 * t103;
-    const float t111 = t105 * p->l1_pow_3_2;
-    const float t112 = (t107 < 0x0p+0f) ? -t107 : t107;
-    const float t113 = hosmc_rt_sqrt_f32(t112);
-    const float t114 = t107 * t113;
-    const float t115 = t111 + t114;
-    const float t116 = hosmc_rt_cbrt_f32(t115);
-    const float t118 = t116 * p->l2;
-    const float t119 = t109 + t118;
-    const float t121 = (float)((t119 > 0x0p+0f) - (t119 < 0x0p+0f));
-    const float t122 = t121 * p->l3;
-    const float t123 = -t122;
-    const float t125 = -p->sigma_clip;
-    const float t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
-    const float t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
-    const float t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
-    const float t131 = t126 * t126;
-    const float t132 = t127 * t127;
-    const float t133 = t131 + t132;
-    const float t134 = t128 * t128;
-    const float t135 = t133 + t134;
-    const float t136 = t135 * -0x1.0000000000000p-1f;
-    const float t137 = hosmc_rt_exp_le0_f32(t136);
-    const float t139 = t137 * 0x1.6c9c1a0000000p-4f;
-    const float t140 = t126 + t127;
-    const float t141 = t140 + t128;
-    const float t142 = t141 * -0x1.0000000000000p-1f;
-    const float t143 = hosmc_rt_exp_f32(t142);
-    const float t144 = t143 * t143;
-    const float t145 = t139 * t144;
-    const float t147 = t137 * 0x1.18c4f00000000p-2f;
-    const float t148 = t147 * t143;
-    const float t149 = t137 * 0x1.9884540000000p-2f;
-    const float t150 = 0x1.0000000000000p+0f / t143;
-    const float t151 = t147 * t150;
-    const float t152 = t150 * t150;
-    const float t153 = t139 * t152;
-    const float t159 = s->w1 * t145;
-    const float t160 = s->w2 * t148;
-    const float t161 = t159 + t160;
-    const float t162 = s->w3 * t149;
-    const float t163 = t161 + t162;
-    const float t164 = s->w4 * t151;
-    const float t165 = t163 + t164;
-    const float t166 = s->w5 * t153;
-    const float t167 = t165 + t166;
-    const float t168 = t123 - t167;
-    const float t169 = -t118;
-    const float t170 = t134 * t128;
-    const float t171 = (t128 < 0x0p+0f) ? -t128 : t128;
-    const float t172 = t170 * t171;
-    const float t173 = (t169 < t125) ? t125 : ((t169 > p->sigma_clip) ? p->sigma_clip : t169);
-    const float t174 = t173 * t173;
-    const float t175 = t174 * t173;
-    const float t176 = (t173 < 0x0p+0f) ? -t173 : t173;
-    const float t177 = t175 * t176;
-    const float t178 = t172 - t177;
-    const float t180 = -p->psi_limit;
-    float t181;
-    if (t178 < t180) { t181 = t180; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t181 = t178; }
-    const float t183 = p->eta_ts * t181;
-    const float t186 = t168 * p->a_per_u;
-    const float t189 = t61 ? s->rho : 0x0p+0f;
-    float t192;
-    if (t41 < p->pitch_min) { t192 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t192 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t192 = t41; }
-    const float t193 = t61 ? s->beta_ref : t192;
-    const float t195 = p->ts * t186;
-    const float t196 = t189 + t195;
-    const float t197 = -p->rate_max;
-    float t198;
-    if (t196 < t197) { t198 = t197; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t196 > p->rate_max) { t198 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t198 = t196; }
-    const float t199 = p->ts * t198;
-    const float t200 = t193 + t199;
+    const bool t8 = 0x0p+0f > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4f;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
+    const float t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3f > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3f;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
+    const float t38 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2f > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6f;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
+    const float t50 = s->bad_count + 0x1.0000000000000p+0f;
+    const bool t51 = t50 > 0x1.4000000000000p+3f;
+    const float t52 = t51 ? 0x1.4000000000000p+3f : t50;
+    const float t53 = t46 ? t52 : 0x0p+0f;
+    const bool t54 = 0x1.4000000000000p+3f > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
+    const float t59 = t13 - p->w_rd;
+    const float t60 = p->w_rd_k_y * t28;
+    const float t61 = t59 + t60;
+    const bool t64 = s->started > 0x1.0000000000000p-1f;
+    const float t71 = s->z0 - t61;
+    const float t72 = hosmc_rt_cbrt_f32(t71);
+    const float t73 = (t72 < 0x0p+0f) ? -t72 : t72;
+    const float t74 = t72 * t73;
+    const float t75 = p->diff_k0 * t74;
+    const float t76 = s->z1 - t75;
+    const float t77 = hosmc_rt_sqrt_f32(p->diff_k0);
+    const float t78 = p->diff_k1 * t77;
+    const float t79 = t78 * t72;
+    const float t80 = s->z2 - t79;
+    const bool t81 = s->z0 > t61;
+    const bool t82 = t61 > s->z0;
+    const float t84 = t82 ? -0x1.0000000000000p+0f : 0x0p+0f;
+    const float t85 = t81 ? 0x1.0000000000000p+0f : t84;
+    const float t86 = p->diff_k2 * t85;
+    const float t87 = -t86;
+    const float t89 = p->ts * t76;
+    const float t90 = s->z0 + t89;
+    const float t92 = -p->z0_max;
+    float t93;
+    if (t90 < t92) { t93 = t92; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t90 > p->z0_max) { t93 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t93 = t90; }
+    const float t94 = t64 ? t93 : t61;
+    const float t95 = p->ts * t80;
+    const float t96 = s->z1 + t95;
+    const float t98 = -p->z1_max;
+    float t99;
+    if (t96 < t98) { t99 = t98; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t96 > p->z1_max) { t99 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t99 = t96; }
+    const float t100 = t64 ? t99 : 0x0p+0f;
+    const float t101 = p->ts * t87;
+    const float t102 = s->z2 + t101;
+    const float t104 = -p->z2_max;
+    float t105;
+    if (t102 < t104) { t105 = t104; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t102 > p->z2_max) { t105 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t105 = t102; }
+    const float t106 = t64 ? t105 : 0x0p+0f;
+    const float t108 = p->sigma_gain1 * t94;
+    const float t110 = p->sigma_gain2 * t100;
+    const float t112 = p->sigma_gain3 * t106;
+    const float t114 = t108 * p->l1_pow_3_2;
+    const float t115 = (t110 < 0x0p+0f) ? -t110 : t110;
+    const float t116 = hosmc_rt_sqrt_f32(t115);
+    const float t117 = t110 * t116;
+    const float t118 = t114 + t117;
+    const float t119 = hosmc_rt_cbrt_f32(t118);
+    const float t121 = t119 * p->l2;
+    const float t122 = t112 + t121;
+    const float t124 = (t122 > 0x0p+0f) ? 0x1.0000000000000p+0f : ((t122 < 0x0p+0f) ? -0x1.0000000000000p+0f : 0x0p+0f);
+    const float t125 = t124 * p->l3;
+    const float t126 = -t125;
+    const float t128 = -p->sigma_clip;
+    const float t129 = (t108 < t128) ? t128 : ((t108 > p->sigma_clip) ? p->sigma_clip : t108);
+    const float t130 = (t110 < t128) ? t128 : ((t110 > p->sigma_clip) ? p->sigma_clip : t110);
+    const float t131 = (t112 < t128) ? t128 : ((t112 > p->sigma_clip) ? p->sigma_clip : t112);
+    const float t134 = t129 * t129;
+    const float t135 = t130 * t130;
+    const float t136 = t134 + t135;
+    const float t137 = t131 * t131;
+    const float t138 = t136 + t137;
+    const float t139 = t138 * -0x1.0000000000000p-1f;
+    const float t140 = hosmc_rt_exp_le0_f32(t139);
+    const float t142 = t140 * 0x1.6c9c1a0000000p-4f;
+    const float t143 = t129 + t130;
+    const float t144 = t143 + t131;
+    const float t145 = t144 * -0x1.0000000000000p-1f;
+    const float t146 = hosmc_rt_exp_f32(t145);
+    const float t147 = t146 * t146;
+    const float t148 = t142 * t147;
+    const float t150 = t140 * 0x1.18c4f00000000p-2f;
+    const float t151 = t150 * t146;
+    const float t152 = t140 * 0x1.9884540000000p-2f;
+    const float t153 = 0x1.0000000000000p+0f / t146;
+    const float t154 = t150 * t153;
+    const float t155 = t153 * t153;
+    const float t156 = t142 * t155;
+    const float t162 = s->w1 * t148;
+    const float t163 = s->w2 * t151;
+    const float t164 = t162 + t163;
+    const float t165 = s->w3 * t152;
+    const float t166 = t164 + t165;
+    const float t167 = s->w4 * t154;
+    const float t168 = t166 + t167;
+    const float t169 = s->w5 * t156;
+    const float t170 = t168 + t169;
+    const float t171 = t126 - t170;
+    const float t172 = -t121;
+    const float t173 = t137 * t131;
+    const float t174 = (t131 < 0x0p+0f) ? -t131 : t131;
+    const float t175 = t173 * t174;
+    const float t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
+    const float t177 = t176 * t176;
+    const float t178 = t177 * t176;
+    const float t179 = (t176 < 0x0p+0f) ? -t176 : t176;
+    const float t180 = t178 * t179;
+    const float t181 = t175 - t180;
+    const float t183 = -p->psi_limit;
+    float t184;
+    if (t181 < t183) { t184 = t183; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t181 > p->psi_limit) { t184 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t184 = t181; }
+    const float t186 = p->eta_ts * t184;
+    const float t189 = t171 * p->a_per_u;
+    const float t192 = t64 ? s->rho : 0x0p+0f;
+    float t195;
+    if (t44 < p->pitch_min) { t195 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t195 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t195 = t44; }
+    const float t196 = t64 ? s->beta_ref : t195;
+    const float t198 = p->ts * t189;
+    const float t199 = t192 + t198;
+    const float t200 = -p->rate_max;
     float t201;
-    if (t200 < p->pitch_min) { t201 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t200 > p->pitch_max) { t201 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t201 = t200; }
-    const float t202 = p->pitch_max - t193;
-    const bool t203 = t199 > t202;
-    const float t204 = p->pitch_min - t193;
-    const bool t205 = t204 > t199;
-    const bool t206 = t198 > 0x0p+0f;
-    const float t207 = t206 ? 0x0p+0f : t198;
-    const bool t208 = 0x0p+0f > t198;
-    const float t209 = t208 ? 0x0p+0f : t198;
-    const float t210 = t205 ? t209 : t198;
-    const float t211 = t203 ? t207 : t210;
-    const bool t212 = t196 > p->rate_max;
-    const bool t213 = t197 > t196;
-    const bool t214 = t212 || t213;
-    const bool t215 = t203 || t205;
-    const bool t216 = t214 || t215;
-    const float t218 = t211 - t189;
-    const float t219 = t218 * p->inv_ts;
-    const float t222 = p->act_k_rate * t211;
-    const float t223 = t201 + t222;
-    const float t224 = t219 * p->act_k_acc;
-    const float t225 = t223 + t224;
-    float t226;
-    if (t225 < p->pitch_min) { t226 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t225 > p->pitch_max) { t226 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t226 = t225; }
-    const float t227 = t216 ? 0x0p+0f : t183;
-    const float t228_y = t227 * t145 - s->w1_c;
-    float t228 = s->w1 + t228_y;
-    float t228_c = (t228 - s->w1) - t228_y;
-    if (t228 > p->weight_limit) { t228 = p->weight_limit; t228_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t228 < -p->weight_limit) { t228 = -p->weight_limit; t228_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t229_y = t227 * t148 - s->w2_c;
-    float t229 = s->w2 + t229_y;
-    float t229_c = (t229 - s->w2) - t229_y;
-    if (t229 > p->weight_limit) { t229 = p->weight_limit; t229_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t229 < -p->weight_limit) { t229 = -p->weight_limit; t229_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t230_y = t227 * t149 - s->w3_c;
-    float t230 = s->w3 + t230_y;
-    float t230_c = (t230 - s->w3) - t230_y;
-    if (t230 > p->weight_limit) { t230 = p->weight_limit; t230_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t230 < -p->weight_limit) { t230 = -p->weight_limit; t230_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t231_y = t227 * t151 - s->w4_c;
-    float t231 = s->w4 + t231_y;
-    float t231_c = (t231 - s->w4) - t231_y;
+    if (t199 < t200) { t201 = t200; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t199 > p->rate_max) { t201 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t201 = t199; }
+    const float t202 = p->ts * t201;
+    const float t203 = t196 + t202;
+    float t204;
+    if (t203 < p->pitch_min) { t204 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t203 > p->pitch_max) { t204 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t204 = t203; }
+    const float t205 = p->pitch_max - t196;
+    const bool t206 = t202 > t205;
+    const float t207 = p->pitch_min - t196;
+    const bool t208 = t207 > t202;
+    const bool t209 = t201 > 0x0p+0f;
+    const float t210 = t209 ? 0x0p+0f : t201;
+    const bool t211 = 0x0p+0f > t201;
+    const float t212 = t211 ? 0x0p+0f : t201;
+    const float t213 = t208 ? t212 : t201;
+    const float t214 = t206 ? t210 : t213;
+    const bool t215 = t199 > p->rate_max;
+    const bool t216 = t200 > t199;
+    const bool t217 = t215 || t216;
+    const bool t218 = t206 || t208;
+    const bool t219 = t217 || t218;
+    const float t221 = t214 - t192;
+    const float t222 = t221 * p->inv_ts;
+    const float t225 = p->act_k_rate * t214;
+    const float t226 = t204 + t225;
+    const float t227 = t222 * p->act_k_acc;
+    const float t228 = t226 + t227;
+    float t229;
+    if (t228 < p->pitch_min) { t229 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t228 > p->pitch_max) { t229 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t229 = t228; }
+    const float t230 = t219 ? 0x0p+0f : t186;
+    const float t231_y = t230 * t148 - s->w1_c;
+    float t231 = s->w1 + t231_y;
+    float t231_c = (t231 - s->w1) - t231_y;
     if (t231 > p->weight_limit) { t231 = p->weight_limit; t231_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t231 < -p->weight_limit) { t231 = -p->weight_limit; t231_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t232_y = t227 * t153 - s->w5_c;
-    float t232 = s->w5 + t232_y;
-    float t232_c = (t232 - s->w5) - t232_y;
+    const float t232_y = t230 * t151 - s->w2_c;
+    float t232 = s->w2 + t232_y;
+    float t232_c = (t232 - s->w2) - t232_y;
     if (t232 > p->weight_limit) { t232 = p->weight_limit; t232_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t232 < -p->weight_limit) { t232 = -p->weight_limit; t232_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const float t233_y = t230 * t152 - s->w3_c;
+    float t233 = s->w3 + t233_y;
+    float t233_c = (t233 - s->w3) - t233_y;
+    if (t233 > p->weight_limit) { t233 = p->weight_limit; t233_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t233 < -p->weight_limit) { t233 = -p->weight_limit; t233_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const float t234_y = t230 * t154 - s->w4_c;
+    float t234 = s->w4 + t234_y;
+    float t234_c = (t234 - s->w4) - t234_y;
+    if (t234 > p->weight_limit) { t234 = p->weight_limit; t234_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t234 < -p->weight_limit) { t234 = -p->weight_limit; t234_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const float t235_y = t230 * t156 - s->w5_c;
+    float t235 = s->w5 + t235_y;
+    float t235_c = (t235 - s->w5) - t235_y;
+    if (t235 > p->weight_limit) { t235 = p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t235 < -p->weight_limit) { t235 = -p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t226;
-    out->u = t168;
-    out->u0 = t123;
-    out->unn = t167;
-    out->e = t58;
-    out->sigma1 = t105;
-    out->sigma2 = t107;
-    out->sigma3 = t109;
-    out->psi_r = t181;
-    out->beta_ref = t201;
+    out->pitch_cmd = t229;
+    out->u = t171;
+    out->u0 = t126;
+    out->unn = t170;
+    out->e = t61;
+    out->sigma1 = t108;
+    out->sigma2 = t110;
+    out->sigma3 = t112;
+    out->psi_r = t184;
+    out->beta_ref = t204;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0f;
-    s->z0 = t91;
-    s->z1 = t97;
-    s->z2 = t103;
-    s->rho = t211;
-    s->beta_ref = t201;
-    s->w1 = t228;
-    s->w1_c = t228_c;
-    s->w2 = t229;
-    s->w2_c = t229_c;
-    s->w3 = t230;
-    s->w3_c = t230_c;
-    s->w4 = t231;
-    s->w4_c = t231_c;
-    s->w5 = t232;
-    s->w5_c = t232_c;
+    s->z0 = t94;
+    s->z1 = t100;
+    s->z2 = t106;
+    s->rho = t214;
+    s->beta_ref = t204;
+    s->w1 = t231;
+    s->w1_c = t231_c;
+    s->w2 = t232;
+    s->w2_c = t232_c;
+    s->w3 = t233;
+    s->w3_c = t233_c;
+    s->w4 = t234;
+    s->w4_c = t234_c;
+    s->w5 = t235;
+    s->w5_c = t235_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -174,253 +174,256 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (175) */
+    /* Intermediate terms (178) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
-    const double t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3) && (in->platform_pitch_rate <= 0x1.4000000000000p+3);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
-    const double t36 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2) && (in->blade_pitch <= 0x1.7c00000000000p+6);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
-    const double t47 = s->bad_count + 0x1.0000000000000p+0;
-    const bool t48 = t47 > 0x1.4000000000000p+3;
-    const double t49 = t48 ? 0x1.4000000000000p+3 : t47;
-    const double t50 = t43 ? t49 : 0x0p+0;
-    const bool t51 = 0x1.4000000000000p+3 > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
-    const double t56 = t12 - p->w_rd;
-    const double t57 = p->w_rd_k_y * t26;
-    const double t58 = t56 + t57;
-    const bool t61 = s->started > 0x1.0000000000000p-1;
-    const double t68 = s->z0 - t58;
-    const double t69 = hosmc_rt_cbrt_f64(t68);
-    const double t70 = (t69 < 0x0p+0) ? -t69 : t69;
-    const double t71 = t69 * t70;
-    const double t72 = p->diff_k0 * t71;
-    const double t73 = s->z1 - t72;
-    const double t74 = hosmc_rt_sqrt_f64(p->diff_k0);
-    const double t75 = p->diff_k1 * t74;
-    const double t76 = t75 * t69;
-    const double t77 = s->z2 - t76;
-    const bool t78 = s->z0 > t58;
-    const bool t79 = t58 > s->z0;
-    const double t81 = t79 ? -0x1.0000000000000p+0 : 0x0p+0;
-    const double t82 = t78 ? 0x1.0000000000000p+0 : t81;
-    const double t83 = p->diff_k2 * t82;
-    const double t84 = -t83;
-    const double t86 = p->ts * t73;
-    const double t87 = s->z0 + t86;
-    const double t89 = -p->z0_max;
-    double t90;
-    if (t87 < t89) { t90 = t89; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t87 > p->z0_max) { t90 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t90 = t87; }
-    const double t91 = t61 ? t90 : t58;
-    const double t92 = p->ts * t77;
-    const double t93 = s->z1 + t92;
-    const double t95 = -p->z1_max;
-    double t96;
-    if (t93 < t95) { t96 = t95; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t93 > p->z1_max) { t96 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t96 = t93; }
-    const double t97 = t61 ? t96 : 0x0p+0;
-    const double t98 = p->ts * t84;
-    const double t99 = s->z2 + t98;
-    const double t101 = -p->z2_max;
-    double t102;
-    if (t99 < t101) { t102 = t101; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t99 > p->z2_max) { t102 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t102 = t99; }
-    const double t103 = t61 ? t102 : 0x0p+0;
-    const double t105 = p->sigma_gain1 * t91;
-    const double t107 = p->sigma_gain2 * t97;
-    const double t109 = p->sigma_gain3 * t103;
-    const double t111 = t105 * p->l1_pow_3_2;
-    const double t112 = (t107 < 0x0p+0) ? -t107 : t107;
-    const double t113 = hosmc_rt_sqrt_f64(t112);
-    const double t114 = t107 * t113;
-    const double t115 = t111 + t114;
-    const double t116 = hosmc_rt_cbrt_f64(t115);
-    const double t118 = t116 * p->l2;
-    const double t119 = t109 + t118;
-    const double t121 = (double)((t119 > 0x0p+0) - (t119 < 0x0p+0));
-    const double t122 = t121 * p->l3;
-    const double t123 = -t122;
-    const double t125 = -p->sigma_clip;
-    const double t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
-    const double t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
-    const double t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
-    const double t131 = t126 * t126;
-    const double t132 = t127 * t127;
-    const double t133 = t131 + t132;
-    const double t134 = t128 * t128;
-    const double t135 = t133 + t134;
-    const double t136 = t135 * -0x1.0000000000000p-1;
-    const double t137 = hosmc_rt_exp_le0_f64(t136);
-    const double t139 = t137 * 0x1.6c9c194aed5ebp-4;
-    const double t140 = t126 + t127;
-    const double t141 = t140 + t128;
-    const double t142 = t141 * -0x1.0000000000000p-1;
-    const double t143 = hosmc_rt_exp_f64(t142);
-    const double t144 = t143 * t143;
-    const double t145 = t139 * t144;
-    const double t147 = t137 * 0x1.18c4efae1d0d5p-2;
-    const double t148 = t147 * t143;
-    const double t149 = t137 * 0x1.9884533d43651p-2;
-    const double t150 = 0x1.0000000000000p+0 / t143;
-    const double t151 = t147 * t150;
-    const double t152 = t150 * t150;
-    const double t153 = t139 * t152;
-    const double t159 = s->w1 * t145;
-    const double t160 = s->w2 * t148;
-    const double t161 = t159 + t160;
-    const double t162 = s->w3 * t149;
-    const double t163 = t161 + t162;
-    const double t164 = s->w4 * t151;
-    const double t165 = t163 + t164;
-    const double t166 = s->w5 * t153;
-    const double t167 = t165 + t166;
-    const double t168 = t123 - t167;
-    const double t169 = -t118;
-    const double t170 = t134 * t128;
-    const double t171 = (t128 < 0x0p+0) ? -t128 : t128;
-    const double t172 = t170 * t171;
-    const double t173 = (t169 < t125) ? t125 : ((t169 > p->sigma_clip) ? p->sigma_clip : t169);
-    const double t174 = t173 * t173;
-    const double t175 = t174 * t173;
-    const double t176 = (t173 < 0x0p+0) ? -t173 : t173;
-    const double t177 = t175 * t176;
-    const double t178 = t172 - t177;
-    const double t180 = -p->psi_limit;
-    double t181;
-    if (t178 < t180) { t181 = t180; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t178 > p->psi_limit) { t181 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t181 = t178; }
-    const double t183 = p->eta_ts * t181;
-    const double t186 = t168 * p->a_per_u;
-    const double t189 = t61 ? s->rho : 0x0p+0;
-    double t192;
-    if (t41 < p->pitch_min) { t192 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t192 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t192 = t41; }
-    const double t193 = t61 ? s->beta_ref : t192;
-    const double t195 = p->ts * t186;
-    const double t196 = t189 + t195;
-    const double t197 = -p->rate_max;
-    double t198;
-    if (t196 < t197) { t198 = t197; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t196 > p->rate_max) { t198 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t198 = t196; }
-    const double t199 = p->ts * t198;
-    const double t200 = t193 + t199;
+    const bool t8 = 0x0p+0 > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
+    const double t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3 > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
+    const double t38 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2 > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
+    const double t50 = s->bad_count + 0x1.0000000000000p+0;
+    const bool t51 = t50 > 0x1.4000000000000p+3;
+    const double t52 = t51 ? 0x1.4000000000000p+3 : t50;
+    const double t53 = t46 ? t52 : 0x0p+0;
+    const bool t54 = 0x1.4000000000000p+3 > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
+    const double t59 = t13 - p->w_rd;
+    const double t60 = p->w_rd_k_y * t28;
+    const double t61 = t59 + t60;
+    const bool t64 = s->started > 0x1.0000000000000p-1;
+    const double t71 = s->z0 - t61;
+    const double t72 = hosmc_rt_cbrt_f64(t71);
+    const double t73 = (t72 < 0x0p+0) ? -t72 : t72;
+    const double t74 = t72 * t73;
+    const double t75 = p->diff_k0 * t74;
+    const double t76 = s->z1 - t75;
+    const double t77 = hosmc_rt_sqrt_f64(p->diff_k0);
+    const double t78 = p->diff_k1 * t77;
+    const double t79 = t78 * t72;
+    const double t80 = s->z2 - t79;
+    const bool t81 = s->z0 > t61;
+    const bool t82 = t61 > s->z0;
+    const double t84 = t82 ? -0x1.0000000000000p+0 : 0x0p+0;
+    const double t85 = t81 ? 0x1.0000000000000p+0 : t84;
+    const double t86 = p->diff_k2 * t85;
+    const double t87 = -t86;
+    const double t89 = p->ts * t76;
+    const double t90 = s->z0 + t89;
+    const double t92 = -p->z0_max;
+    double t93;
+    if (t90 < t92) { t93 = t92; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t90 > p->z0_max) { t93 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t93 = t90; }
+    const double t94 = t64 ? t93 : t61;
+    const double t95 = p->ts * t80;
+    const double t96 = s->z1 + t95;
+    const double t98 = -p->z1_max;
+    double t99;
+    if (t96 < t98) { t99 = t98; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t96 > p->z1_max) { t99 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t99 = t96; }
+    const double t100 = t64 ? t99 : 0x0p+0;
+    const double t101 = p->ts * t87;
+    const double t102 = s->z2 + t101;
+    const double t104 = -p->z2_max;
+    double t105;
+    if (t102 < t104) { t105 = t104; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t102 > p->z2_max) { t105 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t105 = t102; }
+    const double t106 = t64 ? t105 : 0x0p+0;
+    const double t108 = p->sigma_gain1 * t94;
+    const double t110 = p->sigma_gain2 * t100;
+    const double t112 = p->sigma_gain3 * t106;
+    const double t114 = t108 * p->l1_pow_3_2;
+    const double t115 = (t110 < 0x0p+0) ? -t110 : t110;
+    const double t116 = hosmc_rt_sqrt_f64(t115);
+    const double t117 = t110 * t116;
+    const double t118 = t114 + t117;
+    const double t119 = hosmc_rt_cbrt_f64(t118);
+    const double t121 = t119 * p->l2;
+    const double t122 = t112 + t121;
+    const double t124 = (t122 > 0x0p+0) ? 0x1.0000000000000p+0 : ((t122 < 0x0p+0) ? -0x1.0000000000000p+0 : 0x0p+0);
+    const double t125 = t124 * p->l3;
+    const double t126 = -t125;
+    const double t128 = -p->sigma_clip;
+    const double t129 = (t108 < t128) ? t128 : ((t108 > p->sigma_clip) ? p->sigma_clip : t108);
+    const double t130 = (t110 < t128) ? t128 : ((t110 > p->sigma_clip) ? p->sigma_clip : t110);
+    const double t131 = (t112 < t128) ? t128 : ((t112 > p->sigma_clip) ? p->sigma_clip : t112);
+    const double t134 = t129 * t129;
+    const double t135 = t130 * t130;
+    const double t136 = t134 + t135;
+    const double t137 = t131 * t131;
+    const double t138 = t136 + t137;
+    const double t139 = t138 * -0x1.0000000000000p-1;
+    const double t140 = hosmc_rt_exp_le0_f64(t139);
+    const double t142 = t140 * 0x1.6c9c194aed5ebp-4;
+    const double t143 = t129 + t130;
+    const double t144 = t143 + t131;
+    const double t145 = t144 * -0x1.0000000000000p-1;
+    const double t146 = hosmc_rt_exp_f64(t145);
+    const double t147 = t146 * t146;
+    const double t148 = t142 * t147;
+    const double t150 = t140 * 0x1.18c4efae1d0d5p-2;
+    const double t151 = t150 * t146;
+    const double t152 = t140 * 0x1.9884533d43651p-2;
+    const double t153 = 0x1.0000000000000p+0 / t146;
+    const double t154 = t150 * t153;
+    const double t155 = t153 * t153;
+    const double t156 = t142 * t155;
+    const double t162 = s->w1 * t148;
+    const double t163 = s->w2 * t151;
+    const double t164 = t162 + t163;
+    const double t165 = s->w3 * t152;
+    const double t166 = t164 + t165;
+    const double t167 = s->w4 * t154;
+    const double t168 = t166 + t167;
+    const double t169 = s->w5 * t156;
+    const double t170 = t168 + t169;
+    const double t171 = t126 - t170;
+    const double t172 = -t121;
+    const double t173 = t137 * t131;
+    const double t174 = (t131 < 0x0p+0) ? -t131 : t131;
+    const double t175 = t173 * t174;
+    const double t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
+    const double t177 = t176 * t176;
+    const double t178 = t177 * t176;
+    const double t179 = (t176 < 0x0p+0) ? -t176 : t176;
+    const double t180 = t178 * t179;
+    const double t181 = t175 - t180;
+    const double t183 = -p->psi_limit;
+    double t184;
+    if (t181 < t183) { t184 = t183; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t181 > p->psi_limit) { t184 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t184 = t181; }
+    const double t186 = p->eta_ts * t184;
+    const double t189 = t171 * p->a_per_u;
+    const double t192 = t64 ? s->rho : 0x0p+0;
+    double t195;
+    if (t44 < p->pitch_min) { t195 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t195 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t195 = t44; }
+    const double t196 = t64 ? s->beta_ref : t195;
+    const double t198 = p->ts * t189;
+    const double t199 = t192 + t198;
+    const double t200 = -p->rate_max;
     double t201;
-    if (t200 < p->pitch_min) { t201 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t200 > p->pitch_max) { t201 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t201 = t200; }
-    const double t202 = p->pitch_max - t193;
-    const bool t203 = t199 > t202;
-    const double t204 = p->pitch_min - t193;
-    const bool t205 = t204 > t199;
-    const bool t206 = t198 > 0x0p+0;
-    const double t207 = t206 ? 0x0p+0 : t198;
-    const bool t208 = 0x0p+0 > t198;
-    const double t209 = t208 ? 0x0p+0 : t198;
-    const double t210 = t205 ? t209 : t198;
-    const double t211 = t203 ? t207 : t210;
-    const bool t212 = t196 > p->rate_max;
-    const bool t213 = t197 > t196;
-    const bool t214 = t212 || t213;
-    const bool t215 = t203 || t205;
-    const bool t216 = t214 || t215;
-    const double t218 = t211 - t189;
-    const double t219 = t218 * p->inv_ts;
-    const double t222 = p->act_k_rate * t211;
-    const double t223 = t201 + t222;
-    const double t224 = t219 * p->act_k_acc;
-    const double t225 = t223 + t224;
-    double t226;
-    if (t225 < p->pitch_min) { t226 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t225 > p->pitch_max) { t226 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t226 = t225; }
-    const double t227 = t216 ? 0x0p+0 : t183;
-    const double t228_y = t227 * t145 - s->w1_c;
-    double t228 = s->w1 + t228_y;
-    double t228_c = (t228 - s->w1) - t228_y;
-    if (t228 > p->weight_limit) { t228 = p->weight_limit; t228_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t228 < -p->weight_limit) { t228 = -p->weight_limit; t228_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t229_y = t227 * t148 - s->w2_c;
-    double t229 = s->w2 + t229_y;
-    double t229_c = (t229 - s->w2) - t229_y;
-    if (t229 > p->weight_limit) { t229 = p->weight_limit; t229_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t229 < -p->weight_limit) { t229 = -p->weight_limit; t229_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t230_y = t227 * t149 - s->w3_c;
-    double t230 = s->w3 + t230_y;
-    double t230_c = (t230 - s->w3) - t230_y;
-    if (t230 > p->weight_limit) { t230 = p->weight_limit; t230_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t230 < -p->weight_limit) { t230 = -p->weight_limit; t230_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t231_y = t227 * t151 - s->w4_c;
-    double t231 = s->w4 + t231_y;
-    double t231_c = (t231 - s->w4) - t231_y;
+    if (t199 < t200) { t201 = t200; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t199 > p->rate_max) { t201 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t201 = t199; }
+    const double t202 = p->ts * t201;
+    const double t203 = t196 + t202;
+    double t204;
+    if (t203 < p->pitch_min) { t204 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t203 > p->pitch_max) { t204 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t204 = t203; }
+    const double t205 = p->pitch_max - t196;
+    const bool t206 = t202 > t205;
+    const double t207 = p->pitch_min - t196;
+    const bool t208 = t207 > t202;
+    const bool t209 = t201 > 0x0p+0;
+    const double t210 = t209 ? 0x0p+0 : t201;
+    const bool t211 = 0x0p+0 > t201;
+    const double t212 = t211 ? 0x0p+0 : t201;
+    const double t213 = t208 ? t212 : t201;
+    const double t214 = t206 ? t210 : t213;
+    const bool t215 = t199 > p->rate_max;
+    const bool t216 = t200 > t199;
+    const bool t217 = t215 || t216;
+    const bool t218 = t206 || t208;
+    const bool t219 = t217 || t218;
+    const double t221 = t214 - t192;
+    const double t222 = t221 * p->inv_ts;
+    const double t225 = p->act_k_rate * t214;
+    const double t226 = t204 + t225;
+    const double t227 = t222 * p->act_k_acc;
+    const double t228 = t226 + t227;
+    double t229;
+    if (t228 < p->pitch_min) { t229 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t228 > p->pitch_max) { t229 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t229 = t228; }
+    const double t230 = t219 ? 0x0p+0 : t186;
+    const double t231_y = t230 * t148 - s->w1_c;
+    double t231 = s->w1 + t231_y;
+    double t231_c = (t231 - s->w1) - t231_y;
     if (t231 > p->weight_limit) { t231 = p->weight_limit; t231_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t231 < -p->weight_limit) { t231 = -p->weight_limit; t231_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t232_y = t227 * t153 - s->w5_c;
-    double t232 = s->w5 + t232_y;
-    double t232_c = (t232 - s->w5) - t232_y;
+    const double t232_y = t230 * t151 - s->w2_c;
+    double t232 = s->w2 + t232_y;
+    double t232_c = (t232 - s->w2) - t232_y;
     if (t232 > p->weight_limit) { t232 = p->weight_limit; t232_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     else if (t232 < -p->weight_limit) { t232 = -p->weight_limit; t232_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t233_y = t230 * t152 - s->w3_c;
+    double t233 = s->w3 + t233_y;
+    double t233_c = (t233 - s->w3) - t233_y;
+    if (t233 > p->weight_limit) { t233 = p->weight_limit; t233_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t233 < -p->weight_limit) { t233 = -p->weight_limit; t233_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t234_y = t230 * t154 - s->w4_c;
+    double t234 = s->w4 + t234_y;
+    double t234_c = (t234 - s->w4) - t234_y;
+    if (t234 > p->weight_limit) { t234 = p->weight_limit; t234_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t234 < -p->weight_limit) { t234 = -p->weight_limit; t234_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t235_y = t230 * t156 - s->w5_c;
+    double t235 = s->w5 + t235_y;
+    double t235_c = (t235 - s->w5) - t235_y;
+    if (t235 > p->weight_limit) { t235 = p->weight_limit; t235_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    else if (t235 < -p->weight_limit) { t235 = -p->weight_limit; t235_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t226;
-    out->u = t168;
-    out->u0 = t123;
-    out->unn = t167;
-    out->e = t58;
-    out->sigma1 = t105;
-    out->sigma2 = t107;
-    out->sigma3 = t109;
-    out->psi_r = t181;
-    out->beta_ref = t201;
+    out->pitch_cmd = t229;
+    out->u = t171;
+    out->u0 = t126;
+    out->unn = t170;
+    out->e = t61;
+    out->sigma1 = t108;
+    out->sigma2 = t110;
+    out->sigma3 = t112;
+    out->psi_r = t184;
+    out->beta_ref = t204;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0;
-    s->z0 = t91;
-    s->z1 = t97;
-    s->z2 = t103;
-    s->rho = t211;
-    s->beta_ref = t201;
-    s->w1 = t228;
-    s->w1_c = t228_c;
-    s->w2 = t229;
-    s->w2_c = t229_c;
-    s->w3 = t230;
-    s->w3_c = t230_c;
-    s->w4 = t231;
-    s->w4_c = t231_c;
-    s->w5 = t232;
-    s->w5_c = t232_c;
+    s->z0 = t94;
+    s->z1 = t100;
+    s->z2 = t106;
+    s->rho = t214;
+    s->beta_ref = t204;
+    s->w1 = t231;
+    s->w1_c = t231_c;
+    s->w2 = t232;
+    s->w2_c = t232_c;
+    s->w3 = t233;
+    s->w3_c = t233_c;
+    s->w4 = t234;
+    s->w4_c = t234_c;
+    s->w5 = t235;
+    s->w5_c = t235_c;
     out->flags = flags;
     (void)p;
     (void)s;
