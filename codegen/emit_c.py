@@ -247,11 +247,9 @@ class FormatEmitter:
             return [f"const {T} {t} = {a[0]} ? {a[1]} : {a[2]};"]
         if k == "acc_add":  # Kahan step into the accumulator, then the projection clamp
             w, f = o.attr[0], self.flag_macro(o.attr[1])
-            return [f"const {T} {t}_y = {a[0]} * {a[1]} - s->{companion(w)};",
-                    f"{T} {t} = s->{w} + {t}_y;",
-                    f"{T} {t}_c = ({t} - s->{w}) - {t}_y;",
-                    f"if ({t} > {a[2]}) {{ {t} = {a[2]}; {t}_c = {z}; flags |= {f}; }}",
-                    f"else if ({t} < -{a[2]}) {{ {t} = -{a[2]}; {t}_c = {z}; flags |= {f}; }}"]
+            return [f"{T} {t}, {t}_c;",
+                    f"if (hosmc_rt_acc_add_{self.sfx}(s->{w}, s->{companion(w)}, {a[0]}, {a[1]}, {a[2]}, &{t}, &{t}_c)) "
+                    f"{{ flags |= {f}; }}"]
         raise ValueError(f"no float printer for {k}")
 
     # ---------------------------------------------------------------- fixed point

@@ -192,31 +192,16 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     else if (t118 > p->psi_limit) { t121 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
     else { t121 = t118; }
     const double t123 = p->eta_ts * t121;
-    const double t125_y = t123 * t85 - s->w1_c;
-    double t125 = s->w1 + t125_y;
-    double t125_c = (t125 - s->w1) - t125_y;
-    if (t125 > p->weight_limit) { t125 = p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t125 < -p->weight_limit) { t125 = -p->weight_limit; t125_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t126_y = t123 * t88 - s->w2_c;
-    double t126 = s->w2 + t126_y;
-    double t126_c = (t126 - s->w2) - t126_y;
-    if (t126 > p->weight_limit) { t126 = p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t126 < -p->weight_limit) { t126 = -p->weight_limit; t126_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t127_y = t123 * t89 - s->w3_c;
-    double t127 = s->w3 + t127_y;
-    double t127_c = (t127 - s->w3) - t127_y;
-    if (t127 > p->weight_limit) { t127 = p->weight_limit; t127_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t127 < -p->weight_limit) { t127 = -p->weight_limit; t127_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t128_y = t123 * t91 - s->w4_c;
-    double t128 = s->w4 + t128_y;
-    double t128_c = (t128 - s->w4) - t128_y;
-    if (t128 > p->weight_limit) { t128 = p->weight_limit; t128_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t128 < -p->weight_limit) { t128 = -p->weight_limit; t128_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    const double t129_y = t123 * t93 - s->w5_c;
-    double t129 = s->w5 + t129_y;
-    double t129_c = (t129 - s->w5) - t129_y;
-    if (t129 > p->weight_limit) { t129 = p->weight_limit; t129_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    else if (t129 < -p->weight_limit) { t129 = -p->weight_limit; t129_c = 0x0p+0; flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    double t125, t125_c;
+    if (hosmc_rt_acc_add_f64(s->w1, s->w1_c, t123, t85, p->weight_limit, &t125, &t125_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    double t126, t126_c;
+    if (hosmc_rt_acc_add_f64(s->w2, s->w2_c, t123, t88, p->weight_limit, &t126, &t126_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    double t127, t127_c;
+    if (hosmc_rt_acc_add_f64(s->w3, s->w3_c, t123, t89, p->weight_limit, &t127, &t127_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    double t128, t128_c;
+    if (hosmc_rt_acc_add_f64(s->w4, s->w4_c, t123, t91, p->weight_limit, &t128, &t128_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    double t129, t129_c;
+    if (hosmc_rt_acc_add_f64(s->w5, s->w5_c, t123, t93, p->weight_limit, &t129, &t129_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->u = t108;
     out->u0 = t63;

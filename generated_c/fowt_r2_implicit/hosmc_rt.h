@@ -248,6 +248,56 @@ static inline double hosmc_rt_cbrt_f64(double x)
     return hosmc_rt_p_from_bits_f64(hosmc_rt_p_bits_f64(y) | sign);
 }
 
+/* ---- accumulators --------------------------------------------------------------------- */
+
+/**
+ * @brief One step of a compensated (Kahan) accumulator and its projection on [-lim, lim]:
+ *        *wn = w + g h with compensation c (*cn the next one); returns 1 where the bound was
+ *        hit (then *cn = 0), else 0. The generated step calls it once per wide state (the
+ *        compiler inlines it: the same code as the statements written out).
+ */
+static inline uint32_t hosmc_rt_acc_add_f32(float w, float c, float g, float h, float lim, float *wn, float *cn)
+{
+    const float y = g * h - c;
+    float t = w + y;
+    float tc = (t - w) - y;
+    uint32_t hit = 0u;
+    if (t > lim) {
+        t = lim;
+        tc = 0.0f;
+        hit = 1u;
+    } else if (t < -lim) {
+        t = -lim;
+        tc = 0.0f;
+        hit = 1u;
+    }
+    *wn = t;
+    *cn = tc;
+    return hit;
+}
+
+/** @brief hosmc_rt_acc_add_f32 in double. */
+static inline uint32_t hosmc_rt_acc_add_f64(double w, double c, double g, double h, double lim, double *wn,
+                                            double *cn)
+{
+    const double y = g * h - c;
+    double t = w + y;
+    double tc = (t - w) - y;
+    uint32_t hit = 0u;
+    if (t > lim) {
+        t = lim;
+        tc = 0.0;
+        hit = 1u;
+    } else if (t < -lim) {
+        t = -lim;
+        tc = 0.0;
+        hit = 1u;
+    }
+    *wn = t;
+    *cn = tc;
+    return hit;
+}
+
 /* ---- exp ------------------------------------------------------------------------------- */
 
 /* exp(x) = p 2^k with p = exp(r), |r| <= 0.347: shifter rounding, Cody-Waite, polynomial. */

@@ -367,31 +367,16 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     else if (t228 > p->pitch_max) { t229 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
     else { t229 = t228; }
     const float t230 = t219 ? 0x0p+0f : t186;
-    const float t231_y = t230 * t148 - s->w1_c;
-    float t231 = s->w1 + t231_y;
-    float t231_c = (t231 - s->w1) - t231_y;
-    if (t231 > p->weight_limit) { t231 = p->weight_limit; t231_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t231 < -p->weight_limit) { t231 = -p->weight_limit; t231_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t232_y = t230 * t151 - s->w2_c;
-    float t232 = s->w2 + t232_y;
-    float t232_c = (t232 - s->w2) - t232_y;
-    if (t232 > p->weight_limit) { t232 = p->weight_limit; t232_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t232 < -p->weight_limit) { t232 = -p->weight_limit; t232_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t233_y = t230 * t152 - s->w3_c;
-    float t233 = s->w3 + t233_y;
-    float t233_c = (t233 - s->w3) - t233_y;
-    if (t233 > p->weight_limit) { t233 = p->weight_limit; t233_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t233 < -p->weight_limit) { t233 = -p->weight_limit; t233_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t234_y = t230 * t154 - s->w4_c;
-    float t234 = s->w4 + t234_y;
-    float t234_c = (t234 - s->w4) - t234_y;
-    if (t234 > p->weight_limit) { t234 = p->weight_limit; t234_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t234 < -p->weight_limit) { t234 = -p->weight_limit; t234_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t235_y = t230 * t156 - s->w5_c;
-    float t235 = s->w5 + t235_y;
-    float t235_c = (t235 - s->w5) - t235_y;
-    if (t235 > p->weight_limit) { t235 = p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t235 < -p->weight_limit) { t235 = -p->weight_limit; t235_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t231, t231_c;
+    if (hosmc_rt_acc_add_f32(s->w1, s->w1_c, t230, t148, p->weight_limit, &t231, &t231_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t232, t232_c;
+    if (hosmc_rt_acc_add_f32(s->w2, s->w2_c, t230, t151, p->weight_limit, &t232, &t232_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t233, t233_c;
+    if (hosmc_rt_acc_add_f32(s->w3, s->w3_c, t230, t152, p->weight_limit, &t233, &t233_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t234, t234_c;
+    if (hosmc_rt_acc_add_f32(s->w4, s->w4_c, t230, t154, p->weight_limit, &t234, &t234_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t235, t235_c;
+    if (hosmc_rt_acc_add_f32(s->w5, s->w5_c, t230, t156, p->weight_limit, &t235, &t235_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->pitch_cmd = t229;
     out->u = t171;
