@@ -513,8 +513,10 @@ def test_header_abi_and_prefix() -> None:
     assert funcs and all(f.startswith("hosmc_rt_") for f in funcs)
     public = {f[len("hosmc_rt_"):] for f in funcs if not f.startswith("hosmc_rt_p_")}
     # the generator's entry points (exp without its overflow branch, the fixed-point exp's core
-    # and rounding) are checked against their twins in tests/test_target.py
-    assert public == {k.name for k in KERNS} | {"exp_le0_f32", "exp_le0_f64", "exp_q_m31", "exp_q_round"}
+    # and rounding) are checked against their twins in tests/test_target.py; the accumulator
+    # step (acc_add) by every bit-for-bit test of a generated step with a wide state
+    assert public == {k.name for k in KERNS} | {"exp_le0_f32", "exp_le0_f64", "exp_q_m31", "exp_q_round",
+                                                "acc_add_f32", "acc_add_f64"}
 
 
 def test_sqrt_f64_scalar_path_equals_the_array_twin() -> None:
