@@ -282,7 +282,7 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
         elif k == "acc_add":
             st = var[o.attr[0]]
             e = M[0] * A[1] + M[1] * A[0] + A[0] * A[1]
-            if isq:
+            if isq and q is not None:
                 e += _half(d["sh"], q.acc_frac[o.attr[0]])
             else:
                 e += 2 * frnd(max(abs(st.lo), abs(st.hi)) + M[0] * M[1])
