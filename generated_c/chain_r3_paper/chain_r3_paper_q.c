@@ -18,31 +18,6 @@ const chain_r3_paper_params_q_t chain_r3_paper_default_params_q = {
     .l2 = 805306368,
     .l3 = 536870912,
     .sigma_clip = 1073741824,
-    .c1_1 = -536870912,
-    .c1_2 = -536870912,
-    .c1_3 = -536870912,
-    .k1 = -536870912,
-    .s1 = 856722024,
-    .c2_1 = -268435456,
-    .c2_2 = -268435456,
-    .c2_3 = -268435456,
-    .k2 = -536870912,
-    .s2 = 856722024,
-    .c3_1 = 0,
-    .c3_2 = 0,
-    .c3_3 = 0,
-    .k3 = -536870912,
-    .s3 = 856722024,
-    .c4_1 = 268435456,
-    .c4_2 = 268435456,
-    .c4_3 = 268435456,
-    .k4 = -536870912,
-    .s4 = 856722024,
-    .c5_1 = 536870912,
-    .c5_2 = 536870912,
-    .c5_3 = 536870912,
-    .k5 = -536870912,
-    .s5 = 856722024,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -63,104 +38,29 @@ void chain_r3_paper_reset_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_s
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t chain_r3_paper_param_offset_q[32] = {
+static const size_t chain_r3_paper_param_offset_q[7] = {
     offsetof(chain_r3_paper_params_q_t, l1_pow_3_2),
     offsetof(chain_r3_paper_params_q_t, l2),
     offsetof(chain_r3_paper_params_q_t, l3),
     offsetof(chain_r3_paper_params_q_t, sigma_clip),
-    offsetof(chain_r3_paper_params_q_t, c1_1),
-    offsetof(chain_r3_paper_params_q_t, c1_2),
-    offsetof(chain_r3_paper_params_q_t, c1_3),
-    offsetof(chain_r3_paper_params_q_t, k1),
-    offsetof(chain_r3_paper_params_q_t, s1),
-    offsetof(chain_r3_paper_params_q_t, c2_1),
-    offsetof(chain_r3_paper_params_q_t, c2_2),
-    offsetof(chain_r3_paper_params_q_t, c2_3),
-    offsetof(chain_r3_paper_params_q_t, k2),
-    offsetof(chain_r3_paper_params_q_t, s2),
-    offsetof(chain_r3_paper_params_q_t, c3_1),
-    offsetof(chain_r3_paper_params_q_t, c3_2),
-    offsetof(chain_r3_paper_params_q_t, c3_3),
-    offsetof(chain_r3_paper_params_q_t, k3),
-    offsetof(chain_r3_paper_params_q_t, s3),
-    offsetof(chain_r3_paper_params_q_t, c4_1),
-    offsetof(chain_r3_paper_params_q_t, c4_2),
-    offsetof(chain_r3_paper_params_q_t, c4_3),
-    offsetof(chain_r3_paper_params_q_t, k4),
-    offsetof(chain_r3_paper_params_q_t, s4),
-    offsetof(chain_r3_paper_params_q_t, c5_1),
-    offsetof(chain_r3_paper_params_q_t, c5_2),
-    offsetof(chain_r3_paper_params_q_t, c5_3),
-    offsetof(chain_r3_paper_params_q_t, k5),
-    offsetof(chain_r3_paper_params_q_t, s5),
     offsetof(chain_r3_paper_params_q_t, psi_limit),
     offsetof(chain_r3_paper_params_q_t, eta_ts),
     offsetof(chain_r3_paper_params_q_t, weight_limit),
 };
-static const int32_t chain_r3_paper_param_lo_q[32] = {
+static const int32_t chain_r3_paper_param_lo_q[7] = {
     0,
     0,
     0,
-    0,
-    -1610612736,
-    -1610612736,
-    -1610612736,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
     0,
     0,
     0,
     0,
 };
-static const int32_t chain_r3_paper_param_hi_q[32] = {
+static const int32_t chain_r3_paper_param_hi_q[7] = {
     1972589688,
     1610612736,
     1073741824,
     1073741824,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1610612736,
-    1610612736,
-    1610612736,
-    0,
-    1713444047,
     2048000000,
     1759218604,
     2097152000,
@@ -172,7 +72,7 @@ int chain_r3_paper_init_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_sta
     if (p == NULL || s == NULL) {
         return CHAIN_R3_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 32u; i++) {
+    for (i = 0u; i < 7u; i++) {
         /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
         const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + chain_r3_paper_param_offset_q[i]);
         if (!(v >= chain_r3_paper_param_lo_q[i] && v <= chain_r3_paper_param_hi_q[i])) {
@@ -242,7 +142,7 @@ void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_st
                       const chain_r3_paper_input_q_t *in, chain_r3_paper_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (138) */
+    /* Intermediate terms (137) */
     const int32_t i_sigma1 = in->sigma1;
     const int32_t i_sigma2 = in->sigma2;
     const int32_t i_sigma3 = in->sigma3;
@@ -250,176 +150,175 @@ void chain_r3_paper_step_q(const chain_r3_paper_params_q_t *p, chain_r3_paper_st
     const int32_t t7_lo = -1342177280;
     const int32_t t7_hi = 1342177280;
     const int32_t t7 = (i_sigma1 < t7_lo) ? t7_lo : ((i_sigma1 > t7_hi) ? t7_hi : i_sigma1);
-    const bool t8 = ((int64_t)i_sigma1 >= (int64_t)-1342177280) && ((int64_t)i_sigma1 <= (int64_t)1342177280);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t12 = t3 ? t7 : s->sigma1_last;
-    const bool t13 = !t3;
-    const bool t15 = ((int64_t)i_sigma2 >= (int64_t)-1610612736) && ((int64_t)i_sigma2 <= (int64_t)1610612736);
-    const int32_t t17_lo = -1342177280;
-    const int32_t t17_hi = 1342177280;
-    const int32_t t17 = (i_sigma2 < t17_lo) ? t17_lo : ((i_sigma2 > t17_hi) ? t17_hi : i_sigma2);
-    const bool t18 = ((int64_t)i_sigma2 >= (int64_t)-1342177280) && ((int64_t)i_sigma2 <= (int64_t)1342177280);
-    const bool t19 = !t18;
-    const bool t20 = t15 && t19;
-    if (t20) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t22 = t15 ? t17 : s->sigma2_last;
-    const bool t23 = !t15;
-    const bool t24 = t13 || t23;
-    const bool t26 = ((int64_t)i_sigma3 >= (int64_t)-1610612736) && ((int64_t)i_sigma3 <= (int64_t)1610612736);
-    const int32_t t28_lo = -1342177280;
-    const int32_t t28_hi = 1342177280;
-    const int32_t t28 = (i_sigma3 < t28_lo) ? t28_lo : ((i_sigma3 > t28_hi) ? t28_hi : i_sigma3);
-    const bool t29 = ((int64_t)i_sigma3 >= (int64_t)-1342177280) && ((int64_t)i_sigma3 <= (int64_t)1342177280);
-    const bool t30 = !t29;
-    const bool t31 = t26 && t30;
-    if (t31) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t33 = t26 ? t28 : s->sigma3_last;
-    const bool t34 = !t26;
-    const bool t35 = t24 || t34;
-    if (t35) { flags |= CHAIN_R3_PAPER_FLAG_IN_BAD; }
-    const int32_t t39 = hosmc_q_sat((((((int64_t)s->bad_count * ((int64_t)1 << 3)) + 1073741824) + ((int64_t)1 << 2)) >> 3), &flags);
-    const bool t40 = t39 > 1342177280;
-    const int32_t t41 = t40 ? 1342177280 : t39;
-    const int32_t t43 = t35 ? t41 : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
-    const bool t44 = 1342177280 > t43;
-    const bool t45 = !t44;
-    if (t45) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
-    const int32_t t48 = ((int32_t)(((int64_t)t12 * p->l1_pow_3_2) >> 31) + (int32_t)((((int64_t)t12 * p->l1_pow_3_2) >> 30) & 1));
-    const int32_t t49 = (t22 < 0 ? -t22 : t22);
-    const int32_t t50 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t49 << 33) + 1u) >> 1);
-    const int32_t t51 = ((int32_t)(((int64_t)t22 * t50) >> 30) + (int32_t)((((int64_t)t22 * t50) >> 29) & 1));
-    const int32_t t52 = ((int32_t)((((int64_t)t48 * ((int64_t)1 << 1)) + t51) >> 2) + (int32_t)(((((int64_t)t48 * ((int64_t)1 << 1)) + t51) >> 1) & 1));
-    const int32_t t53_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t52 < 0 ? -(int64_t)t52 : (int64_t)t52) << 33) + 1u) >> 1);
-    const int32_t t53 = t52 < 0 ? -t53_m : t53_m;
-    const int32_t t55 = ((int32_t)(((int64_t)t53 * p->l2) >> 20) + (int32_t)((((int64_t)t53 * p->l2) >> 19) & 1));
-    const int32_t t56 = ((t33 >> 1) + (t55 >> 1) + ((t33 | t55) & 1));
-    const int32_t t58 = hosmc_q_sgn(t56, 1073741824);
-    const int32_t t59 = (t58 > 0 ? p->l3 : (t58 < 0 ? -p->l3 : 0));
-    const int32_t t60 = (-t59);
-    const int32_t t62 = (-p->sigma_clip);
-    const int32_t t63_lo = t62;
-    const int32_t t63_hi = p->sigma_clip;
-    const int32_t t63 = (t12 < t63_lo) ? t63_lo : ((t12 > t63_hi) ? t63_hi : t12);
-    const int32_t t64_lo = t62;
-    const int32_t t64_hi = p->sigma_clip;
-    const int32_t t64 = (t22 < t64_lo) ? t64_lo : ((t22 > t64_hi) ? t64_hi : t22);
-    const int32_t t65_lo = t62;
-    const int32_t t65_hi = p->sigma_clip;
-    const int32_t t65 = (t33 < t65_lo) ? t65_lo : ((t33 > t65_hi) ? t65_hi : t33);
-    const int32_t t67 = (t63 + ((-p->c1_1 + 2) >> 2));
-    const int32_t t68 = ((int32_t)(((int64_t)t67 * t67) >> 30) + (int32_t)((((int64_t)t67 * t67) >> 29) & 1));
-    const int32_t t70 = (t64 + ((-p->c1_2 + 2) >> 2));
+    const bool t8 = -1342177280 > i_sigma1;
+    const bool t9 = i_sigma1 > 1342177280;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t13 = t3 ? t7 : s->sigma1_last;
+    const bool t14 = !t3;
+    const bool t16 = ((int64_t)i_sigma2 >= (int64_t)-1610612736) && ((int64_t)i_sigma2 <= (int64_t)1610612736);
+    const int32_t t18_lo = -1342177280;
+    const int32_t t18_hi = 1342177280;
+    const int32_t t18 = (i_sigma2 < t18_lo) ? t18_lo : ((i_sigma2 > t18_hi) ? t18_hi : i_sigma2);
+    const bool t19 = -1342177280 > i_sigma2;
+    const bool t20 = i_sigma2 > 1342177280;
+    const bool t21 = t19 || t20;
+    const bool t22 = t16 && t21;
+    if (t22) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t24 = t16 ? t18 : s->sigma2_last;
+    const bool t25 = !t16;
+    const bool t26 = t14 || t25;
+    const bool t28 = ((int64_t)i_sigma3 >= (int64_t)-1610612736) && ((int64_t)i_sigma3 <= (int64_t)1610612736);
+    const int32_t t30_lo = -1342177280;
+    const int32_t t30_hi = 1342177280;
+    const int32_t t30 = (i_sigma3 < t30_lo) ? t30_lo : ((i_sigma3 > t30_hi) ? t30_hi : i_sigma3);
+    const bool t31 = -1342177280 > i_sigma3;
+    const bool t32 = i_sigma3 > 1342177280;
+    const bool t33 = t31 || t32;
+    const bool t34 = t28 && t33;
+    if (t34) { flags |= CHAIN_R3_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t36 = t28 ? t30 : s->sigma3_last;
+    const bool t37 = !t28;
+    const bool t38 = t26 || t37;
+    if (t38) { flags |= CHAIN_R3_PAPER_FLAG_IN_BAD; }
+    const int32_t t42 = hosmc_q_sat((((((int64_t)s->bad_count * ((int64_t)1 << 3)) + 1073741824) + ((int64_t)1 << 2)) >> 3), &flags);
+    const bool t43 = t42 > 1342177280;
+    const int32_t t44 = t43 ? 1342177280 : t42;
+    const int32_t t46 = t38 ? t44 : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
+    const bool t47 = 1342177280 > t46;
+    const bool t48 = !t47;
+    if (t48) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
+    const int32_t t51 = ((int32_t)(((int64_t)t13 * p->l1_pow_3_2) >> 31) + (int32_t)((((int64_t)t13 * p->l1_pow_3_2) >> 30) & 1));
+    const int32_t t52 = (t24 < 0 ? -t24 : t24);
+    const int32_t t53 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t52 << 33) + 1u) >> 1);
+    const int32_t t54 = ((int32_t)(((int64_t)t24 * t53) >> 30) + (int32_t)((((int64_t)t24 * t53) >> 29) & 1));
+    const int32_t t55 = ((int32_t)((((int64_t)t51 * ((int64_t)1 << 1)) + t54) >> 2) + (int32_t)(((((int64_t)t51 * ((int64_t)1 << 1)) + t54) >> 1) & 1));
+    const int32_t t56_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t55 < 0 ? -(int64_t)t55 : (int64_t)t55) << 33) + 1u) >> 1);
+    const int32_t t56 = t55 < 0 ? -t56_m : t56_m;
+    const int32_t t58 = ((int32_t)(((int64_t)t56 * p->l2) >> 20) + (int32_t)((((int64_t)t56 * p->l2) >> 19) & 1));
+    const int32_t t59 = ((t36 >> 1) + (t58 >> 1) + ((t36 | t58) & 1));
+    const int32_t t61 = hosmc_q_sgn(t59, 1073741824);
+    const int32_t t62 = (t61 > 0 ? p->l3 : (t61 < 0 ? -p->l3 : 0));
+    const int32_t t63 = (-t62);
+    const int32_t t65 = (-p->sigma_clip);
+    const int32_t t66_lo = t65;
+    const int32_t t66_hi = p->sigma_clip;
+    const int32_t t66 = (t13 < t66_lo) ? t66_lo : ((t13 > t66_hi) ? t66_hi : t13);
+    const int32_t t67_lo = t65;
+    const int32_t t67_hi = p->sigma_clip;
+    const int32_t t67 = (t24 < t67_lo) ? t67_lo : ((t24 > t67_hi) ? t67_hi : t24);
+    const int32_t t68_lo = t65;
+    const int32_t t68_hi = p->sigma_clip;
+    const int32_t t68 = (t36 < t68_lo) ? t68_lo : ((t36 > t68_hi) ? t68_hi : t36);
+    const int32_t t70 = (t66 + ((-(-1073741824) + 4) >> 3));
     const int32_t t71 = ((int32_t)(((int64_t)t70 * t70) >> 30) + (int32_t)((((int64_t)t70 * t70) >> 29) & 1));
-    const int32_t t72 = ((t68 >> 1) + (t71 >> 1) + ((t68 | t71) & 1));
-    const int32_t t74 = (t65 + ((-p->c1_3 + 2) >> 2));
-    const int32_t t75 = ((int32_t)(((int64_t)t74 * t74) >> 30) + (int32_t)((((int64_t)t74 * t74) >> 29) & 1));
-    const int32_t t76 = (int32_t)(((uint32_t)t72 + (((uint32_t)t75 + 2u) >> 1)) >> 1);
-    const int32_t t79 = ((int32_t)(((int64_t)t76 * p->k1) >> 30) + (int32_t)((((int64_t)t76 * p->k1) >> 29) & 1));
+    const int32_t t72 = (t67 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t73 = ((int32_t)(((int64_t)t72 * t72) >> 30) + (int32_t)((((int64_t)t72 * t72) >> 29) & 1));
+    const int32_t t74 = ((t71 >> 1) + (t73 >> 1) + ((t71 | t73) & 1));
+    const int32_t t75 = (t68 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t76 = ((int32_t)(((int64_t)t75 * t75) >> 30) + (int32_t)((((int64_t)t75 * t75) >> 29) & 1));
+    const int32_t t77 = (t74 + ((t76 + 1) >> 1));
+    const int32_t t79 = ((int32_t)(((int64_t)t77 * -1073741824) >> 30) + (int32_t)((((int64_t)t77 * -1073741824) >> 29) & 1));
     const int32_t t80_x = t79;
-    const int32_t t80 = t80_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t80_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t81 = ((int32_t)(((int64_t)t80 * p->s1) >> 30) + (int32_t)((((int64_t)t80 * p->s1) >> 29) & 1));
-    const int32_t t83 = (t63 + ((-p->c2_1 + 2) >> 2));
+    const int32_t t80 = t80_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t80_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t82 = ((int32_t)(((int64_t)t80 * 1713444047) >> 30) + (int32_t)((((int64_t)t80 * 1713444047) >> 29) & 1));
+    const int32_t t83 = (t66 + ((-(-1073741824) + 8) >> 4));
     const int32_t t84 = ((int32_t)(((int64_t)t83 * t83) >> 30) + (int32_t)((((int64_t)t83 * t83) >> 29) & 1));
-    const int32_t t86 = (t64 + ((-p->c2_2 + 2) >> 2));
-    const int32_t t87 = ((int32_t)(((int64_t)t86 * t86) >> 30) + (int32_t)((((int64_t)t86 * t86) >> 29) & 1));
-    const int32_t t88 = ((t84 >> 1) + (t87 >> 1) + ((t84 | t87) & 1));
-    const int32_t t90 = (t65 + ((-p->c2_3 + 2) >> 2));
-    const int32_t t91 = ((int32_t)(((int64_t)t90 * t90) >> 30) + (int32_t)((((int64_t)t90 * t90) >> 29) & 1));
-    const int32_t t92 = (int32_t)(((uint32_t)t88 + (((uint32_t)t91 + 2u) >> 1)) >> 1);
-    const int32_t t95 = ((int32_t)(((int64_t)t92 * p->k2) >> 30) + (int32_t)((((int64_t)t92 * p->k2) >> 29) & 1));
-    const int32_t t96_x = t95;
-    const int32_t t96 = t96_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t96_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t97 = ((int32_t)(((int64_t)t96 * p->s2) >> 30) + (int32_t)((((int64_t)t96 * p->s2) >> 29) & 1));
-    const int32_t t99 = (t63 + ((-p->c3_1 + 4) >> 3));
-    const int32_t t100 = ((int32_t)(((int64_t)t99 * t99) >> 30) + (int32_t)((((int64_t)t99 * t99) >> 29) & 1));
-    const int32_t t102 = (t64 + ((-p->c3_2 + 4) >> 3));
-    const int32_t t103 = ((int32_t)(((int64_t)t102 * t102) >> 30) + (int32_t)((((int64_t)t102 * t102) >> 29) & 1));
-    const int32_t t104 = ((t100 >> 1) + (t103 >> 1) + ((t100 | t103) & 1));
-    const int32_t t106 = (t65 + ((-p->c3_3 + 4) >> 3));
-    const int32_t t107 = ((int32_t)(((int64_t)t106 * t106) >> 30) + (int32_t)((((int64_t)t106 * t106) >> 29) & 1));
-    const int32_t t108 = (t104 + ((t107 + 1) >> 1));
-    const int32_t t111 = ((int32_t)(((int64_t)t108 * p->k3) >> 30) + (int32_t)((((int64_t)t108 * p->k3) >> 29) & 1));
+    const int32_t t85 = (t67 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t86 = ((int32_t)(((int64_t)t85 * t85) >> 30) + (int32_t)((((int64_t)t85 * t85) >> 29) & 1));
+    const int32_t t87 = ((t84 >> 1) + (t86 >> 1) + ((t84 | t86) & 1));
+    const int32_t t88 = (t68 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t89 = ((int32_t)(((int64_t)t88 * t88) >> 30) + (int32_t)((((int64_t)t88 * t88) >> 29) & 1));
+    const int32_t t90 = (t87 + ((t89 + 1) >> 1));
+    const int32_t t91 = ((int32_t)(((int64_t)t90 * -1073741824) >> 30) + (int32_t)((((int64_t)t90 * -1073741824) >> 29) & 1));
+    const int32_t t92_x = t91;
+    const int32_t t92 = t92_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t92_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t93 = ((int32_t)(((int64_t)t92 * 1713444047) >> 30) + (int32_t)((((int64_t)t92 * 1713444047) >> 29) & 1));
+    const int32_t t94 = ((int32_t)(((int64_t)t66 * t66) >> 30) + (int32_t)((((int64_t)t66 * t66) >> 29) & 1));
+    const int32_t t95 = ((int32_t)(((int64_t)t67 * t67) >> 30) + (int32_t)((((int64_t)t67 * t67) >> 29) & 1));
+    const int32_t t96 = ((t94 >> 1) + (t95 >> 1) + ((t94 | t95) & 1));
+    const int32_t t97 = ((int32_t)(((int64_t)t68 * t68) >> 30) + (int32_t)((((int64_t)t68 * t68) >> 29) & 1));
+    const int32_t t98 = (t96 + ((t97 + 1) >> 1));
+    const int32_t t99 = ((int32_t)(((int64_t)t98 * -1073741824) >> 30) + (int32_t)((((int64_t)t98 * -1073741824) >> 29) & 1));
+    const int32_t t100_x = t99;
+    const int32_t t100 = t100_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t100_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t101 = ((int32_t)(((int64_t)t100 * 1713444047) >> 30) + (int32_t)((((int64_t)t100 * 1713444047) >> 29) & 1));
+    const int32_t t103 = (t66 + ((-1073741824 + 8) >> 4));
+    const int32_t t104 = ((int32_t)(((int64_t)t103 * t103) >> 30) + (int32_t)((((int64_t)t103 * t103) >> 29) & 1));
+    const int32_t t105 = (t67 + ((-1073741824 + 8) >> 4));
+    const int32_t t106 = ((int32_t)(((int64_t)t105 * t105) >> 30) + (int32_t)((((int64_t)t105 * t105) >> 29) & 1));
+    const int32_t t107 = ((t104 >> 1) + (t106 >> 1) + ((t104 | t106) & 1));
+    const int32_t t108 = (t68 + ((-1073741824 + 8) >> 4));
+    const int32_t t109 = ((int32_t)(((int64_t)t108 * t108) >> 30) + (int32_t)((((int64_t)t108 * t108) >> 29) & 1));
+    const int32_t t110 = (t107 + ((t109 + 1) >> 1));
+    const int32_t t111 = ((int32_t)(((int64_t)t110 * -1073741824) >> 30) + (int32_t)((((int64_t)t110 * -1073741824) >> 29) & 1));
     const int32_t t112_x = t111;
-    const int32_t t112 = t112_x >= -184549376 ? hosmc_rt_exp_q_core(-(int64_t)t112_x * ((int64_t)1 << 33), 1) : 0;
-    const int32_t t113 = ((int32_t)(((int64_t)t112 * p->s3) >> 30) + (int32_t)((((int64_t)t112 * p->s3) >> 29) & 1));
-    const int32_t t115 = (t63 + ((-p->c4_1 + 2) >> 2));
-    const int32_t t116 = ((int32_t)(((int64_t)t115 * t115) >> 30) + (int32_t)((((int64_t)t115 * t115) >> 29) & 1));
-    const int32_t t118 = (t64 + ((-p->c4_2 + 2) >> 2));
-    const int32_t t119 = ((int32_t)(((int64_t)t118 * t118) >> 30) + (int32_t)((((int64_t)t118 * t118) >> 29) & 1));
-    const int32_t t120 = ((t116 >> 1) + (t119 >> 1) + ((t116 | t119) & 1));
-    const int32_t t122 = (t65 + ((-p->c4_3 + 2) >> 2));
-    const int32_t t123 = ((int32_t)(((int64_t)t122 * t122) >> 30) + (int32_t)((((int64_t)t122 * t122) >> 29) & 1));
-    const int32_t t124 = (int32_t)(((uint32_t)t120 + (((uint32_t)t123 + 2u) >> 1)) >> 1);
-    const int32_t t127 = ((int32_t)(((int64_t)t124 * p->k4) >> 30) + (int32_t)((((int64_t)t124 * p->k4) >> 29) & 1));
-    const int32_t t128_x = t127;
-    const int32_t t128 = t128_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t128_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t129 = ((int32_t)(((int64_t)t128 * p->s4) >> 30) + (int32_t)((((int64_t)t128 * p->s4) >> 29) & 1));
-    const int32_t t131 = (t63 + ((-p->c5_1 + 2) >> 2));
-    const int32_t t132 = ((int32_t)(((int64_t)t131 * t131) >> 30) + (int32_t)((((int64_t)t131 * t131) >> 29) & 1));
-    const int32_t t134 = (t64 + ((-p->c5_2 + 2) >> 2));
-    const int32_t t135 = ((int32_t)(((int64_t)t134 * t134) >> 30) + (int32_t)((((int64_t)t134 * t134) >> 29) & 1));
-    const int32_t t136 = ((t132 >> 1) + (t135 >> 1) + ((t132 | t135) & 1));
-    const int32_t t138 = (t65 + ((-p->c5_3 + 2) >> 2));
-    const int32_t t139 = ((int32_t)(((int64_t)t138 * t138) >> 30) + (int32_t)((((int64_t)t138 * t138) >> 29) & 1));
-    const int32_t t140 = (int32_t)(((uint32_t)t136 + (((uint32_t)t139 + 2u) >> 1)) >> 1);
-    const int32_t t143 = ((int32_t)(((int64_t)t140 * p->k5) >> 30) + (int32_t)((((int64_t)t140 * p->k5) >> 29) & 1));
-    const int32_t t144_x = t143;
-    const int32_t t144 = t144_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t144_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t145 = ((int32_t)(((int64_t)t144 * p->s5) >> 30) + (int32_t)((((int64_t)t144 * p->s5) >> 29) & 1));
-    const int32_t t146 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
-    const int32_t t147 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
-    const int32_t t148 = ((int32_t)(s->w3 >> 31) + (int32_t)((s->w3 >> 30) & 1));
-    const int32_t t149 = ((int32_t)(s->w4 >> 31) + (int32_t)((s->w4 >> 30) & 1));
-    const int32_t t150 = ((int32_t)(s->w5 >> 31) + (int32_t)((s->w5 >> 30) & 1));
-    const int32_t t151 = ((int32_t)(((int64_t)t146 * t81) >> 31) + (int32_t)((((int64_t)t146 * t81) >> 30) & 1));
-    const int32_t t152 = ((int32_t)(((int64_t)t147 * t97) >> 31) + (int32_t)((((int64_t)t147 * t97) >> 30) & 1));
-    const int32_t t153 = ((t151 >> 1) + (t152 >> 1) + ((t151 | t152) & 1));
-    const int32_t t154 = ((int32_t)(((int64_t)t148 * t113) >> 31) + (int32_t)((((int64_t)t148 * t113) >> 30) & 1));
-    const int32_t t155 = ((int32_t)((((int64_t)t153 * ((int64_t)1 << 1)) + t154) >> 2) + (int32_t)(((((int64_t)t153 * ((int64_t)1 << 1)) + t154) >> 1) & 1));
-    const int32_t t156 = ((int32_t)(((int64_t)t149 * t129) >> 31) + (int32_t)((((int64_t)t149 * t129) >> 30) & 1));
-    const int32_t t157 = (t155 + ((t156 + 2) >> 2));
-    const int32_t t158 = ((int32_t)(((int64_t)t150 * t145) >> 31) + (int32_t)((((int64_t)t150 * t145) >> 30) & 1));
-    const int32_t t159 = (t157 + ((t158 + 2) >> 2));
-    const int32_t t160 = (-t159 + ((t60 + 1024) >> 11));
-    const int32_t t161 = (-t55);
-    const int32_t t162 = ((int32_t)(((int64_t)t65 * t65) >> 30) + (int32_t)((((int64_t)t65 * t65) >> 29) & 1));
-    const int32_t t163 = ((int32_t)(((int64_t)t162 * t65) >> 30) + (int32_t)((((int64_t)t162 * t65) >> 29) & 1));
-    const int32_t t164 = (t65 < 0 ? -t65 : t65);
-    const int32_t t165 = ((int32_t)(((int64_t)t163 * t164) >> 30) + (int32_t)((((int64_t)t163 * t164) >> 29) & 1));
-    const int32_t t166_lo = t62;
-    const int32_t t166_hi = p->sigma_clip;
-    const int32_t t166 = (t161 < t166_lo) ? t166_lo : ((t161 > t166_hi) ? t166_hi : t161);
-    const int32_t t167 = ((int32_t)(((int64_t)t166 * t166) >> 30) + (int32_t)((((int64_t)t166 * t166) >> 29) & 1));
-    const int32_t t168 = ((int32_t)(((int64_t)t167 * t166) >> 30) + (int32_t)((((int64_t)t167 * t166) >> 29) & 1));
-    const int32_t t169 = (t166 < 0 ? -t166 : t166);
-    const int32_t t170 = ((int32_t)(((int64_t)t168 * t169) >> 30) + (int32_t)((((int64_t)t168 * t169) >> 29) & 1));
-    const int32_t t171 = ((t165 >> 1) - (t170 >> 1) + (t165 & ~t170 & 1));
-    const int32_t t173 = (-p->psi_limit);
-    const int32_t t174 = hosmc_q_clamp(t171, hosmc_q_bound_up(t173, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), CHAIN_R3_PAPER_FLAG_PSI_SAT, &flags);
-    const int32_t t176 = hosmc_q_sat(((((int64_t)p->eta_ts * t174) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int64_t t178 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t176 * t81) >> 9) + ((((int64_t)t176 * t81) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t179 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t176 * t97) >> 9) + ((((int64_t)t176 * t97) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t180 = hosmc_q_acc_clamp(s->w3 + ((((int64_t)t176 * t113) >> 9) + ((((int64_t)t176 * t113) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t181 = hosmc_q_acc_clamp(s->w4 + ((((int64_t)t176 * t129) >> 9) + ((((int64_t)t176 * t129) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t182 = hosmc_q_acc_clamp(s->w5 + ((((int64_t)t176 * t145) >> 9) + ((((int64_t)t176 * t145) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int32_t t112 = t112_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t112_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t113 = ((int32_t)(((int64_t)t112 * 1713444047) >> 30) + (int32_t)((((int64_t)t112 * 1713444047) >> 29) & 1));
+    const int32_t t114 = (t66 + ((-1073741824 + 4) >> 3));
+    const int32_t t115 = ((int32_t)(((int64_t)t114 * t114) >> 30) + (int32_t)((((int64_t)t114 * t114) >> 29) & 1));
+    const int32_t t116 = (t67 + ((-1073741824 + 4) >> 3));
+    const int32_t t117 = ((int32_t)(((int64_t)t116 * t116) >> 30) + (int32_t)((((int64_t)t116 * t116) >> 29) & 1));
+    const int32_t t118 = ((t115 >> 1) + (t117 >> 1) + ((t115 | t117) & 1));
+    const int32_t t119 = (t68 + ((-1073741824 + 4) >> 3));
+    const int32_t t120 = ((int32_t)(((int64_t)t119 * t119) >> 30) + (int32_t)((((int64_t)t119 * t119) >> 29) & 1));
+    const int32_t t121 = (t118 + ((t120 + 1) >> 1));
+    const int32_t t122 = ((int32_t)(((int64_t)t121 * -1073741824) >> 30) + (int32_t)((((int64_t)t121 * -1073741824) >> 29) & 1));
+    const int32_t t123_x = t122;
+    const int32_t t123 = t123_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t123_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t124 = ((int32_t)(((int64_t)t123 * 1713444047) >> 30) + (int32_t)((((int64_t)t123 * 1713444047) >> 29) & 1));
+    const int32_t t125 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
+    const int32_t t126 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
+    const int32_t t127 = ((int32_t)(s->w3 >> 31) + (int32_t)((s->w3 >> 30) & 1));
+    const int32_t t128 = ((int32_t)(s->w4 >> 31) + (int32_t)((s->w4 >> 30) & 1));
+    const int32_t t129 = ((int32_t)(s->w5 >> 31) + (int32_t)((s->w5 >> 30) & 1));
+    const int32_t t130 = ((int32_t)(((int64_t)t125 * t82) >> 31) + (int32_t)((((int64_t)t125 * t82) >> 30) & 1));
+    const int32_t t131 = ((int32_t)(((int64_t)t126 * t93) >> 31) + (int32_t)((((int64_t)t126 * t93) >> 30) & 1));
+    const int32_t t132 = ((t130 >> 1) + (t131 >> 1) + ((t130 | t131) & 1));
+    const int32_t t133 = ((int32_t)(((int64_t)t127 * t101) >> 31) + (int32_t)((((int64_t)t127 * t101) >> 30) & 1));
+    const int32_t t134 = ((int32_t)((((int64_t)t132 * ((int64_t)1 << 1)) + t133) >> 2) + (int32_t)(((((int64_t)t132 * ((int64_t)1 << 1)) + t133) >> 1) & 1));
+    const int32_t t135 = ((int32_t)(((int64_t)t128 * t113) >> 31) + (int32_t)((((int64_t)t128 * t113) >> 30) & 1));
+    const int32_t t136 = (t134 + ((t135 + 2) >> 2));
+    const int32_t t137 = ((int32_t)(((int64_t)t129 * t124) >> 31) + (int32_t)((((int64_t)t129 * t124) >> 30) & 1));
+    const int32_t t138 = (t136 + ((t137 + 2) >> 2));
+    const int32_t t139 = (-t138 + ((t63 + 512) >> 10));
+    const int32_t t140 = (-t58);
+    const int32_t t141 = ((int32_t)(((int64_t)t97 * t68) >> 30) + (int32_t)((((int64_t)t97 * t68) >> 29) & 1));
+    const int32_t t142 = (t68 < 0 ? -t68 : t68);
+    const int32_t t143 = ((int32_t)(((int64_t)t141 * t142) >> 30) + (int32_t)((((int64_t)t141 * t142) >> 29) & 1));
+    const int32_t t144_lo = t65;
+    const int32_t t144_hi = p->sigma_clip;
+    const int32_t t144 = (t140 < t144_lo) ? t144_lo : ((t140 > t144_hi) ? t144_hi : t140);
+    const int32_t t145 = ((int32_t)(((int64_t)t144 * t144) >> 30) + (int32_t)((((int64_t)t144 * t144) >> 29) & 1));
+    const int32_t t146 = ((int32_t)(((int64_t)t145 * t144) >> 30) + (int32_t)((((int64_t)t145 * t144) >> 29) & 1));
+    const int32_t t147 = (t144 < 0 ? -t144 : t144);
+    const int32_t t148 = ((int32_t)(((int64_t)t146 * t147) >> 30) + (int32_t)((((int64_t)t146 * t147) >> 29) & 1));
+    const int32_t t149 = ((t143 >> 1) - (t148 >> 1) + (t143 & ~t148 & 1));
+    const int32_t t151 = (-p->psi_limit);
+    const int32_t t152 = hosmc_q_clamp(t149, hosmc_q_bound_up(t151, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), CHAIN_R3_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t154 = hosmc_q_sat(((((int64_t)p->eta_ts * t152) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int64_t t156 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t154 * t82) >> 10) + ((((int64_t)t154 * t82) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t157 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t154 * t93) >> 10) + ((((int64_t)t154 * t93) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t158 = hosmc_q_acc_clamp(s->w3 + ((((int64_t)t154 * t101) >> 10) + ((((int64_t)t154 * t101) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t159 = hosmc_q_acc_clamp(s->w4 + ((((int64_t)t154 * t113) >> 10) + ((((int64_t)t154 * t113) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t160 = hosmc_q_acc_clamp(s->w5 + ((((int64_t)t154 * t124) >> 10) + ((((int64_t)t154 * t124) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), CHAIN_R3_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->u = t160;
-    out->u0 = t60;
-    out->unn = t159;
-    out->psi_r = t174;
-    out->sw = t56;
+    out->u = t139;
+    out->u0 = t63;
+    out->unn = t138;
+    out->psi_r = t152;
+    out->sw = t59;
     /* State update */
-    s->sigma1_last = t12;
-    s->sigma2_last = t22;
-    s->sigma3_last = t33;
-    s->bad_count = t43;
-    s->w1 = t178;
-    s->w2 = t179;
-    s->w3 = t180;
-    s->w4 = t181;
-    s->w5 = t182;
+    s->sigma1_last = t13;
+    s->sigma2_last = t24;
+    s->sigma3_last = t36;
+    s->bad_count = t46;
+    s->w1 = t156;
+    s->w2 = t157;
+    s->w3 = t158;
+    s->w4 = t159;
+    s->w5 = t160;
     out->flags = flags;
     (void)p;
     (void)s;

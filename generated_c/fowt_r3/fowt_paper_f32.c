@@ -30,31 +30,6 @@ const fowt_paper_params_f32_t fowt_paper_default_params_f32 = {
     .l2 = 0x1.8000000000000p+1f,
     .l3 = 0x1.8a8f5c0000000p+4f,
     .sigma_clip = 0x1.0000000000000p+3f,
-    .c1_1 = -0x1.0000000000000p+0f,
-    .c1_2 = -0x1.0000000000000p+0f,
-    .c1_3 = -0x1.0000000000000p+0f,
-    .k1 = -0x1.0000000000000p-1f,
-    .s1 = 0x1.9884540000000p-2f,
-    .c2_1 = -0x1.0000000000000p-1f,
-    .c2_2 = -0x1.0000000000000p-1f,
-    .c2_3 = -0x1.0000000000000p-1f,
-    .k2 = -0x1.0000000000000p-1f,
-    .s2 = 0x1.9884540000000p-2f,
-    .c3_1 = 0x0p+0f,
-    .c3_2 = 0x0p+0f,
-    .c3_3 = 0x0p+0f,
-    .k3 = -0x1.0000000000000p-1f,
-    .s3 = 0x1.9884540000000p-2f,
-    .c4_1 = 0x1.0000000000000p-1f,
-    .c4_2 = 0x1.0000000000000p-1f,
-    .c4_3 = 0x1.0000000000000p-1f,
-    .k4 = -0x1.0000000000000p-1f,
-    .s4 = 0x1.9884540000000p-2f,
-    .c5_1 = 0x1.0000000000000p+0f,
-    .c5_2 = 0x1.0000000000000p+0f,
-    .c5_3 = 0x1.0000000000000p+0f,
-    .k5 = -0x1.0000000000000p-1f,
-    .s5 = 0x1.9884540000000p-2f,
     .psi_limit = 0x1.e848000000000p+19f,
     .eta_ts = 0x1.a36e2e0000000p-14f,
     .weight_limit = 0x1.f400000000000p+9f,
@@ -93,7 +68,7 @@ void fowt_paper_reset_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t fowt_paper_param_offset_f32[51] = {
+static const size_t fowt_paper_param_offset_f32[26] = {
     offsetof(fowt_paper_params_f32_t, w_rd),
     offsetof(fowt_paper_params_f32_t, w_rd_k_y),
     offsetof(fowt_paper_params_f32_t, diff_k0),
@@ -110,31 +85,6 @@ static const size_t fowt_paper_param_offset_f32[51] = {
     offsetof(fowt_paper_params_f32_t, l2),
     offsetof(fowt_paper_params_f32_t, l3),
     offsetof(fowt_paper_params_f32_t, sigma_clip),
-    offsetof(fowt_paper_params_f32_t, c1_1),
-    offsetof(fowt_paper_params_f32_t, c1_2),
-    offsetof(fowt_paper_params_f32_t, c1_3),
-    offsetof(fowt_paper_params_f32_t, k1),
-    offsetof(fowt_paper_params_f32_t, s1),
-    offsetof(fowt_paper_params_f32_t, c2_1),
-    offsetof(fowt_paper_params_f32_t, c2_2),
-    offsetof(fowt_paper_params_f32_t, c2_3),
-    offsetof(fowt_paper_params_f32_t, k2),
-    offsetof(fowt_paper_params_f32_t, s2),
-    offsetof(fowt_paper_params_f32_t, c3_1),
-    offsetof(fowt_paper_params_f32_t, c3_2),
-    offsetof(fowt_paper_params_f32_t, c3_3),
-    offsetof(fowt_paper_params_f32_t, k3),
-    offsetof(fowt_paper_params_f32_t, s3),
-    offsetof(fowt_paper_params_f32_t, c4_1),
-    offsetof(fowt_paper_params_f32_t, c4_2),
-    offsetof(fowt_paper_params_f32_t, c4_3),
-    offsetof(fowt_paper_params_f32_t, k4),
-    offsetof(fowt_paper_params_f32_t, s4),
-    offsetof(fowt_paper_params_f32_t, c5_1),
-    offsetof(fowt_paper_params_f32_t, c5_2),
-    offsetof(fowt_paper_params_f32_t, c5_3),
-    offsetof(fowt_paper_params_f32_t, k5),
-    offsetof(fowt_paper_params_f32_t, s5),
     offsetof(fowt_paper_params_f32_t, psi_limit),
     offsetof(fowt_paper_params_f32_t, eta_ts),
     offsetof(fowt_paper_params_f32_t, weight_limit),
@@ -146,7 +96,7 @@ static const size_t fowt_paper_param_offset_f32[51] = {
     offsetof(fowt_paper_params_f32_t, act_k_rate),
     offsetof(fowt_paper_params_f32_t, act_k_acc),
 };
-static const float fowt_paper_param_lo_f32[51] = {
+static const float fowt_paper_param_lo_f32[26] = {
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
@@ -162,31 +112,6 @@ static const float fowt_paper_param_lo_f32[51] = {
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
-    0x0p+0f,
-    -0x1.8000000000000p+1f,
-    -0x1.8000000000000p+1f,
-    -0x1.8000000000000p+1f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+1f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    0x0p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
-    -0x1.0000000000000p+0f,
     0x0p+0f,
     0x0p+0f,
     0x0p+0f,
@@ -199,7 +124,7 @@ static const float fowt_paper_param_lo_f32[51] = {
     0x0p+0f,
     0x0p+0f,
 };
-static const float fowt_paper_param_hi_f32[51] = {
+static const float fowt_paper_param_hi_f32[26] = {
     0x1.8333340000000p+4f,
     0x1.ef9db20000000p-2f,
     0x1.8db9cc0000000p+3f,
@@ -216,31 +141,6 @@ static const float fowt_paper_param_hi_f32[51] = {
     0x1.8000000000000p+2f,
     0x1.8a8f5c0000000p+5f,
     0x1.0000000000000p+3f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x1.0000000000000p+0f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x1.0000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x1.8000000000000p+1f,
-    0x0p+0f,
-    0x1.9884540000000p-1f,
     0x1.e848000000000p+20f,
     0x1.a36e2e0000000p-13f,
     0x1.f400000000000p+9f,
@@ -259,7 +159,7 @@ int fowt_paper_init_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_t
     if (p == NULL || s == NULL) {
         return FOWT_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 51u; i++) {
+    for (i = 0u; i < 26u; i++) {
         /* every member is a float: read member i through its offset (a NaN fails both tests) */
         const float v = *(const float *)(const void *)((const unsigned char *)p + fowt_paper_param_offset_f32[i]);
         if (!(v >= fowt_paper_param_lo_f32[i] && v <= fowt_paper_param_hi_f32[i])) {
@@ -373,288 +273,241 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
                       const fowt_paper_input_f32_t *in, fowt_paper_output_f32_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (210) */
+    /* Intermediate terms (178) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1f) && (in->rotor_speed <= 0x1.0800000000000p+5f);
     const float t7 = (in->rotor_speed < 0x0p+0f) ? 0x0p+0f : ((in->rotor_speed > 0x1.e000000000000p+4f) ? 0x1.e000000000000p+4f : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0f) && (in->rotor_speed <= 0x1.e000000000000p+4f);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
-    const float t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3f) && (in->platform_pitch_rate <= 0x1.4000000000000p+3f);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
-    const float t36 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2f) && (in->blade_pitch <= 0x1.7c00000000000p+6f);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const float t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
-    const float t47 = s->bad_count + 0x1.0000000000000p+0f;
-    const bool t48 = t47 > 0x1.4000000000000p+3f;
-    const float t49 = t48 ? 0x1.4000000000000p+3f : t47;
-    const float t50 = t43 ? t49 : 0x0p+0f;
-    const bool t51 = 0x1.4000000000000p+3f > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
-    const float t56 = t12 - p->w_rd;
-    const float t57 = p->w_rd_k_y * t26;
-    const float t58 = t56 + t57;
-    const bool t61 = s->started > 0x1.0000000000000p-1f;
-    const float t68 = s->z0 - t58;
-    const float t69 = hosmc_rt_cbrt_f32(t68);
-    const float t70 = (t69 < 0x0p+0f) ? -t69 : t69;
-    const float t71 = t69 * t70;
-    const float t72 = p->diff_k0 * t71;
-    const float t73 = s->z1 - t72;
-    const float t74 = hosmc_rt_sqrt_f32(p->diff_k0);
-    const float t75 = p->diff_k1 * t74;
-    const float t76 = t75 * t69;
-    const float t77 = s->z2 - t76;
-    const bool t78 = s->z0 > t58;
-    const bool t79 = t58 > s->z0;
-    const float t81 = t79 ? -0x1.0000000000000p+0f : 0x0p+0f;
-    const float t82 = t78 ? 0x1.0000000000000p+0f : t81;
-    const float t83 = p->diff_k2 * t82;
-    const float t84 = -t83;
-    const float t86 = p->ts * t73;
-    const float t87 = s->z0 + t86;
-    const float t89 = -p->z0_max;
-    float t90;
-    if (t87 < t89) { t90 = t89; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t87 > p->z0_max) { t90 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t90 = t87; }
-    const float t91 = t61 ? t90 : t58;
-    const float t92 = p->ts * t77;
-    const float t93 = s->z1 + t92;
-    const float t95 = -p->z1_max;
-    float t96;
-    if (t93 < t95) { t96 = t95; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t93 > p->z1_max) { t96 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t96 = t93; }
-    const float t97 = t61 ? t96 : 0x0p+0f;
-    const float t98 = p->ts * t84;
-    const float t99 = s->z2 + t98;
-    const float t101 = -p->z2_max;
-    float t102;
-    if (t99 < t101) { t102 = t101; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t99 > p->z2_max) { t102 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t102 = t99; }
-    const float t103 = t61 ? t102 : 0x0p+0f;
-    const float t105 = p->sigma_gain1 * t91;
-    const float t107 = p->sigma_gain2 * t97;
-    const float t109 = p->sigma_gain3 * t103;
-    const float t111 = t105 * p->l1_pow_3_2;
-    const float t112 = (t107 < 0x0p+0f) ? -t107 : t107;
-    const float t113 = hosmc_rt_sqrt_f32(t112);
-    const float t114 = t107 * t113;
-    const float t115 = t111 + t114;
-    const float t116 = hosmc_rt_cbrt_f32(t115);
-    const float t118 = t116 * p->l2;
-    const float t119 = t109 + t118;
-    const float t121 = (float)((t119 > 0x0p+0f) - (t119 < 0x0p+0f));
-    const float t122 = t121 * p->l3;
-    const float t123 = -t122;
-    const float t125 = -p->sigma_clip;
-    const float t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
-    const float t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
-    const float t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
-    const float t130 = t126 - p->c1_1;
-    const float t131 = t130 * t130;
-    const float t133 = t127 - p->c1_2;
-    const float t134 = t133 * t133;
-    const float t135 = t131 + t134;
-    const float t137 = t128 - p->c1_3;
-    const float t138 = t137 * t137;
-    const float t139 = t135 + t138;
-    const float t142 = t139 * p->k1;
-    const float t143 = hosmc_rt_exp_le0_f32(t142);
-    const float t144 = t143 * p->s1;
-    const float t146 = t126 - p->c2_1;
+    const bool t8 = 0x0p+0f > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4f;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3f) && (in->platform_pitch_rate <= 0x1.8000000000000p+3f);
+    const float t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3f) ? -0x1.4000000000000p+3f : ((in->platform_pitch_rate > 0x1.4000000000000p+3f) ? 0x1.4000000000000p+3f : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3f > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3f;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3f) && (in->blade_pitch <= 0x1.a400000000000p+6f);
+    const float t38 = (in->blade_pitch < -0x1.4000000000000p+2f) ? -0x1.4000000000000p+2f : ((in->blade_pitch > 0x1.7c00000000000p+6f) ? 0x1.7c00000000000p+6f : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2f > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6f;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const float t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
+    const float t50 = s->bad_count + 0x1.0000000000000p+0f;
+    const bool t51 = t50 > 0x1.4000000000000p+3f;
+    const float t52 = t51 ? 0x1.4000000000000p+3f : t50;
+    const float t53 = t46 ? t52 : 0x0p+0f;
+    const bool t54 = 0x1.4000000000000p+3f > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
+    const float t59 = t13 - p->w_rd;
+    const float t60 = p->w_rd_k_y * t28;
+    const float t61 = t59 + t60;
+    const bool t64 = s->started > 0x1.0000000000000p-1f;
+    const float t71 = s->z0 - t61;
+    const float t72 = hosmc_rt_cbrt_f32(t71);
+    const float t73 = (t72 < 0x0p+0f) ? -t72 : t72;
+    const float t74 = t72 * t73;
+    const float t75 = p->diff_k0 * t74;
+    const float t76 = s->z1 - t75;
+    const float t77 = hosmc_rt_sqrt_f32(p->diff_k0);
+    const float t78 = p->diff_k1 * t77;
+    const float t79 = t78 * t72;
+    const float t80 = s->z2 - t79;
+    const bool t81 = s->z0 > t61;
+    const bool t82 = t61 > s->z0;
+    const float t84 = t82 ? -0x1.0000000000000p+0f : 0x0p+0f;
+    const float t85 = t81 ? 0x1.0000000000000p+0f : t84;
+    const float t86 = p->diff_k2 * t85;
+    const float t87 = -t86;
+    const float t89 = p->ts * t76;
+    const float t90 = s->z0 + t89;
+    const float t92 = -p->z0_max;
+    float t93;
+    if (t90 < t92) { t93 = t92; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t90 > p->z0_max) { t93 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t93 = t90; }
+    const float t94 = t64 ? t93 : t61;
+    const float t95 = p->ts * t80;
+    const float t96 = s->z1 + t95;
+    const float t98 = -p->z1_max;
+    float t99;
+    if (t96 < t98) { t99 = t98; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t96 > p->z1_max) { t99 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t99 = t96; }
+    const float t100 = t64 ? t99 : 0x0p+0f;
+    const float t101 = p->ts * t87;
+    const float t102 = s->z2 + t101;
+    const float t104 = -p->z2_max;
+    float t105;
+    if (t102 < t104) { t105 = t104; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t102 > p->z2_max) { t105 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t105 = t102; }
+    const float t106 = t64 ? t105 : 0x0p+0f;
+    const float t108 = p->sigma_gain1 * t94;
+    const float t110 = p->sigma_gain2 * t100;
+    const float t112 = p->sigma_gain3 * t106;
+    const float t114 = t108 * p->l1_pow_3_2;
+    const float t115 = (t110 < 0x0p+0f) ? -t110 : t110;
+    const float t116 = hosmc_rt_sqrt_f32(t115);
+    const float t117 = t110 * t116;
+    const float t118 = t114 + t117;
+    const float t119 = hosmc_rt_cbrt_f32(t118);
+    const float t121 = t119 * p->l2;
+    const float t122 = t112 + t121;
+    const float t124 = (t122 > 0x0p+0f) ? 0x1.0000000000000p+0f : ((t122 < 0x0p+0f) ? -0x1.0000000000000p+0f : 0x0p+0f);
+    const float t125 = t124 * p->l3;
+    const float t126 = -t125;
+    const float t128 = -p->sigma_clip;
+    const float t129 = (t108 < t128) ? t128 : ((t108 > p->sigma_clip) ? p->sigma_clip : t108);
+    const float t130 = (t110 < t128) ? t128 : ((t110 > p->sigma_clip) ? p->sigma_clip : t110);
+    const float t131 = (t112 < t128) ? t128 : ((t112 > p->sigma_clip) ? p->sigma_clip : t112);
+    const float t134 = t129 * t129;
+    const float t135 = t130 * t130;
+    const float t136 = t134 + t135;
+    const float t137 = t131 * t131;
+    const float t138 = t136 + t137;
+    const float t139 = t138 * -0x1.0000000000000p-1f;
+    const float t140 = hosmc_rt_exp_le0_f32(t139);
+    const float t142 = t140 * 0x1.6c9c1a0000000p-4f;
+    const float t143 = t129 + t130;
+    const float t144 = t143 + t131;
+    const float t145 = t144 * -0x1.0000000000000p-1f;
+    const float t146 = hosmc_rt_exp_f32(t145);
     const float t147 = t146 * t146;
-    const float t149 = t127 - p->c2_2;
-    const float t150 = t149 * t149;
-    const float t151 = t147 + t150;
-    const float t153 = t128 - p->c2_3;
-    const float t154 = t153 * t153;
-    const float t155 = t151 + t154;
-    const float t158 = t155 * p->k2;
-    const float t159 = hosmc_rt_exp_le0_f32(t158);
-    const float t160 = t159 * p->s2;
-    const float t162 = t126 - p->c3_1;
-    const float t163 = t162 * t162;
-    const float t165 = t127 - p->c3_2;
-    const float t166 = t165 * t165;
-    const float t167 = t163 + t166;
-    const float t169 = t128 - p->c3_3;
-    const float t170 = t169 * t169;
-    const float t171 = t167 + t170;
-    const float t174 = t171 * p->k3;
-    const float t175 = hosmc_rt_exp_le0_f32(t174);
-    const float t176 = t175 * p->s3;
-    const float t178 = t126 - p->c4_1;
-    const float t179 = t178 * t178;
-    const float t181 = t127 - p->c4_2;
-    const float t182 = t181 * t181;
-    const float t183 = t179 + t182;
-    const float t185 = t128 - p->c4_3;
-    const float t186 = t185 * t185;
-    const float t187 = t183 + t186;
-    const float t190 = t187 * p->k4;
-    const float t191 = hosmc_rt_exp_le0_f32(t190);
-    const float t192 = t191 * p->s4;
-    const float t194 = t126 - p->c5_1;
-    const float t195 = t194 * t194;
-    const float t197 = t127 - p->c5_2;
-    const float t198 = t197 * t197;
-    const float t199 = t195 + t198;
-    const float t201 = t128 - p->c5_3;
-    const float t202 = t201 * t201;
-    const float t203 = t199 + t202;
-    const float t206 = t203 * p->k5;
-    const float t207 = hosmc_rt_exp_le0_f32(t206);
-    const float t208 = t207 * p->s5;
-    const float t214 = s->w1 * t144;
-    const float t215 = s->w2 * t160;
-    const float t216 = t214 + t215;
-    const float t217 = s->w3 * t176;
-    const float t218 = t216 + t217;
-    const float t219 = s->w4 * t192;
-    const float t220 = t218 + t219;
-    const float t221 = s->w5 * t208;
-    const float t222 = t220 + t221;
-    const float t223 = t123 - t222;
-    const float t224 = -t118;
-    const float t225 = t128 * t128;
-    const float t226 = t225 * t128;
-    const float t227 = (t128 < 0x0p+0f) ? -t128 : t128;
-    const float t228 = t226 * t227;
-    const float t229 = (t224 < t125) ? t125 : ((t224 > p->sigma_clip) ? p->sigma_clip : t224);
-    const float t230 = t229 * t229;
-    const float t231 = t230 * t229;
-    const float t232 = (t229 < 0x0p+0f) ? -t229 : t229;
-    const float t233 = t231 * t232;
-    const float t234 = t228 - t233;
-    const float t236 = -p->psi_limit;
-    float t237;
-    if (t234 < t236) { t237 = t236; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t234 > p->psi_limit) { t237 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t237 = t234; }
-    const float t239 = p->eta_ts * t237;
-    const float t242 = t223 * p->a_per_u;
-    const float t245 = t61 ? s->rho : 0x0p+0f;
-    float t248;
-    if (t41 < p->pitch_min) { t248 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t248 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t248 = t41; }
-    const float t249 = t61 ? s->beta_ref : t248;
-    const float t251 = p->ts * t242;
-    const float t252 = t245 + t251;
-    const float t253 = -p->rate_max;
-    float t254;
-    if (t252 < t253) { t254 = t253; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t252 > p->rate_max) { t254 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t254 = t252; }
-    const float t255 = p->ts * t254;
-    const float t256 = t249 + t255;
-    float t257;
-    if (t256 < p->pitch_min) { t257 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t256 > p->pitch_max) { t257 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t257 = t256; }
-    const float t258 = p->pitch_max - t249;
-    const bool t259 = t255 > t258;
-    const float t260 = p->pitch_min - t249;
-    const bool t261 = t260 > t255;
-    const bool t262 = t254 > 0x0p+0f;
-    const float t263 = t262 ? 0x0p+0f : t254;
-    const bool t264 = 0x0p+0f > t254;
-    const float t265 = t264 ? 0x0p+0f : t254;
-    const float t266 = t261 ? t265 : t254;
-    const float t267 = t259 ? t263 : t266;
-    const bool t268 = t252 > p->rate_max;
-    const bool t269 = t253 > t252;
-    const bool t270 = t268 || t269;
-    const bool t271 = t259 || t261;
-    const bool t272 = t270 || t271;
-    const float t274 = t267 - t245;
-    const float t275 = t274 * p->inv_ts;
-    const float t278 = p->act_k_rate * t267;
-    const float t279 = t257 + t278;
-    const float t280 = t275 * p->act_k_acc;
-    const float t281 = t279 + t280;
-    float t282;
-    if (t281 < p->pitch_min) { t282 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t281 > p->pitch_max) { t282 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t282 = t281; }
-    const float t283 = t272 ? 0x0p+0f : t239;
-    const float t284_y = t283 * t144 - s->w1_c;
-    float t284 = s->w1 + t284_y;
-    float t284_c = (t284 - s->w1) - t284_y;
-    if (t284 > p->weight_limit) { t284 = p->weight_limit; t284_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t284 < -p->weight_limit) { t284 = -p->weight_limit; t284_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t285_y = t283 * t160 - s->w2_c;
-    float t285 = s->w2 + t285_y;
-    float t285_c = (t285 - s->w2) - t285_y;
-    if (t285 > p->weight_limit) { t285 = p->weight_limit; t285_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t285 < -p->weight_limit) { t285 = -p->weight_limit; t285_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t286_y = t283 * t176 - s->w3_c;
-    float t286 = s->w3 + t286_y;
-    float t286_c = (t286 - s->w3) - t286_y;
-    if (t286 > p->weight_limit) { t286 = p->weight_limit; t286_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t286 < -p->weight_limit) { t286 = -p->weight_limit; t286_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t287_y = t283 * t192 - s->w4_c;
-    float t287 = s->w4 + t287_y;
-    float t287_c = (t287 - s->w4) - t287_y;
-    if (t287 > p->weight_limit) { t287 = p->weight_limit; t287_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t287 < -p->weight_limit) { t287 = -p->weight_limit; t287_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const float t288_y = t283 * t208 - s->w5_c;
-    float t288 = s->w5 + t288_y;
-    float t288_c = (t288 - s->w5) - t288_y;
-    if (t288 > p->weight_limit) { t288 = p->weight_limit; t288_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t288 < -p->weight_limit) { t288 = -p->weight_limit; t288_c = 0x0p+0f; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const float t148 = t142 * t147;
+    const float t150 = t140 * 0x1.18c4f00000000p-2f;
+    const float t151 = t150 * t146;
+    const float t152 = t140 * 0x1.9884540000000p-2f;
+    const float t153 = 0x1.0000000000000p+0f / t146;
+    const float t154 = t150 * t153;
+    const float t155 = t153 * t153;
+    const float t156 = t142 * t155;
+    const float t162 = s->w1 * t148;
+    const float t163 = s->w2 * t151;
+    const float t164 = t162 + t163;
+    const float t165 = s->w3 * t152;
+    const float t166 = t164 + t165;
+    const float t167 = s->w4 * t154;
+    const float t168 = t166 + t167;
+    const float t169 = s->w5 * t156;
+    const float t170 = t168 + t169;
+    const float t171 = t126 - t170;
+    const float t172 = -t121;
+    const float t173 = t137 * t131;
+    const float t174 = (t131 < 0x0p+0f) ? -t131 : t131;
+    const float t175 = t173 * t174;
+    const float t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
+    const float t177 = t176 * t176;
+    const float t178 = t177 * t176;
+    const float t179 = (t176 < 0x0p+0f) ? -t176 : t176;
+    const float t180 = t178 * t179;
+    const float t181 = t175 - t180;
+    const float t183 = -p->psi_limit;
+    float t184;
+    if (t181 < t183) { t184 = t183; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t181 > p->psi_limit) { t184 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t184 = t181; }
+    const float t186 = p->eta_ts * t184;
+    const float t189 = t171 * p->a_per_u;
+    const float t192 = t64 ? s->rho : 0x0p+0f;
+    float t195;
+    if (t44 < p->pitch_min) { t195 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t195 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t195 = t44; }
+    const float t196 = t64 ? s->beta_ref : t195;
+    const float t198 = p->ts * t189;
+    const float t199 = t192 + t198;
+    const float t200 = -p->rate_max;
+    float t201;
+    if (t199 < t200) { t201 = t200; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t199 > p->rate_max) { t201 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t201 = t199; }
+    const float t202 = p->ts * t201;
+    const float t203 = t196 + t202;
+    float t204;
+    if (t203 < p->pitch_min) { t204 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t203 > p->pitch_max) { t204 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t204 = t203; }
+    const float t205 = p->pitch_max - t196;
+    const bool t206 = t202 > t205;
+    const float t207 = p->pitch_min - t196;
+    const bool t208 = t207 > t202;
+    const bool t209 = t201 > 0x0p+0f;
+    const float t210 = t209 ? 0x0p+0f : t201;
+    const bool t211 = 0x0p+0f > t201;
+    const float t212 = t211 ? 0x0p+0f : t201;
+    const float t213 = t208 ? t212 : t201;
+    const float t214 = t206 ? t210 : t213;
+    const bool t215 = t199 > p->rate_max;
+    const bool t216 = t200 > t199;
+    const bool t217 = t215 || t216;
+    const bool t218 = t206 || t208;
+    const bool t219 = t217 || t218;
+    const float t221 = t214 - t192;
+    const float t222 = t221 * p->inv_ts;
+    const float t225 = p->act_k_rate * t214;
+    const float t226 = t204 + t225;
+    const float t227 = t222 * p->act_k_acc;
+    const float t228 = t226 + t227;
+    float t229;
+    if (t228 < p->pitch_min) { t229 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t228 > p->pitch_max) { t229 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t229 = t228; }
+    const float t230 = t219 ? 0x0p+0f : t186;
+    float t231, t231_c;
+    if (hosmc_rt_acc_add_f32(s->w1, s->w1_c, t230, t148, p->weight_limit, &t231, &t231_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t232, t232_c;
+    if (hosmc_rt_acc_add_f32(s->w2, s->w2_c, t230, t151, p->weight_limit, &t232, &t232_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t233, t233_c;
+    if (hosmc_rt_acc_add_f32(s->w3, s->w3_c, t230, t152, p->weight_limit, &t233, &t233_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t234, t234_c;
+    if (hosmc_rt_acc_add_f32(s->w4, s->w4_c, t230, t154, p->weight_limit, &t234, &t234_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    float t235, t235_c;
+    if (hosmc_rt_acc_add_f32(s->w5, s->w5_c, t230, t156, p->weight_limit, &t235, &t235_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t282;
-    out->u = t223;
-    out->u0 = t123;
-    out->unn = t222;
-    out->e = t58;
-    out->sigma1 = t105;
-    out->sigma2 = t107;
-    out->sigma3 = t109;
-    out->psi_r = t237;
-    out->beta_ref = t257;
+    out->pitch_cmd = t229;
+    out->u = t171;
+    out->u0 = t126;
+    out->unn = t170;
+    out->e = t61;
+    out->sigma1 = t108;
+    out->sigma2 = t110;
+    out->sigma3 = t112;
+    out->psi_r = t184;
+    out->beta_ref = t204;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0f;
-    s->z0 = t91;
-    s->z1 = t97;
-    s->z2 = t103;
-    s->rho = t267;
-    s->beta_ref = t257;
-    s->w1 = t284;
-    s->w1_c = t284_c;
-    s->w2 = t285;
-    s->w2_c = t285_c;
-    s->w3 = t286;
-    s->w3_c = t286_c;
-    s->w4 = t287;
-    s->w4_c = t287_c;
-    s->w5 = t288;
-    s->w5_c = t288_c;
+    s->z0 = t94;
+    s->z1 = t100;
+    s->z2 = t106;
+    s->rho = t214;
+    s->beta_ref = t204;
+    s->w1 = t231;
+    s->w1_c = t231_c;
+    s->w2 = t232;
+    s->w2_c = t232_c;
+    s->w3 = t233;
+    s->w3_c = t233_c;
+    s->w4 = t234;
+    s->w4_c = t234_c;
+    s->w5 = t235;
+    s->w5_c = t235_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -30,31 +30,6 @@ const fowt_paper_params_f64_t fowt_paper_default_params_f64 = {
     .l2 = 0x1.8000000000000p+1,
     .l3 = 0x1.8a8f5c28f5c29p+4,
     .sigma_clip = 0x1.0000000000000p+3,
-    .c1_1 = -0x1.0000000000000p+0,
-    .c1_2 = -0x1.0000000000000p+0,
-    .c1_3 = -0x1.0000000000000p+0,
-    .k1 = -0x1.0000000000000p-1,
-    .s1 = 0x1.9884533d43651p-2,
-    .c2_1 = -0x1.0000000000000p-1,
-    .c2_2 = -0x1.0000000000000p-1,
-    .c2_3 = -0x1.0000000000000p-1,
-    .k2 = -0x1.0000000000000p-1,
-    .s2 = 0x1.9884533d43651p-2,
-    .c3_1 = 0x0p+0,
-    .c3_2 = 0x0p+0,
-    .c3_3 = 0x0p+0,
-    .k3 = -0x1.0000000000000p-1,
-    .s3 = 0x1.9884533d43651p-2,
-    .c4_1 = 0x1.0000000000000p-1,
-    .c4_2 = 0x1.0000000000000p-1,
-    .c4_3 = 0x1.0000000000000p-1,
-    .k4 = -0x1.0000000000000p-1,
-    .s4 = 0x1.9884533d43651p-2,
-    .c5_1 = 0x1.0000000000000p+0,
-    .c5_2 = 0x1.0000000000000p+0,
-    .c5_3 = 0x1.0000000000000p+0,
-    .k5 = -0x1.0000000000000p-1,
-    .s5 = 0x1.9884533d43651p-2,
     .psi_limit = 0x1.e848000000000p+19,
     .eta_ts = 0x1.a36e2eb1c432dp-14,
     .weight_limit = 0x1.f400000000000p+9,
@@ -93,7 +68,7 @@ void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t fowt_paper_param_offset_f64[51] = {
+static const size_t fowt_paper_param_offset_f64[26] = {
     offsetof(fowt_paper_params_f64_t, w_rd),
     offsetof(fowt_paper_params_f64_t, w_rd_k_y),
     offsetof(fowt_paper_params_f64_t, diff_k0),
@@ -110,31 +85,6 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, l2),
     offsetof(fowt_paper_params_f64_t, l3),
     offsetof(fowt_paper_params_f64_t, sigma_clip),
-    offsetof(fowt_paper_params_f64_t, c1_1),
-    offsetof(fowt_paper_params_f64_t, c1_2),
-    offsetof(fowt_paper_params_f64_t, c1_3),
-    offsetof(fowt_paper_params_f64_t, k1),
-    offsetof(fowt_paper_params_f64_t, s1),
-    offsetof(fowt_paper_params_f64_t, c2_1),
-    offsetof(fowt_paper_params_f64_t, c2_2),
-    offsetof(fowt_paper_params_f64_t, c2_3),
-    offsetof(fowt_paper_params_f64_t, k2),
-    offsetof(fowt_paper_params_f64_t, s2),
-    offsetof(fowt_paper_params_f64_t, c3_1),
-    offsetof(fowt_paper_params_f64_t, c3_2),
-    offsetof(fowt_paper_params_f64_t, c3_3),
-    offsetof(fowt_paper_params_f64_t, k3),
-    offsetof(fowt_paper_params_f64_t, s3),
-    offsetof(fowt_paper_params_f64_t, c4_1),
-    offsetof(fowt_paper_params_f64_t, c4_2),
-    offsetof(fowt_paper_params_f64_t, c4_3),
-    offsetof(fowt_paper_params_f64_t, k4),
-    offsetof(fowt_paper_params_f64_t, s4),
-    offsetof(fowt_paper_params_f64_t, c5_1),
-    offsetof(fowt_paper_params_f64_t, c5_2),
-    offsetof(fowt_paper_params_f64_t, c5_3),
-    offsetof(fowt_paper_params_f64_t, k5),
-    offsetof(fowt_paper_params_f64_t, s5),
     offsetof(fowt_paper_params_f64_t, psi_limit),
     offsetof(fowt_paper_params_f64_t, eta_ts),
     offsetof(fowt_paper_params_f64_t, weight_limit),
@@ -146,7 +96,7 @@ static const size_t fowt_paper_param_offset_f64[51] = {
     offsetof(fowt_paper_params_f64_t, act_k_rate),
     offsetof(fowt_paper_params_f64_t, act_k_acc),
 };
-static const double fowt_paper_param_lo_f64[51] = {
+static const double fowt_paper_param_lo_f64[26] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
@@ -162,31 +112,6 @@ static const double fowt_paper_param_lo_f64[51] = {
     0x0p+0,
     0x0p+0,
     0x0p+0,
-    0x0p+0,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.8000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+1,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    0x0p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
-    -0x1.0000000000000p+0,
     0x0p+0,
     0x0p+0,
     0x0p+0,
@@ -199,7 +124,7 @@ static const double fowt_paper_param_lo_f64[51] = {
     0x0p+0,
     0x0p+0,
 };
-static const double fowt_paper_param_hi_f64[51] = {
+static const double fowt_paper_param_hi_f64[26] = {
     0x1.8333333333333p+4,
     0x1.ef9db22d0e560p-2,
     0x1.8db9cb7511e9ep+3,
@@ -216,31 +141,6 @@ static const double fowt_paper_param_hi_f64[51] = {
     0x1.8000000000000p+2,
     0x1.8a8f5c28f5c29p+5,
     0x1.0000000000000p+3,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x1.0000000000000p+0,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x1.0000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x1.8000000000000p+1,
-    0x0p+0,
-    0x1.9884533d43651p-1,
     0x1.e848000000000p+20,
     0x1.a36e2eb1c432dp-13,
     0x1.f400000000000p+9,
@@ -259,7 +159,7 @@ int fowt_paper_init_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_t
     if (p == NULL || s == NULL) {
         return FOWT_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 51u; i++) {
+    for (i = 0u; i < 26u; i++) {
         /* every member is a double: read member i through its offset (a NaN fails both tests) */
         const double v = *(const double *)(const void *)((const unsigned char *)p + fowt_paper_param_offset_f64[i]);
         if (!(v >= fowt_paper_param_lo_f64[i] && v <= fowt_paper_param_hi_f64[i])) {
@@ -373,288 +273,241 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
                       const fowt_paper_input_f64_t *in, fowt_paper_output_f64_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (210) */
+    /* Intermediate terms (178) */
     const bool t3 = (in->rotor_speed >= -0x1.8000000000000p+1) && (in->rotor_speed <= 0x1.0800000000000p+5);
     const double t7 = (in->rotor_speed < 0x0p+0) ? 0x0p+0 : ((in->rotor_speed > 0x1.e000000000000p+4) ? 0x1.e000000000000p+4 : in->rotor_speed);
-    const bool t8 = (in->rotor_speed >= 0x0p+0) && (in->rotor_speed <= 0x1.e000000000000p+4);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t12 = t3 ? t7 : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
-    const double t21 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
-    const bool t22 = (in->platform_pitch_rate >= -0x1.4000000000000p+3) && (in->platform_pitch_rate <= 0x1.4000000000000p+3);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t26 = t17 ? t21 : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
-    const double t36 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
-    const bool t37 = (in->blade_pitch >= -0x1.4000000000000p+2) && (in->blade_pitch <= 0x1.7c00000000000p+6);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const double t41 = t32 ? t36 : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
-    const double t47 = s->bad_count + 0x1.0000000000000p+0;
-    const bool t48 = t47 > 0x1.4000000000000p+3;
-    const double t49 = t48 ? 0x1.4000000000000p+3 : t47;
-    const double t50 = t43 ? t49 : 0x0p+0;
-    const bool t51 = 0x1.4000000000000p+3 > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
-    const double t56 = t12 - p->w_rd;
-    const double t57 = p->w_rd_k_y * t26;
-    const double t58 = t56 + t57;
-    const bool t61 = s->started > 0x1.0000000000000p-1;
-    const double t68 = s->z0 - t58;
-    const double t69 = hosmc_rt_cbrt_f64(t68);
-    const double t70 = (t69 < 0x0p+0) ? -t69 : t69;
-    const double t71 = t69 * t70;
-    const double t72 = p->diff_k0 * t71;
-    const double t73 = s->z1 - t72;
-    const double t74 = hosmc_rt_sqrt_f64(p->diff_k0);
-    const double t75 = p->diff_k1 * t74;
-    const double t76 = t75 * t69;
-    const double t77 = s->z2 - t76;
-    const bool t78 = s->z0 > t58;
-    const bool t79 = t58 > s->z0;
-    const double t81 = t79 ? -0x1.0000000000000p+0 : 0x0p+0;
-    const double t82 = t78 ? 0x1.0000000000000p+0 : t81;
-    const double t83 = p->diff_k2 * t82;
-    const double t84 = -t83;
-    const double t86 = p->ts * t73;
-    const double t87 = s->z0 + t86;
-    const double t89 = -p->z0_max;
-    double t90;
-    if (t87 < t89) { t90 = t89; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t87 > p->z0_max) { t90 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t90 = t87; }
-    const double t91 = t61 ? t90 : t58;
-    const double t92 = p->ts * t77;
-    const double t93 = s->z1 + t92;
-    const double t95 = -p->z1_max;
-    double t96;
-    if (t93 < t95) { t96 = t95; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t93 > p->z1_max) { t96 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t96 = t93; }
-    const double t97 = t61 ? t96 : 0x0p+0;
-    const double t98 = p->ts * t84;
-    const double t99 = s->z2 + t98;
-    const double t101 = -p->z2_max;
-    double t102;
-    if (t99 < t101) { t102 = t101; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else if (t99 > p->z2_max) { t102 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
-    else { t102 = t99; }
-    const double t103 = t61 ? t102 : 0x0p+0;
-    const double t105 = p->sigma_gain1 * t91;
-    const double t107 = p->sigma_gain2 * t97;
-    const double t109 = p->sigma_gain3 * t103;
-    const double t111 = t105 * p->l1_pow_3_2;
-    const double t112 = (t107 < 0x0p+0) ? -t107 : t107;
-    const double t113 = hosmc_rt_sqrt_f64(t112);
-    const double t114 = t107 * t113;
-    const double t115 = t111 + t114;
-    const double t116 = hosmc_rt_cbrt_f64(t115);
-    const double t118 = t116 * p->l2;
-    const double t119 = t109 + t118;
-    const double t121 = (double)((t119 > 0x0p+0) - (t119 < 0x0p+0));
-    const double t122 = t121 * p->l3;
-    const double t123 = -t122;
-    const double t125 = -p->sigma_clip;
-    const double t126 = (t105 < t125) ? t125 : ((t105 > p->sigma_clip) ? p->sigma_clip : t105);
-    const double t127 = (t107 < t125) ? t125 : ((t107 > p->sigma_clip) ? p->sigma_clip : t107);
-    const double t128 = (t109 < t125) ? t125 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
-    const double t130 = t126 - p->c1_1;
-    const double t131 = t130 * t130;
-    const double t133 = t127 - p->c1_2;
-    const double t134 = t133 * t133;
-    const double t135 = t131 + t134;
-    const double t137 = t128 - p->c1_3;
-    const double t138 = t137 * t137;
-    const double t139 = t135 + t138;
-    const double t142 = t139 * p->k1;
-    const double t143 = hosmc_rt_exp_le0_f64(t142);
-    const double t144 = t143 * p->s1;
-    const double t146 = t126 - p->c2_1;
+    const bool t8 = 0x0p+0 > in->rotor_speed;
+    const bool t9 = in->rotor_speed > 0x1.e000000000000p+4;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t13 = t3 ? t7 : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (in->platform_pitch_rate >= -0x1.8000000000000p+3) && (in->platform_pitch_rate <= 0x1.8000000000000p+3);
+    const double t22 = (in->platform_pitch_rate < -0x1.4000000000000p+3) ? -0x1.4000000000000p+3 : ((in->platform_pitch_rate > 0x1.4000000000000p+3) ? 0x1.4000000000000p+3 : in->platform_pitch_rate);
+    const bool t23 = -0x1.4000000000000p+3 > in->platform_pitch_rate;
+    const bool t24 = in->platform_pitch_rate > 0x1.4000000000000p+3;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t28 = t18 ? t22 : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (in->blade_pitch >= -0x1.e000000000000p+3) && (in->blade_pitch <= 0x1.a400000000000p+6);
+    const double t38 = (in->blade_pitch < -0x1.4000000000000p+2) ? -0x1.4000000000000p+2 : ((in->blade_pitch > 0x1.7c00000000000p+6) ? 0x1.7c00000000000p+6 : in->blade_pitch);
+    const bool t39 = -0x1.4000000000000p+2 > in->blade_pitch;
+    const bool t40 = in->blade_pitch > 0x1.7c00000000000p+6;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const double t44 = t34 ? t38 : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
+    const double t50 = s->bad_count + 0x1.0000000000000p+0;
+    const bool t51 = t50 > 0x1.4000000000000p+3;
+    const double t52 = t51 ? 0x1.4000000000000p+3 : t50;
+    const double t53 = t46 ? t52 : 0x0p+0;
+    const bool t54 = 0x1.4000000000000p+3 > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
+    const double t59 = t13 - p->w_rd;
+    const double t60 = p->w_rd_k_y * t28;
+    const double t61 = t59 + t60;
+    const bool t64 = s->started > 0x1.0000000000000p-1;
+    const double t71 = s->z0 - t61;
+    const double t72 = hosmc_rt_cbrt_f64(t71);
+    const double t73 = (t72 < 0x0p+0) ? -t72 : t72;
+    const double t74 = t72 * t73;
+    const double t75 = p->diff_k0 * t74;
+    const double t76 = s->z1 - t75;
+    const double t77 = hosmc_rt_sqrt_f64(p->diff_k0);
+    const double t78 = p->diff_k1 * t77;
+    const double t79 = t78 * t72;
+    const double t80 = s->z2 - t79;
+    const bool t81 = s->z0 > t61;
+    const bool t82 = t61 > s->z0;
+    const double t84 = t82 ? -0x1.0000000000000p+0 : 0x0p+0;
+    const double t85 = t81 ? 0x1.0000000000000p+0 : t84;
+    const double t86 = p->diff_k2 * t85;
+    const double t87 = -t86;
+    const double t89 = p->ts * t76;
+    const double t90 = s->z0 + t89;
+    const double t92 = -p->z0_max;
+    double t93;
+    if (t90 < t92) { t93 = t92; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t90 > p->z0_max) { t93 = p->z0_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t93 = t90; }
+    const double t94 = t64 ? t93 : t61;
+    const double t95 = p->ts * t80;
+    const double t96 = s->z1 + t95;
+    const double t98 = -p->z1_max;
+    double t99;
+    if (t96 < t98) { t99 = t98; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t96 > p->z1_max) { t99 = p->z1_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t99 = t96; }
+    const double t100 = t64 ? t99 : 0x0p+0;
+    const double t101 = p->ts * t87;
+    const double t102 = s->z2 + t101;
+    const double t104 = -p->z2_max;
+    double t105;
+    if (t102 < t104) { t105 = t104; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else if (t102 > p->z2_max) { t105 = p->z2_max; flags |= FOWT_PAPER_FLAG_EST_SAT; }
+    else { t105 = t102; }
+    const double t106 = t64 ? t105 : 0x0p+0;
+    const double t108 = p->sigma_gain1 * t94;
+    const double t110 = p->sigma_gain2 * t100;
+    const double t112 = p->sigma_gain3 * t106;
+    const double t114 = t108 * p->l1_pow_3_2;
+    const double t115 = (t110 < 0x0p+0) ? -t110 : t110;
+    const double t116 = hosmc_rt_sqrt_f64(t115);
+    const double t117 = t110 * t116;
+    const double t118 = t114 + t117;
+    const double t119 = hosmc_rt_cbrt_f64(t118);
+    const double t121 = t119 * p->l2;
+    const double t122 = t112 + t121;
+    const double t124 = (t122 > 0x0p+0) ? 0x1.0000000000000p+0 : ((t122 < 0x0p+0) ? -0x1.0000000000000p+0 : 0x0p+0);
+    const double t125 = t124 * p->l3;
+    const double t126 = -t125;
+    const double t128 = -p->sigma_clip;
+    const double t129 = (t108 < t128) ? t128 : ((t108 > p->sigma_clip) ? p->sigma_clip : t108);
+    const double t130 = (t110 < t128) ? t128 : ((t110 > p->sigma_clip) ? p->sigma_clip : t110);
+    const double t131 = (t112 < t128) ? t128 : ((t112 > p->sigma_clip) ? p->sigma_clip : t112);
+    const double t134 = t129 * t129;
+    const double t135 = t130 * t130;
+    const double t136 = t134 + t135;
+    const double t137 = t131 * t131;
+    const double t138 = t136 + t137;
+    const double t139 = t138 * -0x1.0000000000000p-1;
+    const double t140 = hosmc_rt_exp_le0_f64(t139);
+    const double t142 = t140 * 0x1.6c9c194aed5ebp-4;
+    const double t143 = t129 + t130;
+    const double t144 = t143 + t131;
+    const double t145 = t144 * -0x1.0000000000000p-1;
+    const double t146 = hosmc_rt_exp_f64(t145);
     const double t147 = t146 * t146;
-    const double t149 = t127 - p->c2_2;
-    const double t150 = t149 * t149;
-    const double t151 = t147 + t150;
-    const double t153 = t128 - p->c2_3;
-    const double t154 = t153 * t153;
-    const double t155 = t151 + t154;
-    const double t158 = t155 * p->k2;
-    const double t159 = hosmc_rt_exp_le0_f64(t158);
-    const double t160 = t159 * p->s2;
-    const double t162 = t126 - p->c3_1;
-    const double t163 = t162 * t162;
-    const double t165 = t127 - p->c3_2;
-    const double t166 = t165 * t165;
-    const double t167 = t163 + t166;
-    const double t169 = t128 - p->c3_3;
-    const double t170 = t169 * t169;
-    const double t171 = t167 + t170;
-    const double t174 = t171 * p->k3;
-    const double t175 = hosmc_rt_exp_le0_f64(t174);
-    const double t176 = t175 * p->s3;
-    const double t178 = t126 - p->c4_1;
-    const double t179 = t178 * t178;
-    const double t181 = t127 - p->c4_2;
-    const double t182 = t181 * t181;
-    const double t183 = t179 + t182;
-    const double t185 = t128 - p->c4_3;
-    const double t186 = t185 * t185;
-    const double t187 = t183 + t186;
-    const double t190 = t187 * p->k4;
-    const double t191 = hosmc_rt_exp_le0_f64(t190);
-    const double t192 = t191 * p->s4;
-    const double t194 = t126 - p->c5_1;
-    const double t195 = t194 * t194;
-    const double t197 = t127 - p->c5_2;
-    const double t198 = t197 * t197;
-    const double t199 = t195 + t198;
-    const double t201 = t128 - p->c5_3;
-    const double t202 = t201 * t201;
-    const double t203 = t199 + t202;
-    const double t206 = t203 * p->k5;
-    const double t207 = hosmc_rt_exp_le0_f64(t206);
-    const double t208 = t207 * p->s5;
-    const double t214 = s->w1 * t144;
-    const double t215 = s->w2 * t160;
-    const double t216 = t214 + t215;
-    const double t217 = s->w3 * t176;
-    const double t218 = t216 + t217;
-    const double t219 = s->w4 * t192;
-    const double t220 = t218 + t219;
-    const double t221 = s->w5 * t208;
-    const double t222 = t220 + t221;
-    const double t223 = t123 - t222;
-    const double t224 = -t118;
-    const double t225 = t128 * t128;
-    const double t226 = t225 * t128;
-    const double t227 = (t128 < 0x0p+0) ? -t128 : t128;
-    const double t228 = t226 * t227;
-    const double t229 = (t224 < t125) ? t125 : ((t224 > p->sigma_clip) ? p->sigma_clip : t224);
-    const double t230 = t229 * t229;
-    const double t231 = t230 * t229;
-    const double t232 = (t229 < 0x0p+0) ? -t229 : t229;
-    const double t233 = t231 * t232;
-    const double t234 = t228 - t233;
-    const double t236 = -p->psi_limit;
-    double t237;
-    if (t234 < t236) { t237 = t236; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else if (t234 > p->psi_limit) { t237 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
-    else { t237 = t234; }
-    const double t239 = p->eta_ts * t237;
-    const double t242 = t223 * p->a_per_u;
-    const double t245 = t61 ? s->rho : 0x0p+0;
-    double t248;
-    if (t41 < p->pitch_min) { t248 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t41 > p->pitch_max) { t248 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t248 = t41; }
-    const double t249 = t61 ? s->beta_ref : t248;
-    const double t251 = p->ts * t242;
-    const double t252 = t245 + t251;
-    const double t253 = -p->rate_max;
-    double t254;
-    if (t252 < t253) { t254 = t253; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else if (t252 > p->rate_max) { t254 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
-    else { t254 = t252; }
-    const double t255 = p->ts * t254;
-    const double t256 = t249 + t255;
-    double t257;
-    if (t256 < p->pitch_min) { t257 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else if (t256 > p->pitch_max) { t257 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
-    else { t257 = t256; }
-    const double t258 = p->pitch_max - t249;
-    const bool t259 = t255 > t258;
-    const double t260 = p->pitch_min - t249;
-    const bool t261 = t260 > t255;
-    const bool t262 = t254 > 0x0p+0;
-    const double t263 = t262 ? 0x0p+0 : t254;
-    const bool t264 = 0x0p+0 > t254;
-    const double t265 = t264 ? 0x0p+0 : t254;
-    const double t266 = t261 ? t265 : t254;
-    const double t267 = t259 ? t263 : t266;
-    const bool t268 = t252 > p->rate_max;
-    const bool t269 = t253 > t252;
-    const bool t270 = t268 || t269;
-    const bool t271 = t259 || t261;
-    const bool t272 = t270 || t271;
-    const double t274 = t267 - t245;
-    const double t275 = t274 * p->inv_ts;
-    const double t278 = p->act_k_rate * t267;
-    const double t279 = t257 + t278;
-    const double t280 = t275 * p->act_k_acc;
-    const double t281 = t279 + t280;
-    double t282;
-    if (t281 < p->pitch_min) { t282 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else if (t281 > p->pitch_max) { t282 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
-    else { t282 = t281; }
-    const double t283 = t272 ? 0x0p+0 : t239;
-    const double t284_y = t283 * t144 - s->w1_c;
-    double t284 = s->w1 + t284_y;
-    double t284_c = (t284 - s->w1) - t284_y;
-    if (t284 > p->weight_limit) { t284 = p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t284 < -p->weight_limit) { t284 = -p->weight_limit; t284_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t285_y = t283 * t160 - s->w2_c;
-    double t285 = s->w2 + t285_y;
-    double t285_c = (t285 - s->w2) - t285_y;
-    if (t285 > p->weight_limit) { t285 = p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t285 < -p->weight_limit) { t285 = -p->weight_limit; t285_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t286_y = t283 * t176 - s->w3_c;
-    double t286 = s->w3 + t286_y;
-    double t286_c = (t286 - s->w3) - t286_y;
-    if (t286 > p->weight_limit) { t286 = p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t286 < -p->weight_limit) { t286 = -p->weight_limit; t286_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t287_y = t283 * t192 - s->w4_c;
-    double t287 = s->w4 + t287_y;
-    double t287_c = (t287 - s->w4) - t287_y;
-    if (t287 > p->weight_limit) { t287 = p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t287 < -p->weight_limit) { t287 = -p->weight_limit; t287_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    const double t288_y = t283 * t208 - s->w5_c;
-    double t288 = s->w5 + t288_y;
-    double t288_c = (t288 - s->w5) - t288_y;
-    if (t288 > p->weight_limit) { t288 = p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
-    else if (t288 < -p->weight_limit) { t288 = -p->weight_limit; t288_c = 0x0p+0; flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t148 = t142 * t147;
+    const double t150 = t140 * 0x1.18c4efae1d0d5p-2;
+    const double t151 = t150 * t146;
+    const double t152 = t140 * 0x1.9884533d43651p-2;
+    const double t153 = 0x1.0000000000000p+0 / t146;
+    const double t154 = t150 * t153;
+    const double t155 = t153 * t153;
+    const double t156 = t142 * t155;
+    const double t162 = s->w1 * t148;
+    const double t163 = s->w2 * t151;
+    const double t164 = t162 + t163;
+    const double t165 = s->w3 * t152;
+    const double t166 = t164 + t165;
+    const double t167 = s->w4 * t154;
+    const double t168 = t166 + t167;
+    const double t169 = s->w5 * t156;
+    const double t170 = t168 + t169;
+    const double t171 = t126 - t170;
+    const double t172 = -t121;
+    const double t173 = t137 * t131;
+    const double t174 = (t131 < 0x0p+0) ? -t131 : t131;
+    const double t175 = t173 * t174;
+    const double t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
+    const double t177 = t176 * t176;
+    const double t178 = t177 * t176;
+    const double t179 = (t176 < 0x0p+0) ? -t176 : t176;
+    const double t180 = t178 * t179;
+    const double t181 = t175 - t180;
+    const double t183 = -p->psi_limit;
+    double t184;
+    if (t181 < t183) { t184 = t183; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else if (t181 > p->psi_limit) { t184 = p->psi_limit; flags |= FOWT_PAPER_FLAG_PSI_SAT; }
+    else { t184 = t181; }
+    const double t186 = p->eta_ts * t184;
+    const double t189 = t171 * p->a_per_u;
+    const double t192 = t64 ? s->rho : 0x0p+0;
+    double t195;
+    if (t44 < p->pitch_min) { t195 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t44 > p->pitch_max) { t195 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t195 = t44; }
+    const double t196 = t64 ? s->beta_ref : t195;
+    const double t198 = p->ts * t189;
+    const double t199 = t192 + t198;
+    const double t200 = -p->rate_max;
+    double t201;
+    if (t199 < t200) { t201 = t200; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else if (t199 > p->rate_max) { t201 = p->rate_max; flags |= FOWT_PAPER_FLAG_RATE_SAT; }
+    else { t201 = t199; }
+    const double t202 = p->ts * t201;
+    const double t203 = t196 + t202;
+    double t204;
+    if (t203 < p->pitch_min) { t204 = p->pitch_min; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else if (t203 > p->pitch_max) { t204 = p->pitch_max; flags |= FOWT_PAPER_FLAG_PITCH_SAT; }
+    else { t204 = t203; }
+    const double t205 = p->pitch_max - t196;
+    const bool t206 = t202 > t205;
+    const double t207 = p->pitch_min - t196;
+    const bool t208 = t207 > t202;
+    const bool t209 = t201 > 0x0p+0;
+    const double t210 = t209 ? 0x0p+0 : t201;
+    const bool t211 = 0x0p+0 > t201;
+    const double t212 = t211 ? 0x0p+0 : t201;
+    const double t213 = t208 ? t212 : t201;
+    const double t214 = t206 ? t210 : t213;
+    const bool t215 = t199 > p->rate_max;
+    const bool t216 = t200 > t199;
+    const bool t217 = t215 || t216;
+    const bool t218 = t206 || t208;
+    const bool t219 = t217 || t218;
+    const double t221 = t214 - t192;
+    const double t222 = t221 * p->inv_ts;
+    const double t225 = p->act_k_rate * t214;
+    const double t226 = t204 + t225;
+    const double t227 = t222 * p->act_k_acc;
+    const double t228 = t226 + t227;
+    double t229;
+    if (t228 < p->pitch_min) { t229 = p->pitch_min; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else if (t228 > p->pitch_max) { t229 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
+    else { t229 = t228; }
+    const double t230 = t219 ? 0x0p+0 : t186;
+    double t231, t231_c;
+    if (hosmc_rt_acc_add_f64(s->w1, s->w1_c, t230, t148, p->weight_limit, &t231, &t231_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    double t232, t232_c;
+    if (hosmc_rt_acc_add_f64(s->w2, s->w2_c, t230, t151, p->weight_limit, &t232, &t232_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    double t233, t233_c;
+    if (hosmc_rt_acc_add_f64(s->w3, s->w3_c, t230, t152, p->weight_limit, &t233, &t233_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    double t234, t234_c;
+    if (hosmc_rt_acc_add_f64(s->w4, s->w4_c, t230, t154, p->weight_limit, &t234, &t234_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    double t235, t235_c;
+    if (hosmc_rt_acc_add_f64(s->w5, s->w5_c, t230, t156, p->weight_limit, &t235, &t235_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
-    out->pitch_cmd = t282;
-    out->u = t223;
-    out->u0 = t123;
-    out->unn = t222;
-    out->e = t58;
-    out->sigma1 = t105;
-    out->sigma2 = t107;
-    out->sigma3 = t109;
-    out->psi_r = t237;
-    out->beta_ref = t257;
+    out->pitch_cmd = t229;
+    out->u = t171;
+    out->u0 = t126;
+    out->unn = t170;
+    out->e = t61;
+    out->sigma1 = t108;
+    out->sigma2 = t110;
+    out->sigma3 = t112;
+    out->psi_r = t184;
+    out->beta_ref = t204;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 0x1.0000000000000p+0;
-    s->z0 = t91;
-    s->z1 = t97;
-    s->z2 = t103;
-    s->rho = t267;
-    s->beta_ref = t257;
-    s->w1 = t284;
-    s->w1_c = t284_c;
-    s->w2 = t285;
-    s->w2_c = t285_c;
-    s->w3 = t286;
-    s->w3_c = t286_c;
-    s->w4 = t287;
-    s->w4_c = t287_c;
-    s->w5 = t288;
-    s->w5_c = t288_c;
+    s->z0 = t94;
+    s->z1 = t100;
+    s->z2 = t106;
+    s->rho = t214;
+    s->beta_ref = t204;
+    s->w1 = t231;
+    s->w1_c = t231_c;
+    s->w2 = t232;
+    s->w2_c = t232_c;
+    s->w3 = t233;
+    s->w3_c = t233_c;
+    s->w4 = t234;
+    s->w4_c = t234_c;
+    s->w5 = t235;
+    s->w5_c = t235_c;
     out->flags = flags;
     (void)p;
     (void)s;

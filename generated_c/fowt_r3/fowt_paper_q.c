@@ -30,31 +30,6 @@ const fowt_paper_params_q_t fowt_paper_default_params_q = {
     .l2 = 805306368,
     .l3 = 827452293,
     .sigma_clip = 1073741824,
-    .c1_1 = -536870912,
-    .c1_2 = -536870912,
-    .c1_3 = -536870912,
-    .k1 = -536870912,
-    .s1 = 856722024,
-    .c2_1 = -268435456,
-    .c2_2 = -268435456,
-    .c2_3 = -268435456,
-    .k2 = -536870912,
-    .s2 = 856722024,
-    .c3_1 = 0,
-    .c3_2 = 0,
-    .c3_3 = 0,
-    .k3 = -536870912,
-    .s3 = 856722024,
-    .c4_1 = 268435456,
-    .c4_2 = 268435456,
-    .c4_3 = 268435456,
-    .k4 = -536870912,
-    .s4 = 856722024,
-    .c5_1 = 536870912,
-    .c5_2 = 536870912,
-    .c5_3 = 536870912,
-    .k5 = -536870912,
-    .s5 = 856722024,
     .psi_limit = 1024000000,
     .eta_ts = 879609302,
     .weight_limit = 2097152000,
@@ -88,7 +63,7 @@ void fowt_paper_reset_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s)
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
-static const size_t fowt_paper_param_offset_q[51] = {
+static const size_t fowt_paper_param_offset_q[26] = {
     offsetof(fowt_paper_params_q_t, w_rd),
     offsetof(fowt_paper_params_q_t, w_rd_k_y),
     offsetof(fowt_paper_params_q_t, diff_k0),
@@ -105,31 +80,6 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, l2),
     offsetof(fowt_paper_params_q_t, l3),
     offsetof(fowt_paper_params_q_t, sigma_clip),
-    offsetof(fowt_paper_params_q_t, c1_1),
-    offsetof(fowt_paper_params_q_t, c1_2),
-    offsetof(fowt_paper_params_q_t, c1_3),
-    offsetof(fowt_paper_params_q_t, k1),
-    offsetof(fowt_paper_params_q_t, s1),
-    offsetof(fowt_paper_params_q_t, c2_1),
-    offsetof(fowt_paper_params_q_t, c2_2),
-    offsetof(fowt_paper_params_q_t, c2_3),
-    offsetof(fowt_paper_params_q_t, k2),
-    offsetof(fowt_paper_params_q_t, s2),
-    offsetof(fowt_paper_params_q_t, c3_1),
-    offsetof(fowt_paper_params_q_t, c3_2),
-    offsetof(fowt_paper_params_q_t, c3_3),
-    offsetof(fowt_paper_params_q_t, k3),
-    offsetof(fowt_paper_params_q_t, s3),
-    offsetof(fowt_paper_params_q_t, c4_1),
-    offsetof(fowt_paper_params_q_t, c4_2),
-    offsetof(fowt_paper_params_q_t, c4_3),
-    offsetof(fowt_paper_params_q_t, k4),
-    offsetof(fowt_paper_params_q_t, s4),
-    offsetof(fowt_paper_params_q_t, c5_1),
-    offsetof(fowt_paper_params_q_t, c5_2),
-    offsetof(fowt_paper_params_q_t, c5_3),
-    offsetof(fowt_paper_params_q_t, k5),
-    offsetof(fowt_paper_params_q_t, s5),
     offsetof(fowt_paper_params_q_t, psi_limit),
     offsetof(fowt_paper_params_q_t, eta_ts),
     offsetof(fowt_paper_params_q_t, weight_limit),
@@ -141,7 +91,7 @@ static const size_t fowt_paper_param_offset_q[51] = {
     offsetof(fowt_paper_params_q_t, act_k_rate),
     offsetof(fowt_paper_params_q_t, act_k_acc),
 };
-static const int32_t fowt_paper_param_lo_q[51] = {
+static const int32_t fowt_paper_param_lo_q[26] = {
     0,
     0,
     0,
@@ -157,31 +107,6 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     0,
     0,
     0,
-    0,
-    -1610612736,
-    -1610612736,
-    -1610612736,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
-    0,
-    -536870912,
-    -536870912,
-    -536870912,
-    -1073741824,
     0,
     0,
     0,
@@ -194,7 +119,7 @@ static const int32_t fowt_paper_param_lo_q[51] = {
     0,
     0,
 };
-static const int32_t fowt_paper_param_hi_q[51] = {
+static const int32_t fowt_paper_param_hi_q[26] = {
     1624034509,
     2078764171,
     1668182749,
@@ -211,31 +136,6 @@ static const int32_t fowt_paper_param_hi_q[51] = {
     1610612736,
     1654904586,
     1073741824,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    536870912,
-    536870912,
-    536870912,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1073741824,
-    1073741824,
-    1073741824,
-    0,
-    1713444047,
-    1610612736,
-    1610612736,
-    1610612736,
-    0,
-    1713444047,
     2048000000,
     1759218604,
     2097152000,
@@ -254,7 +154,7 @@ int fowt_paper_init_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s)
     if (p == NULL || s == NULL) {
         return FOWT_PAPER_ERR_NULL;
     }
-    for (i = 0u; i < 51u; i++) {
+    for (i = 0u; i < 26u; i++) {
         /* every member is a int32_t: read member i through its offset (a NaN fails both tests) */
         const int32_t v = *(const int32_t *)(const void *)((const unsigned char *)p + fowt_paper_param_offset_q[i]);
         if (!(v >= fowt_paper_param_lo_q[i] && v <= fowt_paper_param_hi_q[i])) {
@@ -348,7 +248,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out)
 {
     uint32_t flags = 0u;
-    /* Intermediate terms (210) */
+    /* Intermediate terms (209) */
     const int32_t i_rotor_speed = in->rotor_speed;
     const int32_t i_platform_pitch_rate = in->platform_pitch_rate;
     const int32_t i_blade_pitch = in->blade_pitch;
@@ -356,260 +256,259 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t7_lo = ((int32_t)((int64_t)0 >> 30) + (int32_t)(((int64_t)0 >> 29) & 1));
     const int32_t t7_hi = ((2013265920 + 512) >> 10);
     const int32_t t7 = (i_rotor_speed < t7_lo) ? t7_lo : ((i_rotor_speed > t7_hi) ? t7_hi : i_rotor_speed);
-    const bool t8 = (((int64_t)i_rotor_speed * ((int64_t)1 << 30)) >= (int64_t)0) && (((int64_t)i_rotor_speed * ((int64_t)1 << 10)) <= (int64_t)2013265920);
-    const bool t9 = !t8;
-    const bool t10 = t3 && t9;
-    if (t10) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t12 = t3 ? (t7 * 1024) : s->rotor_speed_last;
-    const bool t13 = !t3;
-    const bool t17 = (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) <= (int64_t)1610612736);
-    const int32_t t21_lo = ((-1342177280 + 4096) >> 13);
-    const int32_t t21_hi = ((1342177280 + 4096) >> 13);
-    const int32_t t21 = (i_platform_pitch_rate < t21_lo) ? t21_lo : ((i_platform_pitch_rate > t21_hi) ? t21_hi : i_platform_pitch_rate);
-    const bool t22 = (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) >= (int64_t)-1342177280) && (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) <= (int64_t)1342177280);
-    const bool t23 = !t22;
-    const bool t24 = t17 && t23;
-    if (t24) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t26 = t17 ? (t21 * 8192) : s->platform_pitch_rate_last;
-    const bool t27 = !t17;
-    const bool t28 = t13 || t27;
-    const bool t32 = (((int64_t)i_blade_pitch * ((int64_t)1 << 15)) >= (int64_t)-2013265920) && (((int64_t)i_blade_pitch * ((int64_t)1 << 12)) <= (int64_t)1761607680);
-    const int32_t t36_lo = ((-1342177280 + 32768) >> 16);
-    const int32_t t36_hi = ((1593835520 + 2048) >> 12);
-    const int32_t t36 = (i_blade_pitch < t36_lo) ? t36_lo : ((i_blade_pitch > t36_hi) ? t36_hi : i_blade_pitch);
-    const bool t37 = (((int64_t)i_blade_pitch * ((int64_t)1 << 16)) >= (int64_t)-1342177280) && (((int64_t)i_blade_pitch * ((int64_t)1 << 12)) <= (int64_t)1593835520);
-    const bool t38 = !t37;
-    const bool t39 = t32 && t38;
-    if (t39) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
-    const int32_t t41 = t32 ? (t36 * 4096) : s->blade_pitch_last;
-    const bool t42 = !t32;
-    const bool t43 = t28 || t42;
-    if (t43) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
-    const int32_t t47 = hosmc_q_sat((((((int64_t)s->bad_count * ((int64_t)1 << 3)) + 1073741824) + ((int64_t)1 << 2)) >> 3), &flags);
-    const bool t48 = t47 > 1342177280;
-    const int32_t t49 = t48 ? 1342177280 : t47;
-    const int32_t t50 = t43 ? t49 : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
-    const bool t51 = 1342177280 > t50;
-    const bool t52 = !t51;
-    if (t52) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
-    const int32_t t56 = (t12 - p->w_rd);
-    const int32_t t57 = ((int32_t)(((int64_t)p->w_rd_k_y * t26) >> 31) + (int32_t)((((int64_t)p->w_rd_k_y * t26) >> 30) & 1));
-    const int32_t t58 = ((int32_t)((((int64_t)t56 * ((int64_t)1 << 2)) + t57) >> 3) + (int32_t)(((((int64_t)t56 * ((int64_t)1 << 2)) + t57) >> 2) & 1));
-    const bool t61 = ((int64_t)s->started * ((int64_t)1 << 1)) > 1073741824;
-    const int32_t t68 = ((s->z0 >> 1) - (t58 >> 1) + (s->z0 & ~t58 & 1));
-    const int32_t t69_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t68 < 0 ? -(int64_t)t68 : (int64_t)t68) << 33) + 1u) >> 1);
-    const int32_t t69 = t68 < 0 ? -t69_m : t69_m;
-    const int32_t t70 = ((t69 < 0 ? -t69 : t69) * 1024);
-    const int32_t t71 = ((int32_t)(((int64_t)t69 * t70) >> 20) + (int32_t)((((int64_t)t69 * t70) >> 19) & 1));
-    const int32_t t72 = ((int32_t)(((int64_t)p->diff_k0 * t71) >> 30) + (int32_t)((((int64_t)p->diff_k0 * t71) >> 29) & 1));
-    const int32_t t73 = ((int32_t)(((int64_t)s->z1 - ((int64_t)t72 * ((int64_t)1 << 2))) >> 3) + (int32_t)((((int64_t)s->z1 - ((int64_t)t72 * ((int64_t)1 << 2))) >> 2) & 1));
-    const int32_t t74 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)p->diff_k0 << 33) + 1u) >> 1);
-    const int32_t t75 = ((int32_t)(((int64_t)p->diff_k1 * t74) >> 30) + (int32_t)((((int64_t)p->diff_k1 * t74) >> 29) & 1));
-    const int32_t t76 = ((int32_t)(((int64_t)t75 * t69) >> 20) + (int32_t)((((int64_t)t75 * t69) >> 19) & 1));
-    const int32_t t77 = ((int32_t)((((int64_t)s->z2 * ((int64_t)1 << 1)) - t76) >> 2) + (int32_t)(((((int64_t)s->z2 * ((int64_t)1 << 1)) - t76) >> 1) & 1));
-    const bool t78 = s->z0 > t58;
-    const bool t79 = t58 > s->z0;
-    const int32_t t81 = t79 ? -1073741824 : ((int32_t)((int64_t)0 >> 16) + (int32_t)(((int64_t)0 >> 15) & 1));
-    const int32_t t82 = t78 ? 1073741824 : t81;
-    const int32_t t83 = ((int32_t)(((int64_t)p->diff_k2 * t82) >> 30) + (int32_t)((((int64_t)p->diff_k2 * t82) >> 29) & 1));
-    const int32_t t84 = (-t83);
-    const int32_t t86 = ((int32_t)(((int64_t)p->ts * t73) >> 30) + (int32_t)((((int64_t)p->ts * t73) >> 29) & 1));
-    const int32_t t87 = (s->z0 + ((t86 + 4) >> 3));
-    const int32_t t89 = (-p->z0_max);
-    const int32_t t90 = hosmc_q_clamp(t87, t89, p->z0_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t91 = t61 ? t90 : t58;
-    const int32_t t92 = ((int32_t)(((int64_t)p->ts * t77) >> 30) + (int32_t)((((int64_t)p->ts * t77) >> 29) & 1));
-    const int32_t t93 = ((int32_t)((((int64_t)s->z1 * ((int64_t)1 << 2)) + t92) >> 3) + (int32_t)(((((int64_t)s->z1 * ((int64_t)1 << 2)) + t92) >> 2) & 1));
-    const int32_t t95 = (-p->z1_max);
-    const int32_t t96 = hosmc_q_clamp(t93, ((t95 + 1) >> 1), ((p->z1_max + 1) >> 1), FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t97 = t61 ? (t96 * 2) : ((int32_t)((int64_t)0 >> 21) + (int32_t)(((int64_t)0 >> 20) & 1));
-    const int32_t t98 = ((int32_t)(((int64_t)p->ts * t84) >> 30) + (int32_t)((((int64_t)p->ts * t84) >> 29) & 1));
-    const int32_t t99 = (s->z2 + ((t98 + 128) >> 8));
-    const int32_t t101 = (-p->z2_max);
-    const int32_t t102 = hosmc_q_clamp(t99, t101, p->z2_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
-    const int32_t t103 = t61 ? t102 : ((int32_t)((int64_t)0 >> 24) + (int32_t)(((int64_t)0 >> 23) & 1));
-    const int32_t t105 = ((int32_t)(((int64_t)p->sigma_gain1 * t91) >> 30) + (int32_t)((((int64_t)p->sigma_gain1 * t91) >> 29) & 1));
-    const int32_t t107 = ((int32_t)(((int64_t)p->sigma_gain2 * t97) >> 30) + (int32_t)((((int64_t)p->sigma_gain2 * t97) >> 29) & 1));
-    const int32_t t109 = ((int32_t)(((int64_t)p->sigma_gain3 * t103) >> 31) + (int32_t)((((int64_t)p->sigma_gain3 * t103) >> 30) & 1));
-    const int32_t t111 = ((int32_t)(((int64_t)t105 * p->l1_pow_3_2) >> 31) + (int32_t)((((int64_t)t105 * p->l1_pow_3_2) >> 30) & 1));
-    const int32_t t112 = (t107 < 0 ? -t107 : t107);
-    const int32_t t113 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t112 << 32) + 1u) >> 1);
-    const int32_t t114 = ((int32_t)(((int64_t)t107 * t113) >> 31) + (int32_t)((((int64_t)t107 * t113) >> 30) & 1));
-    const int32_t t115 = (t114 + ((t111 + 8) >> 4));
-    const int32_t t116_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t115 < 0 ? -(int64_t)t115 : (int64_t)t115) << 31) + 1u) >> 1);
-    const int32_t t116 = t115 < 0 ? -t116_m : t116_m;
-    const int32_t t118 = ((int32_t)(((int64_t)t116 * p->l2) >> 20) + (int32_t)((((int64_t)t116 * p->l2) >> 19) & 1));
-    const int32_t t119 = (t109 + ((t118 + 16) >> 5));
-    const int32_t t121 = hosmc_q_sgn(t119, 1073741824);
-    const int32_t t122 = (t121 > 0 ? p->l3 : (t121 < 0 ? -p->l3 : 0));
-    const int32_t t123 = (-t122);
-    const int32_t t125 = (-p->sigma_clip);
-    const int32_t t126_lo = ((t125 + 16) >> 5);
-    const int32_t t126_hi = ((p->sigma_clip + 16) >> 5);
-    const int32_t t126 = (t105 < t126_lo) ? t126_lo : ((t105 > t126_hi) ? t126_hi : t105);
-    const int32_t t127_lo = ((t125 + 16) >> 5);
-    const int32_t t127_hi = ((p->sigma_clip + 16) >> 5);
-    const int32_t t127 = (t107 < t127_lo) ? t127_lo : ((t107 > t127_hi) ? t127_hi : t107);
-    const int32_t t128_lo = ((t125 + 256) >> 9);
-    const int32_t t128_hi = ((p->sigma_clip + 256) >> 9);
-    const int32_t t128 = (t109 < t128_lo) ? t128_lo : ((t109 > t128_hi) ? t128_hi : t109);
-    const int32_t t130 = (t126 * 32 + ((-p->c1_1 + 2) >> 2));
-    const int32_t t131 = ((int32_t)(((int64_t)t130 * t130) >> 30) + (int32_t)((((int64_t)t130 * t130) >> 29) & 1));
-    const int32_t t133 = (t127 * 32 + ((-p->c1_2 + 2) >> 2));
-    const int32_t t134 = ((int32_t)(((int64_t)t133 * t133) >> 30) + (int32_t)((((int64_t)t133 * t133) >> 29) & 1));
-    const int32_t t135 = ((t131 >> 1) + (t134 >> 1) + ((t131 | t134) & 1));
-    const int32_t t137 = (t128 * 512 + ((-p->c1_3 + 2) >> 2));
+    const bool t8 = 0 > ((int64_t)i_rotor_speed * ((int64_t)1 << 30));
+    const bool t9 = (i_rotor_speed * 1024) > 2013265920;
+    const bool t10 = t8 || t9;
+    const bool t11 = t3 && t10;
+    if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t13 = t3 ? (t7 * 1024) : s->rotor_speed_last;
+    const bool t14 = !t3;
+    const bool t18 = (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) <= (int64_t)1610612736);
+    const int32_t t22_lo = ((-1342177280 + 4096) >> 13);
+    const int32_t t22_hi = ((1342177280 + 4096) >> 13);
+    const int32_t t22 = (i_platform_pitch_rate < t22_lo) ? t22_lo : ((i_platform_pitch_rate > t22_hi) ? t22_hi : i_platform_pitch_rate);
+    const bool t23 = -1342177280 > (i_platform_pitch_rate * 8192);
+    const bool t24 = (i_platform_pitch_rate * 8192) > 1342177280;
+    const bool t25 = t23 || t24;
+    const bool t26 = t18 && t25;
+    if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t28 = t18 ? (t22 * 8192) : s->platform_pitch_rate_last;
+    const bool t29 = !t18;
+    const bool t30 = t14 || t29;
+    const bool t34 = (((int64_t)i_blade_pitch * ((int64_t)1 << 15)) >= (int64_t)-2013265920) && (((int64_t)i_blade_pitch * ((int64_t)1 << 12)) <= (int64_t)1761607680);
+    const int32_t t38_lo = ((-1342177280 + 32768) >> 16);
+    const int32_t t38_hi = ((1593835520 + 2048) >> 12);
+    const int32_t t38 = (i_blade_pitch < t38_lo) ? t38_lo : ((i_blade_pitch > t38_hi) ? t38_hi : i_blade_pitch);
+    const bool t39 = -1342177280 > ((int64_t)i_blade_pitch * ((int64_t)1 << 16));
+    const bool t40 = (i_blade_pitch * 4096) > 1593835520;
+    const bool t41 = t39 || t40;
+    const bool t42 = t34 && t41;
+    if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
+    const int32_t t44 = t34 ? (t38 * 4096) : s->blade_pitch_last;
+    const bool t45 = !t34;
+    const bool t46 = t30 || t45;
+    if (t46) { flags |= FOWT_PAPER_FLAG_IN_BAD; }
+    const int32_t t50 = hosmc_q_sat((((((int64_t)s->bad_count * ((int64_t)1 << 3)) + 1073741824) + ((int64_t)1 << 2)) >> 3), &flags);
+    const bool t51 = t50 > 1342177280;
+    const int32_t t52 = t51 ? 1342177280 : t50;
+    const int32_t t53 = t46 ? t52 : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
+    const bool t54 = 1342177280 > t53;
+    const bool t55 = !t54;
+    if (t55) { flags |= FOWT_PAPER_FLAG_IN_FAULT; }
+    const int32_t t59 = (t13 - p->w_rd);
+    const int32_t t60 = ((int32_t)(((int64_t)p->w_rd_k_y * t28) >> 31) + (int32_t)((((int64_t)p->w_rd_k_y * t28) >> 30) & 1));
+    const int32_t t61 = ((int32_t)((((int64_t)t59 * ((int64_t)1 << 2)) + t60) >> 3) + (int32_t)(((((int64_t)t59 * ((int64_t)1 << 2)) + t60) >> 2) & 1));
+    const bool t64 = ((int64_t)s->started * ((int64_t)1 << 1)) > 1073741824;
+    const int32_t t71 = ((s->z0 >> 1) - (t61 >> 1) + (s->z0 & ~t61 & 1));
+    const int32_t t72_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t71 < 0 ? -(int64_t)t71 : (int64_t)t71) << 33) + 1u) >> 1);
+    const int32_t t72 = t71 < 0 ? -t72_m : t72_m;
+    const int32_t t73 = ((t72 < 0 ? -t72 : t72) * 1024);
+    const int32_t t74 = ((int32_t)(((int64_t)t72 * t73) >> 20) + (int32_t)((((int64_t)t72 * t73) >> 19) & 1));
+    const int32_t t75 = ((int32_t)(((int64_t)p->diff_k0 * t74) >> 30) + (int32_t)((((int64_t)p->diff_k0 * t74) >> 29) & 1));
+    const int32_t t76 = ((int32_t)(((int64_t)s->z1 - ((int64_t)t75 * ((int64_t)1 << 2))) >> 3) + (int32_t)((((int64_t)s->z1 - ((int64_t)t75 * ((int64_t)1 << 2))) >> 2) & 1));
+    const int32_t t77 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)p->diff_k0 << 33) + 1u) >> 1);
+    const int32_t t78 = ((int32_t)(((int64_t)p->diff_k1 * t77) >> 30) + (int32_t)((((int64_t)p->diff_k1 * t77) >> 29) & 1));
+    const int32_t t79 = ((int32_t)(((int64_t)t78 * t72) >> 20) + (int32_t)((((int64_t)t78 * t72) >> 19) & 1));
+    const int32_t t80 = ((int32_t)((((int64_t)s->z2 * ((int64_t)1 << 1)) - t79) >> 2) + (int32_t)(((((int64_t)s->z2 * ((int64_t)1 << 1)) - t79) >> 1) & 1));
+    const bool t81 = s->z0 > t61;
+    const bool t82 = t61 > s->z0;
+    const int32_t t84 = t82 ? -1073741824 : ((int32_t)((int64_t)0 >> 16) + (int32_t)(((int64_t)0 >> 15) & 1));
+    const int32_t t85 = t81 ? 1073741824 : t84;
+    const int32_t t86 = ((int32_t)(((int64_t)p->diff_k2 * t85) >> 30) + (int32_t)((((int64_t)p->diff_k2 * t85) >> 29) & 1));
+    const int32_t t87 = (-t86);
+    const int32_t t89 = ((int32_t)(((int64_t)p->ts * t76) >> 30) + (int32_t)((((int64_t)p->ts * t76) >> 29) & 1));
+    const int32_t t90 = (s->z0 + ((t89 + 4) >> 3));
+    const int32_t t92 = (-p->z0_max);
+    const int32_t t93 = hosmc_q_clamp(t90, t92, p->z0_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t94 = t64 ? t93 : t61;
+    const int32_t t95 = ((int32_t)(((int64_t)p->ts * t80) >> 30) + (int32_t)((((int64_t)p->ts * t80) >> 29) & 1));
+    const int32_t t96 = ((int32_t)((((int64_t)s->z1 * ((int64_t)1 << 2)) + t95) >> 3) + (int32_t)(((((int64_t)s->z1 * ((int64_t)1 << 2)) + t95) >> 2) & 1));
+    const int32_t t98 = (-p->z1_max);
+    const int32_t t99 = hosmc_q_clamp(t96, ((t98 + 1) >> 1), ((p->z1_max + 1) >> 1), FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t100 = t64 ? (t99 * 2) : ((int32_t)((int64_t)0 >> 21) + (int32_t)(((int64_t)0 >> 20) & 1));
+    const int32_t t101 = ((int32_t)(((int64_t)p->ts * t87) >> 30) + (int32_t)((((int64_t)p->ts * t87) >> 29) & 1));
+    const int32_t t102 = (s->z2 + ((t101 + 128) >> 8));
+    const int32_t t104 = (-p->z2_max);
+    const int32_t t105 = hosmc_q_clamp(t102, t104, p->z2_max, FOWT_PAPER_FLAG_EST_SAT, &flags);
+    const int32_t t106 = t64 ? t105 : ((int32_t)((int64_t)0 >> 24) + (int32_t)(((int64_t)0 >> 23) & 1));
+    const int32_t t108 = ((int32_t)(((int64_t)p->sigma_gain1 * t94) >> 30) + (int32_t)((((int64_t)p->sigma_gain1 * t94) >> 29) & 1));
+    const int32_t t110 = ((int32_t)(((int64_t)p->sigma_gain2 * t100) >> 30) + (int32_t)((((int64_t)p->sigma_gain2 * t100) >> 29) & 1));
+    const int32_t t112 = ((int32_t)(((int64_t)p->sigma_gain3 * t106) >> 31) + (int32_t)((((int64_t)p->sigma_gain3 * t106) >> 30) & 1));
+    const int32_t t114 = ((int32_t)(((int64_t)t108 * p->l1_pow_3_2) >> 31) + (int32_t)((((int64_t)t108 * p->l1_pow_3_2) >> 30) & 1));
+    const int32_t t115 = (t110 < 0 ? -t110 : t110);
+    const int32_t t116 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t115 << 32) + 1u) >> 1);
+    const int32_t t117 = ((int32_t)(((int64_t)t110 * t116) >> 31) + (int32_t)((((int64_t)t110 * t116) >> 30) & 1));
+    const int32_t t118 = (t117 + ((t114 + 8) >> 4));
+    const int32_t t119_m = (int32_t)((hosmc_rt_icbrt_u64((uint64_t)(uint32_t)(t118 < 0 ? -(int64_t)t118 : (int64_t)t118) << 31) + 1u) >> 1);
+    const int32_t t119 = t118 < 0 ? -t119_m : t119_m;
+    const int32_t t121 = ((int32_t)(((int64_t)t119 * p->l2) >> 20) + (int32_t)((((int64_t)t119 * p->l2) >> 19) & 1));
+    const int32_t t122 = (t112 + ((t121 + 16) >> 5));
+    const int32_t t124 = hosmc_q_sgn(t122, 1073741824);
+    const int32_t t125 = (t124 > 0 ? p->l3 : (t124 < 0 ? -p->l3 : 0));
+    const int32_t t126 = (-t125);
+    const int32_t t128 = (-p->sigma_clip);
+    const int32_t t129_lo = ((t128 + 16) >> 5);
+    const int32_t t129_hi = ((p->sigma_clip + 16) >> 5);
+    const int32_t t129 = (t108 < t129_lo) ? t129_lo : ((t108 > t129_hi) ? t129_hi : t108);
+    const int32_t t130_lo = ((t128 + 16) >> 5);
+    const int32_t t130_hi = ((p->sigma_clip + 16) >> 5);
+    const int32_t t130 = (t110 < t130_lo) ? t130_lo : ((t110 > t130_hi) ? t130_hi : t110);
+    const int32_t t131_lo = ((t128 + 256) >> 9);
+    const int32_t t131_hi = ((p->sigma_clip + 256) >> 9);
+    const int32_t t131 = (t112 < t131_lo) ? t131_lo : ((t112 > t131_hi) ? t131_hi : t112);
+    const int32_t t132 = (t129 * 32 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t133 = ((int32_t)(((int64_t)t132 * t132) >> 30) + (int32_t)((((int64_t)t132 * t132) >> 29) & 1));
+    const int32_t t134 = (t130 * 32 + ((-(-1073741824) + 4) >> 3));
+    const int32_t t135 = ((int32_t)(((int64_t)t134 * t134) >> 30) + (int32_t)((((int64_t)t134 * t134) >> 29) & 1));
+    const int32_t t136 = ((t133 >> 1) + (t135 >> 1) + ((t133 | t135) & 1));
+    const int32_t t137 = (t131 * 512 + ((-(-1073741824) + 4) >> 3));
     const int32_t t138 = ((int32_t)(((int64_t)t137 * t137) >> 30) + (int32_t)((((int64_t)t137 * t137) >> 29) & 1));
-    const int32_t t139 = (int32_t)(((uint32_t)t135 + (((uint32_t)t138 + 2u) >> 1)) >> 1);
-    const int32_t t142 = ((int32_t)(((int64_t)t139 * p->k1) >> 30) + (int32_t)((((int64_t)t139 * p->k1) >> 29) & 1));
-    const int32_t t143_x = t142;
-    const int32_t t143 = t143_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t143_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t144 = ((int32_t)(((int64_t)t143 * p->s1) >> 30) + (int32_t)((((int64_t)t143 * p->s1) >> 29) & 1));
-    const int32_t t146 = (t126 * 32 + ((-p->c2_1 + 2) >> 2));
-    const int32_t t147 = ((int32_t)(((int64_t)t146 * t146) >> 30) + (int32_t)((((int64_t)t146 * t146) >> 29) & 1));
-    const int32_t t149 = (t127 * 32 + ((-p->c2_2 + 2) >> 2));
-    const int32_t t150 = ((int32_t)(((int64_t)t149 * t149) >> 30) + (int32_t)((((int64_t)t149 * t149) >> 29) & 1));
-    const int32_t t151 = ((t147 >> 1) + (t150 >> 1) + ((t147 | t150) & 1));
-    const int32_t t153 = (t128 * 512 + ((-p->c2_3 + 2) >> 2));
-    const int32_t t154 = ((int32_t)(((int64_t)t153 * t153) >> 30) + (int32_t)((((int64_t)t153 * t153) >> 29) & 1));
-    const int32_t t155 = (int32_t)(((uint32_t)t151 + (((uint32_t)t154 + 2u) >> 1)) >> 1);
-    const int32_t t158 = ((int32_t)(((int64_t)t155 * p->k2) >> 30) + (int32_t)((((int64_t)t155 * p->k2) >> 29) & 1));
-    const int32_t t159_x = t158;
-    const int32_t t159 = t159_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t159_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t160 = ((int32_t)(((int64_t)t159 * p->s2) >> 30) + (int32_t)((((int64_t)t159 * p->s2) >> 29) & 1));
-    const int32_t t162 = (t126 * 32 + ((-p->c3_1 + 4) >> 3));
-    const int32_t t163 = ((int32_t)(((int64_t)t162 * t162) >> 30) + (int32_t)((((int64_t)t162 * t162) >> 29) & 1));
-    const int32_t t165 = (t127 * 32 + ((-p->c3_2 + 4) >> 3));
-    const int32_t t166 = ((int32_t)(((int64_t)t165 * t165) >> 30) + (int32_t)((((int64_t)t165 * t165) >> 29) & 1));
-    const int32_t t167 = ((t163 >> 1) + (t166 >> 1) + ((t163 | t166) & 1));
-    const int32_t t169 = (t128 * 512 + ((-p->c3_3 + 4) >> 3));
+    const int32_t t139 = (t136 + ((t138 + 1) >> 1));
+    const int32_t t141 = ((int32_t)(((int64_t)t139 * -1073741824) >> 30) + (int32_t)((((int64_t)t139 * -1073741824) >> 29) & 1));
+    const int32_t t142_x = t141;
+    const int32_t t142 = t142_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t142_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t144 = ((int32_t)(((int64_t)t142 * 1713444047) >> 30) + (int32_t)((((int64_t)t142 * 1713444047) >> 29) & 1));
+    const int32_t t145 = (t129 * 32 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t146 = ((int32_t)(((int64_t)t145 * t145) >> 30) + (int32_t)((((int64_t)t145 * t145) >> 29) & 1));
+    const int32_t t147 = (t130 * 32 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t148 = ((int32_t)(((int64_t)t147 * t147) >> 30) + (int32_t)((((int64_t)t147 * t147) >> 29) & 1));
+    const int32_t t149 = ((t146 >> 1) + (t148 >> 1) + ((t146 | t148) & 1));
+    const int32_t t150 = (t131 * 512 + ((-(-1073741824) + 8) >> 4));
+    const int32_t t151 = ((int32_t)(((int64_t)t150 * t150) >> 30) + (int32_t)((((int64_t)t150 * t150) >> 29) & 1));
+    const int32_t t152 = (t149 + ((t151 + 1) >> 1));
+    const int32_t t153 = ((int32_t)(((int64_t)t152 * -1073741824) >> 30) + (int32_t)((((int64_t)t152 * -1073741824) >> 29) & 1));
+    const int32_t t154_x = t153;
+    const int32_t t154 = t154_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t154_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t155 = ((int32_t)(((int64_t)t154 * 1713444047) >> 30) + (int32_t)((((int64_t)t154 * 1713444047) >> 29) & 1));
+    const int32_t t156 = ((int32_t)(((int64_t)t129 * t129) >> 20) + (int32_t)((((int64_t)t129 * t129) >> 19) & 1));
+    const int32_t t157 = ((int32_t)(((int64_t)t130 * t130) >> 20) + (int32_t)((((int64_t)t130 * t130) >> 19) & 1));
+    const int32_t t158 = ((t156 >> 1) + (t157 >> 1) + ((t156 | t157) & 1));
+    const int32_t t159 = ((int32_t)(((int64_t)t131 * t131) >> 12) + (int32_t)((((int64_t)t131 * t131) >> 11) & 1));
+    const int32_t t160 = (t158 + ((t159 + 1) >> 1));
+    const int32_t t161 = ((int32_t)(((int64_t)t160 * -1073741824) >> 30) + (int32_t)((((int64_t)t160 * -1073741824) >> 29) & 1));
+    const int32_t t162_x = t161;
+    const int32_t t162 = t162_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t162_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t163 = ((int32_t)(((int64_t)t162 * 1713444047) >> 30) + (int32_t)((((int64_t)t162 * 1713444047) >> 29) & 1));
+    const int32_t t164 = (t129 * 32 + ((-1073741824 + 8) >> 4));
+    const int32_t t165 = ((int32_t)(((int64_t)t164 * t164) >> 30) + (int32_t)((((int64_t)t164 * t164) >> 29) & 1));
+    const int32_t t166 = (t130 * 32 + ((-1073741824 + 8) >> 4));
+    const int32_t t167 = ((int32_t)(((int64_t)t166 * t166) >> 30) + (int32_t)((((int64_t)t166 * t166) >> 29) & 1));
+    const int32_t t168 = ((t165 >> 1) + (t167 >> 1) + ((t165 | t167) & 1));
+    const int32_t t169 = (t131 * 512 + ((-1073741824 + 8) >> 4));
     const int32_t t170 = ((int32_t)(((int64_t)t169 * t169) >> 30) + (int32_t)((((int64_t)t169 * t169) >> 29) & 1));
-    const int32_t t171 = (t167 + ((t170 + 1) >> 1));
-    const int32_t t174 = ((int32_t)(((int64_t)t171 * p->k3) >> 30) + (int32_t)((((int64_t)t171 * p->k3) >> 29) & 1));
-    const int32_t t175_x = t174;
-    const int32_t t175 = t175_x >= -184549376 ? hosmc_rt_exp_q_core(-(int64_t)t175_x * ((int64_t)1 << 33), 1) : 0;
-    const int32_t t176 = ((int32_t)(((int64_t)t175 * p->s3) >> 30) + (int32_t)((((int64_t)t175 * p->s3) >> 29) & 1));
-    const int32_t t178 = (t126 * 32 + ((-p->c4_1 + 2) >> 2));
-    const int32_t t179 = ((int32_t)(((int64_t)t178 * t178) >> 30) + (int32_t)((((int64_t)t178 * t178) >> 29) & 1));
-    const int32_t t181 = (t127 * 32 + ((-p->c4_2 + 2) >> 2));
-    const int32_t t182 = ((int32_t)(((int64_t)t181 * t181) >> 30) + (int32_t)((((int64_t)t181 * t181) >> 29) & 1));
-    const int32_t t183 = ((t179 >> 1) + (t182 >> 1) + ((t179 | t182) & 1));
-    const int32_t t185 = (t128 * 512 + ((-p->c4_3 + 2) >> 2));
-    const int32_t t186 = ((int32_t)(((int64_t)t185 * t185) >> 30) + (int32_t)((((int64_t)t185 * t185) >> 29) & 1));
-    const int32_t t187 = (int32_t)(((uint32_t)t183 + (((uint32_t)t186 + 2u) >> 1)) >> 1);
-    const int32_t t190 = ((int32_t)(((int64_t)t187 * p->k4) >> 30) + (int32_t)((((int64_t)t187 * p->k4) >> 29) & 1));
-    const int32_t t191_x = t190;
-    const int32_t t191 = t191_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t191_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t192 = ((int32_t)(((int64_t)t191 * p->s4) >> 30) + (int32_t)((((int64_t)t191 * p->s4) >> 29) & 1));
-    const int32_t t194 = (t126 * 32 + ((-p->c5_1 + 2) >> 2));
-    const int32_t t195 = ((int32_t)(((int64_t)t194 * t194) >> 30) + (int32_t)((((int64_t)t194 * t194) >> 29) & 1));
-    const int32_t t197 = (t127 * 32 + ((-p->c5_2 + 2) >> 2));
-    const int32_t t198 = ((int32_t)(((int64_t)t197 * t197) >> 30) + (int32_t)((((int64_t)t197 * t197) >> 29) & 1));
-    const int32_t t199 = ((t195 >> 1) + (t198 >> 1) + ((t195 | t198) & 1));
-    const int32_t t201 = (t128 * 512 + ((-p->c5_3 + 2) >> 2));
-    const int32_t t202 = ((int32_t)(((int64_t)t201 * t201) >> 30) + (int32_t)((((int64_t)t201 * t201) >> 29) & 1));
-    const int32_t t203 = (int32_t)(((uint32_t)t199 + (((uint32_t)t202 + 2u) >> 1)) >> 1);
-    const int32_t t206 = ((int32_t)(((int64_t)t203 * p->k5) >> 30) + (int32_t)((((int64_t)t203 * p->k5) >> 29) & 1));
-    const int32_t t207_x = t206;
-    const int32_t t207 = t207_x >= -92274688 ? hosmc_rt_exp_q_core(-(int64_t)t207_x * ((int64_t)1 << 34), 1) : 0;
-    const int32_t t208 = ((int32_t)(((int64_t)t207 * p->s5) >> 30) + (int32_t)((((int64_t)t207 * p->s5) >> 29) & 1));
-    const int32_t t209 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
-    const int32_t t210 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
-    const int32_t t211 = ((int32_t)(s->w3 >> 31) + (int32_t)((s->w3 >> 30) & 1));
-    const int32_t t212 = ((int32_t)(s->w4 >> 31) + (int32_t)((s->w4 >> 30) & 1));
-    const int32_t t213 = ((int32_t)(s->w5 >> 31) + (int32_t)((s->w5 >> 30) & 1));
-    const int32_t t214 = ((int32_t)(((int64_t)t209 * t144) >> 31) + (int32_t)((((int64_t)t209 * t144) >> 30) & 1));
-    const int32_t t215 = ((int32_t)(((int64_t)t210 * t160) >> 31) + (int32_t)((((int64_t)t210 * t160) >> 30) & 1));
-    const int32_t t216 = ((t214 >> 1) + (t215 >> 1) + ((t214 | t215) & 1));
-    const int32_t t217 = ((int32_t)(((int64_t)t211 * t176) >> 31) + (int32_t)((((int64_t)t211 * t176) >> 30) & 1));
-    const int32_t t218 = ((int32_t)((((int64_t)t216 * ((int64_t)1 << 1)) + t217) >> 2) + (int32_t)(((((int64_t)t216 * ((int64_t)1 << 1)) + t217) >> 1) & 1));
-    const int32_t t219 = ((int32_t)(((int64_t)t212 * t192) >> 31) + (int32_t)((((int64_t)t212 * t192) >> 30) & 1));
-    const int32_t t220 = (t218 + ((t219 + 2) >> 2));
-    const int32_t t221 = ((int32_t)(((int64_t)t213 * t208) >> 31) + (int32_t)((((int64_t)t213 * t208) >> 30) & 1));
-    const int32_t t222 = (t220 + ((t221 + 2) >> 2));
-    const int32_t t223 = (-t222 + ((t123 + 32) >> 6));
-    const int32_t t224 = (-t118);
-    const int32_t t225 = ((int32_t)(((int64_t)t128 * t128) >> 12) + (int32_t)((((int64_t)t128 * t128) >> 11) & 1));
-    const int32_t t226 = ((int32_t)(((int64_t)t225 * t128) >> 21) + (int32_t)((((int64_t)t225 * t128) >> 20) & 1));
-    const int32_t t227 = ((t128 < 0 ? -t128 : t128) * 512);
-    const int32_t t228 = ((int32_t)(((int64_t)t226 * t227) >> 30) + (int32_t)((((int64_t)t226 * t227) >> 29) & 1));
-    const int32_t t229_lo = ((t125 + 8) >> 4);
-    const int32_t t229_hi = ((p->sigma_clip + 8) >> 4);
-    const int32_t t229 = (t224 < t229_lo) ? t229_lo : ((t224 > t229_hi) ? t229_hi : t224);
-    const int32_t t230 = ((int32_t)(((int64_t)t229 * t229) >> 22) + (int32_t)((((int64_t)t229 * t229) >> 21) & 1));
-    const int32_t t231 = ((int32_t)(((int64_t)t230 * t229) >> 26) + (int32_t)((((int64_t)t230 * t229) >> 25) & 1));
-    const int32_t t232 = ((t229 < 0 ? -t229 : t229) * 16);
-    const int32_t t233 = ((int32_t)(((int64_t)t231 * t232) >> 30) + (int32_t)((((int64_t)t231 * t232) >> 29) & 1));
-    const int32_t t234 = ((t228 >> 1) - (t233 >> 1) + (t228 & ~t233 & 1));
-    const int32_t t236 = (-p->psi_limit);
-    const int32_t t237 = hosmc_q_clamp(t234, hosmc_q_bound_up(t236, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), FOWT_PAPER_FLAG_PSI_SAT, &flags);
-    const int32_t t239 = hosmc_q_sat(((((int64_t)p->eta_ts * t237) + ((int64_t)1 << 29)) >> 30), &flags);
-    const int32_t t242 = ((int32_t)(((int64_t)t223 * p->a_per_u) >> 30) + (int32_t)((((int64_t)t223 * p->a_per_u) >> 29) & 1));
-    const int32_t t245 = t61 ? s->rho : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
-    const int32_t t248 = hosmc_q_clamp(t41, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const int32_t t249 = t61 ? s->beta_ref : t248;
-    const int32_t t251 = ((int32_t)(((int64_t)p->ts * t242) >> 31) + (int32_t)((((int64_t)p->ts * t242) >> 30) & 1));
-    const int32_t t252 = (t251 + ((t245 + 8) >> 4));
-    const int32_t t253 = (-p->rate_max);
-    const int32_t t254 = hosmc_q_clamp(t252, ((t253 + 8) >> 4), ((p->rate_max + 8) >> 4), FOWT_PAPER_FLAG_RATE_SAT, &flags);
-    const int32_t t255 = ((int32_t)(((int64_t)p->ts * t254) >> 26) + (int32_t)((((int64_t)p->ts * t254) >> 25) & 1));
-    const int32_t t256 = (t249 + ((t255 + 256) >> 9));
-    const int32_t t257 = hosmc_q_clamp(t256, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
-    const int32_t t258 = (p->pitch_max - t249);
-    const bool t259 = t255 > ((int64_t)t258 * ((int64_t)1 << 9));
-    const int32_t t260 = (p->pitch_min - t249);
-    const bool t261 = ((int64_t)t260 * ((int64_t)1 << 9)) > t255;
-    const bool t262 = ((int64_t)t254 * ((int64_t)1 << 23)) > 0;
-    const int32_t t263 = t262 ? ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1)) : (t254 * 16);
-    const bool t264 = 0 > ((int64_t)t254 * ((int64_t)1 << 23));
-    const int32_t t265 = t264 ? ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1)) : (t254 * 16);
-    const int32_t t266 = t261 ? t265 : (t254 * 16);
-    const int32_t t267 = t259 ? t263 : t266;
-    const bool t268 = ((int64_t)t252 * ((int64_t)1 << 4)) > p->rate_max;
-    const bool t269 = t253 > ((int64_t)t252 * ((int64_t)1 << 4));
-    const bool t270 = t268 || t269;
-    const bool t271 = t259 || t261;
-    const bool t272 = t270 || t271;
-    const int32_t t274 = ((t267 >> 1) - (t245 >> 1) + (t267 & ~t245 & 1));
-    const int32_t t275 = ((int32_t)(((int64_t)t274 * p->inv_ts) >> 30) + (int32_t)((((int64_t)t274 * p->inv_ts) >> 29) & 1));
-    const int32_t t278 = ((int32_t)(((int64_t)p->act_k_rate * t267) >> 30) + (int32_t)((((int64_t)p->act_k_rate * t267) >> 29) & 1));
-    const int32_t t279 = (t257 + ((t278 + 16) >> 5));
-    const int32_t t280 = ((int32_t)(((int64_t)t275 * p->act_k_acc) >> 31) + (int32_t)((((int64_t)t275 * p->act_k_acc) >> 30) & 1));
-    const int32_t t281 = (t280 + ((t279 + 1) >> 1));
-    const int32_t t282 = hosmc_q_clamp(t281, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
-    const int32_t t283 = t272 ? ((int32_t)((int64_t)0 >> 16) + (int32_t)(((int64_t)0 >> 15) & 1)) : t239;
-    const int64_t t284 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t283 * t144) >> 9) + ((((int64_t)t283 * t144) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t285 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t283 * t160) >> 9) + ((((int64_t)t283 * t160) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t286 = hosmc_q_acc_clamp(s->w3 + ((((int64_t)t283 * t176) >> 9) + ((((int64_t)t283 * t176) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t287 = hosmc_q_acc_clamp(s->w4 + ((((int64_t)t283 * t192) >> 9) + ((((int64_t)t283 * t192) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
-    const int64_t t288 = hosmc_q_acc_clamp(s->w5 + ((((int64_t)t283 * t208) >> 9) + ((((int64_t)t283 * t208) >> 8) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int32_t t171 = (t168 + ((t170 + 1) >> 1));
+    const int32_t t172 = ((int32_t)(((int64_t)t171 * -1073741824) >> 30) + (int32_t)((((int64_t)t171 * -1073741824) >> 29) & 1));
+    const int32_t t173_x = t172;
+    const int32_t t173 = t173_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t173_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t174 = ((int32_t)(((int64_t)t173 * 1713444047) >> 30) + (int32_t)((((int64_t)t173 * 1713444047) >> 29) & 1));
+    const int32_t t175 = (t129 * 32 + ((-1073741824 + 4) >> 3));
+    const int32_t t176 = ((int32_t)(((int64_t)t175 * t175) >> 30) + (int32_t)((((int64_t)t175 * t175) >> 29) & 1));
+    const int32_t t177 = (t130 * 32 + ((-1073741824 + 4) >> 3));
+    const int32_t t178 = ((int32_t)(((int64_t)t177 * t177) >> 30) + (int32_t)((((int64_t)t177 * t177) >> 29) & 1));
+    const int32_t t179 = ((t176 >> 1) + (t178 >> 1) + ((t176 | t178) & 1));
+    const int32_t t180 = (t131 * 512 + ((-1073741824 + 4) >> 3));
+    const int32_t t181 = ((int32_t)(((int64_t)t180 * t180) >> 30) + (int32_t)((((int64_t)t180 * t180) >> 29) & 1));
+    const int32_t t182 = (t179 + ((t181 + 1) >> 1));
+    const int32_t t183 = ((int32_t)(((int64_t)t182 * -1073741824) >> 30) + (int32_t)((((int64_t)t182 * -1073741824) >> 29) & 1));
+    const int32_t t184_x = t183;
+    const int32_t t184 = t184_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t184_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t t185 = ((int32_t)(((int64_t)t184 * 1713444047) >> 30) + (int32_t)((((int64_t)t184 * 1713444047) >> 29) & 1));
+    const int32_t t186 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
+    const int32_t t187 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
+    const int32_t t188 = ((int32_t)(s->w3 >> 31) + (int32_t)((s->w3 >> 30) & 1));
+    const int32_t t189 = ((int32_t)(s->w4 >> 31) + (int32_t)((s->w4 >> 30) & 1));
+    const int32_t t190 = ((int32_t)(s->w5 >> 31) + (int32_t)((s->w5 >> 30) & 1));
+    const int32_t t191 = ((int32_t)(((int64_t)t186 * t144) >> 31) + (int32_t)((((int64_t)t186 * t144) >> 30) & 1));
+    const int32_t t192 = ((int32_t)(((int64_t)t187 * t155) >> 31) + (int32_t)((((int64_t)t187 * t155) >> 30) & 1));
+    const int32_t t193 = ((t191 >> 1) + (t192 >> 1) + ((t191 | t192) & 1));
+    const int32_t t194 = ((int32_t)(((int64_t)t188 * t163) >> 31) + (int32_t)((((int64_t)t188 * t163) >> 30) & 1));
+    const int32_t t195 = ((int32_t)((((int64_t)t193 * ((int64_t)1 << 1)) + t194) >> 2) + (int32_t)(((((int64_t)t193 * ((int64_t)1 << 1)) + t194) >> 1) & 1));
+    const int32_t t196 = ((int32_t)(((int64_t)t189 * t174) >> 31) + (int32_t)((((int64_t)t189 * t174) >> 30) & 1));
+    const int32_t t197 = (t195 + ((t196 + 2) >> 2));
+    const int32_t t198 = ((int32_t)(((int64_t)t190 * t185) >> 31) + (int32_t)((((int64_t)t190 * t185) >> 30) & 1));
+    const int32_t t199 = (t197 + ((t198 + 2) >> 2));
+    const int32_t t200 = (-t199 + ((t126 + 16) >> 5));
+    const int32_t t201 = (-t121);
+    const int32_t t202 = ((int32_t)(((int64_t)t159 * t131) >> 21) + (int32_t)((((int64_t)t159 * t131) >> 20) & 1));
+    const int32_t t203 = ((t131 < 0 ? -t131 : t131) * 512);
+    const int32_t t204 = ((int32_t)(((int64_t)t202 * t203) >> 30) + (int32_t)((((int64_t)t202 * t203) >> 29) & 1));
+    const int32_t t205_lo = ((t128 + 8) >> 4);
+    const int32_t t205_hi = ((p->sigma_clip + 8) >> 4);
+    const int32_t t205 = (t201 < t205_lo) ? t205_lo : ((t201 > t205_hi) ? t205_hi : t201);
+    const int32_t t206 = ((int32_t)(((int64_t)t205 * t205) >> 22) + (int32_t)((((int64_t)t205 * t205) >> 21) & 1));
+    const int32_t t207 = ((int32_t)(((int64_t)t206 * t205) >> 26) + (int32_t)((((int64_t)t206 * t205) >> 25) & 1));
+    const int32_t t208 = ((t205 < 0 ? -t205 : t205) * 16);
+    const int32_t t209 = ((int32_t)(((int64_t)t207 * t208) >> 30) + (int32_t)((((int64_t)t207 * t208) >> 29) & 1));
+    const int32_t t210 = ((t204 >> 1) - (t209 >> 1) + (t204 & ~t209 & 1));
+    const int32_t t212 = (-p->psi_limit);
+    const int32_t t213 = hosmc_q_clamp(t210, hosmc_q_bound_up(t212, 16777216, 128), hosmc_q_bound_up(p->psi_limit, 16777216, 128), FOWT_PAPER_FLAG_PSI_SAT, &flags);
+    const int32_t t215 = hosmc_q_sat(((((int64_t)p->eta_ts * t213) + ((int64_t)1 << 29)) >> 30), &flags);
+    const int32_t t218 = ((int32_t)(((int64_t)t200 * p->a_per_u) >> 31) + (int32_t)((((int64_t)t200 * p->a_per_u) >> 30) & 1));
+    const int32_t t221 = t64 ? s->rho : ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1));
+    const int32_t t224 = hosmc_q_clamp(t44, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t225 = t64 ? s->beta_ref : t224;
+    const int32_t t227 = ((int32_t)(((int64_t)p->ts * t218) >> 30) + (int32_t)((((int64_t)p->ts * t218) >> 29) & 1));
+    const int32_t t228 = (t227 + ((t221 + 4) >> 3));
+    const int32_t t229 = (-p->rate_max);
+    const int32_t t230 = hosmc_q_clamp(t228, ((t229 + 4) >> 3), ((p->rate_max + 4) >> 3), FOWT_PAPER_FLAG_RATE_SAT, &flags);
+    const int32_t t231 = ((int32_t)(((int64_t)p->ts * t230) >> 27) + (int32_t)((((int64_t)p->ts * t230) >> 26) & 1));
+    const int32_t t232 = (t225 + ((t231 + 256) >> 9));
+    const int32_t t233 = hosmc_q_clamp(t232, p->pitch_min, p->pitch_max, FOWT_PAPER_FLAG_PITCH_SAT, &flags);
+    const int32_t t234 = (p->pitch_max - t225);
+    const bool t235 = t231 > ((int64_t)t234 * ((int64_t)1 << 9));
+    const int32_t t236 = (p->pitch_min - t225);
+    const bool t237 = ((int64_t)t236 * ((int64_t)1 << 9)) > t231;
+    const bool t238 = ((int64_t)t230 * ((int64_t)1 << 22)) > 0;
+    const int32_t t239 = t238 ? ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1)) : (t230 * 8);
+    const bool t240 = 0 > ((int64_t)t230 * ((int64_t)1 << 22));
+    const int32_t t241 = t240 ? ((int32_t)((int64_t)0 >> 19) + (int32_t)(((int64_t)0 >> 18) & 1)) : (t230 * 8);
+    const int32_t t242 = t237 ? t241 : (t230 * 8);
+    const int32_t t243 = t235 ? t239 : t242;
+    const bool t244 = ((int64_t)t228 * ((int64_t)1 << 3)) > p->rate_max;
+    const bool t245 = t229 > ((int64_t)t228 * ((int64_t)1 << 3));
+    const bool t246 = t244 || t245;
+    const bool t247 = t235 || t237;
+    const bool t248 = t246 || t247;
+    const int32_t t250 = ((t243 >> 1) - (t221 >> 1) + (t243 & ~t221 & 1));
+    const int32_t t251 = ((int32_t)(((int64_t)t250 * p->inv_ts) >> 30) + (int32_t)((((int64_t)t250 * p->inv_ts) >> 29) & 1));
+    const int32_t t254 = ((int32_t)(((int64_t)p->act_k_rate * t243) >> 30) + (int32_t)((((int64_t)p->act_k_rate * t243) >> 29) & 1));
+    const int32_t t255 = (t233 + ((t254 + 16) >> 5));
+    const int32_t t256 = ((int32_t)(((int64_t)t251 * p->act_k_acc) >> 31) + (int32_t)((((int64_t)t251 * p->act_k_acc) >> 30) & 1));
+    const int32_t t257 = (t256 + ((t255 + 1) >> 1));
+    const int32_t t258 = hosmc_q_clamp(t257, ((p->pitch_min + 1) >> 1), ((p->pitch_max + 1) >> 1), FOWT_PAPER_FLAG_CMD_SAT, &flags);
+    const int32_t t259 = t248 ? ((int32_t)((int64_t)0 >> 16) + (int32_t)(((int64_t)0 >> 15) & 1)) : t215;
+    const int64_t t260 = hosmc_q_acc_clamp(s->w1 + ((((int64_t)t259 * t144) >> 10) + ((((int64_t)t259 * t144) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t261 = hosmc_q_acc_clamp(s->w2 + ((((int64_t)t259 * t155) >> 10) + ((((int64_t)t259 * t155) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t262 = hosmc_q_acc_clamp(s->w3 + ((((int64_t)t259 * t163) >> 10) + ((((int64_t)t259 * t163) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t263 = hosmc_q_acc_clamp(s->w4 + ((((int64_t)t259 * t174) >> 10) + ((((int64_t)t259 * t174) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
+    const int64_t t264 = hosmc_q_acc_clamp(s->w5 + ((((int64_t)t259 * t185) >> 10) + ((((int64_t)t259 * t185) >> 9) & 1)), ((int64_t)p->weight_limit * ((int64_t)1 << 31)), FOWT_PAPER_FLAG_W_SAT, &flags);
     /* Outputs */
-    out->pitch_cmd = t282;
-    out->u = t223;
-    out->u0 = t123;
-    out->unn = t222;
-    out->e = t58;
-    out->sigma1 = t105;
-    out->sigma2 = t107;
-    out->sigma3 = t109;
-    out->psi_r = t237;
-    out->beta_ref = t257;
+    out->pitch_cmd = t258;
+    out->u = t200;
+    out->u0 = t126;
+    out->unn = t199;
+    out->e = t61;
+    out->sigma1 = t108;
+    out->sigma2 = t110;
+    out->sigma3 = t112;
+    out->psi_r = t213;
+    out->beta_ref = t233;
     /* State update */
-    s->rotor_speed_last = t12;
-    s->platform_pitch_rate_last = t26;
-    s->blade_pitch_last = t41;
-    s->bad_count = t50;
+    s->rotor_speed_last = t13;
+    s->platform_pitch_rate_last = t28;
+    s->blade_pitch_last = t44;
+    s->bad_count = t53;
     s->started = 1073741824;
-    s->z0 = t91;
-    s->z1 = t97;
-    s->z2 = t103;
-    s->rho = t267;
-    s->beta_ref = t257;
-    s->w1 = t284;
-    s->w2 = t285;
-    s->w3 = t286;
-    s->w4 = t287;
-    s->w5 = t288;
+    s->z0 = t94;
+    s->z1 = t100;
+    s->z2 = t106;
+    s->rho = t243;
+    s->beta_ref = t233;
+    s->w1 = t260;
+    s->w2 = t261;
+    s->w3 = t262;
+    s->w4 = t263;
+    s->w5 = t264;
     out->flags = flags;
     (void)p;
     (void)s;
