@@ -155,9 +155,16 @@ def test_paper_scenario_open_loop_f32_within_0p01_deg_and_no_numeric_flag():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="q's differentiator states (int32, z0 in Q25) drift from f64's by ~1e-6 "
-                   "near z0 = e, where [z0 - e]^(1/3) amplifies it; one flipped step at t = 575.6 s is "
-                   "integrated by the open-loop pitch reference (0.09 deg; 1.1e-4 deg before it)")
+@pytest.mark.xfail(strict=True, reason="the law's stops, not the formats: q takes a pitch_min stop one sample "
+                   "after f64 (t = 357.41 s: f64's margin 1.7e-7 deg, q's beta_ref 2.8e-7 deg off), which moves "
+                   "the stop's actuator-inverse spike (the rate zeroed, a_eff / w0^2 = 5.0 deg) by one sample: "
+                   "5.64 deg at t = 357.42 s; again at t = 357.56 s (1.25 deg), a tie of 2.2e-10 deg; 7.5e-5 deg "
+                   "at every other sample. The bang-bang reference returns to the stop along equal steps, so "
+                   "its ties are structural and their margins are set by uNN (4e-9 there, q's uNN 4e-8 off): "
+                   "beta_ref with a residual state (the integral exact to Q32) and the rate step in Q28 "
+                   "(weight_limit 50) still flip the second one, and f32 then flips it too. A stop continuous "
+                   "in beta (region 3's rate window) would hold q to 0.0033-0.0094 deg (emulated); that is a "
+                   "change of the law")
 def test_paper_scenario_open_loop_q_within_0p01_deg():
     from paper_open_loop import open_loop
 
@@ -178,14 +185,26 @@ def test_paper_scenario_region3_no_flag_at_all():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="region 3: q 0.022 deg, f32 0.31 deg: the speed low-pass's rounded "
-                   "coefficients move its DC gain (q: 8.3e-7 relative, 1e-5 rpm at rated speed) and its "
-                   "states carry the rounding noise of poles near 1 (e differs by 6.6e-5 rpm), which the "
-                   "open-loop pitch reference integrates")
-def test_paper_scenario_region3_within_0p01_deg():
+def test_paper_scenario_region3_q_within_0p01_deg():
+    """The default law (fowt_r2_implicit.toml) in q against f64, same inputs: within 0.01 deg at
+    every sample of the 600 s (measured 0.0073 deg at t = 158.81 s: the speed low-pass's output
+    rounded in Q23 each step, its bias amplified by the filter's 1 / (1 + a1 + a0) ~ 650, 1.5e-5
+    rpm in e, integrated by the pitch reference)."""
     from paper_open_loop import open_loop
 
     ol = open_loop("fowt_r2_implicit.toml")
     ref = ol.outputs["f64"]["pitch_cmd"]
-    for fmt in ("q", "f32"):
-        assert np.max(np.abs(ol.outputs[fmt]["pitch_cmd"] - ref)) <= 0.01, fmt
+    assert len(ref) == 60_000
+    assert np.max(np.abs(ol.outputs["q"]["pitch_cmd"] - ref)) <= 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="region 3 in f32: 0.157 deg at t = 159.38 s: the speed low-pass's states "
+                   "near 12 rpm have an ulp of 9.5e-7 rpm, whose rounding its poles near 1 amplify by "
+                   "1 / (1 + a1 + a0) ~ 650, and the open-loop pitch reference integrates the error in e")
+def test_paper_scenario_region3_f32_within_0p01_deg():
+    from paper_open_loop import open_loop
+
+    ol = open_loop("fowt_r2_implicit.toml")
+    ref = ol.outputs["f64"]["pitch_cmd"]
+    assert np.max(np.abs(ol.outputs["f32"]["pitch_cmd"] - ref)) <= 0.01
