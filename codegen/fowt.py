@@ -10,8 +10,9 @@ the generated C, the bit-true reference and the float64 prototype compute the sa
 3. sigma = (c z0, c T z1, c T^2 z2), the chain in time t/T;
 4. Hong's HOSMC r = 3 and the RBFNN (codegen.lower.chain_law);
 5. input map: the pitch-reference acceleration a = u / (c T^3 g_sn) (g_sn < 0: the sign
-   that makes it negative feedback), double integration with the rate and position limits
-   (rate zeroed at a position stop), a_eff the realised acceleration;
+   that makes it negative feedback), double integration with the rate limit and the stops as
+   a rate window (the reference lands on a stop and stays there), a_eff the realised
+   acceleration;
 6. actuator compensation: beta* = beta_ref + (2 xi / w0) rho + a_eff / w0^2, clamped;
 7. adaptation frozen while the reference is clamped (anti-windup).
 """
@@ -97,9 +98,10 @@ def fowt_program(spec: Spec) -> Program:
     # the chain law is built in two halves: u first, then the gated adaptation
     law = _ChainWithGate(b, d, spec, sig)
     u = law.u
-    inv = prm("a_per_u", 1 / (cg * T**3 * one_m(fw.input_gain)), "1/(c T^3 g_sn): pitch acceleration per chain input",
-              "deg/s^2")
-    a = b.mul(u, inv)
+    # the rate step of one sample in one product: Ts a = u Ts / (c T^3 g_sn) (as two products,
+    # Ts and 1/(c T^3 g_sn) each at twice its value, its range put the rate in Q26; issue 12)
+    k_step = prm("rate_step_per_u", one_m(ts) / (cg * T**3 * one_m(fw.input_gain)),
+                 "Ts/(c T^3 g_sn): pitch-reference rate step of one sample per chain input", "deg/s")
     rho = b.state("rho", 0.0, -fw.pitch_rate_max, fw.pitch_rate_max, "deg/s", "pitch-reference rate")
     beta = b.state("beta_ref", max(fw.pitch_min, 0.0), fw.pitch_min, fw.pitch_max, "deg", "pitch reference")
     zero = b.const(0)
@@ -111,20 +113,36 @@ def fowt_program(spec: Spec) -> Program:
     rmax = spec_param(b, spec, "rate_max", "fowt.pitch_rate_max", lo=0.0, hi=fw.pitch_rate_max)
     b.flag("RATE_SAT", "the pitch-reference rate hit +-rate_max (adaptation frozen)")
     b.flag("CMD_SAT", "the pitch command was clamped to the position limits")
-    rho1 = b.add(rho_old, b.mul(tsp, a))
+    rho1 = b.add(rho_old, b.mul(u, k_step))
     nrmax = b.neg(rmax)
     rho2 = b.clamp(rho1, nrmax, rmax, "RATE_SAT")
-    dbeta = b.mul(tsp, rho2)
-    beta1 = b.add(beta_old, dbeta)
-    beta2 = b.clamp(beta1, pmin, pmax, "PITCH_SAT")
-    # the stops compared as Ts rho against the room left, not as the rounded beta1 against the
-    # stop: fixed point rounds beta1 to its format, and a beta1 just below pitch_min rounded to
-    # exactly pitch_min missed the stop (issue 12: a 0.63 deg spike of the q command)
-    above, below = b.gt(dbeta, b.sub(pmax, beta_old)), b.gt(b.sub(pmin, beta_old), dbeta)
-    rho3 = b.select(above, b.select(b.gt(rho2, zero), zero, rho2),
-                    b.select(below, b.select(b.gt(zero, rho2), zero, rho2), rho2))
-    sat = b.or_(b.or_(b.gt(rho1, rmax), b.gt(nrmax, rho1)), b.or_(above, below))
     inv_ts = prm("inv_ts", 1 / mpmath.mpf(ts), "1/Ts", "1/s")
+    # The reference is beta_ref + beta_lo: beta_lo keeps what the rounding of beta_ref to its
+    # format dropped (q: Q24, 6e-8 deg; float: the sum's rounding error), so the integral is
+    # exact to the step's format (Q33 in q).
+    lo_max = float(mpmath.mpf(2) ** -16)  # > half an LSB of beta_ref in q (2^-25), half an ulp of 90 in f32 (2^-18)
+    beta_lo = b.state("beta_lo", 0.0, -lo_max, lo_max, "deg", "pitch reference: the part of it beta_ref's "
+                      "rounding dropped")
+    lo_old = b.select(run, beta_lo, zero)
+    # The stops as a rate window, continuous in the reference: rho in [max(-R, (b_min - beta)/Ts),
+    # min(R, (b_max - beta)/Ts)], so the reference lands on a stop and stays there (the rate is 0 at
+    # it). Zeroing the rate once beta + Ts rho passed a stop made the command depend on a
+    # comparison: the actuator inverse's a_eff / w0^2 jumped by up to 5 deg with it, and a
+    # bang-bang reference returns to a stop along equal steps, so its margins were ties
+    # (1e-10 deg): q took two stops one sample after f64 in the 600 s paper scenario (issue 12)
+    r_lo = b.mulclamp(b.sub(b.sub(pmin, beta_old), lo_old), inv_ts, nrmax, zero)
+    r_hi = b.mulclamp(b.sub(b.sub(pmax, beta_old), lo_old), inv_ts, zero, rmax)
+    rho3 = b.clamp(rho2, r_lo, r_hi, "PITCH_SAT")
+    dbeta = b.add(b.mul(tsp, rho3), lo_old)
+    beta1 = b.add(beta_old, dbeta)
+    beta2 = b.clamp(beta1, pmin, pmax, "")  # absorbs rounding only: the window keeps beta1 in the stops
+    # the residual (beta_old + dbeta) - beta2: |beta2 - beta_old| <= |dbeta| + half an LSB and the
+    # residual is below half an LSB of beta_ref's format by construction; the clamps declare it
+    step_max = b.const(mpmath.mpf(2) * fw.pitch_rate_max * ts + lo_max)
+    taken = b.clamp(b.sub(beta2, beta_old), b.neg(step_max), step_max, "")
+    lo_c = b.const(lo_max)
+    beta_lo_n = b.clamp(b.sub(dbeta, taken), b.neg(lo_c), lo_c, "")
+    sat = b.or_(b.or_(b.gt(rho1, rmax), b.gt(nrmax, rho1)), b.or_(b.gt(r_lo, rho2), b.gt(rho2, r_hi)))
     a_eff = b.mul(b.sub(rho3, rho_old), inv_ts)
     w0, xi = one_m(fw.actuator_freq), one_m(fw.actuator_damping)
     k_rate = prm("act_k_rate", 2 * xi / w0, "2 xi / w0 (actuator inverse)", "s")
@@ -149,6 +167,7 @@ def fowt_program(spec: Spec) -> Program:
         b.update(f"z{i}", zn[i])
     b.update("rho", rho3)
     b.update("beta_ref", beta2)
+    b.update("beta_lo", beta_lo_n)
     for name, op in law.updates.items():
         b.update(name, op)
     return b.p

@@ -32,9 +32,10 @@ One sample (every Ts), in this order:
 6. Input map (the sign of g_sn makes it negative feedback): e''' ~ g_sn beta'', with
    g_sn = g_rn + k_s g_yn < 0 [rpm/s per deg], k_s = k_y w_rd. The pitch-reference acceleration
    is a = u / (c T^3 g_sn) [deg/s^2]. Double integration (semi-implicit Euler):
-       rho_new = clamp(rho + Ts a, -rate_max, rate_max)
-       beta_new = beta_ref + Ts rho_new; clamped to [pitch_min, pitch_max], and rho_new = 0 at
-       a stop (anti-windup). saturated = any clamp was active.
+       rho_new = clamp(rho + Ts a, -rate_max, rate_max), then clamped to the stops' rate window
+       [max(-rate_max, (pitch_min - beta_ref)/Ts), min(rate_max, (pitch_max - beta_ref)/Ts)]
+       (the reference lands on a stop and stays there: continuous in beta_ref, issue 12);
+       beta_new = beta_ref + Ts rho_new. saturated = any clamp was active (anti-windup).
        a_eff = (rho_new - rho) / Ts (the acceleration actually realised).
    Bumpless start: beta_ref = measured blade pitch, rho = 0 at the first sample.
 7. Actuator compensation, exact inverse of beta'' = w0^2 (beta* - beta) - 2 xi w0 beta':
@@ -49,12 +50,14 @@ The plant-side generator torque is the baseline's OC3 constant torque law (runne
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Any
 from dataclasses import dataclass, fields, replace
 
 from sim_python.controller import Command, Measurement
 
 SQRT_2PI = math.sqrt(2.0 * math.pi)
+LO_MAX = 2.0**-16  # the bound of beta_lo (codegen/fowt.py)
 
 
 @dataclass(frozen=True)
@@ -171,6 +174,8 @@ class HosmcFowt:
         self._c2 = p.sigma_gain * p.time_scale
         self._c3 = self._c2 * p.time_scale
         self._cu = self._c3 * p.time_scale
+        # Ts / (c T^3 g_sn) correctly rounded (exact rationals), the op list's rate_step_per_u
+        self._k_step = float(Fraction(p.ts) / (Fraction(p.sigma_gain) * Fraction(p.time_scale) ** 3 * Fraction(p.g_sn)))
         self._rbf_k = 1.0 / (2.0 * p.rbf_width * p.rbf_width)
         self._rbf_n = 1.0 / (SQRT_2PI * p.rbf_width)
         self.reset()
@@ -180,6 +185,7 @@ class HosmcFowt:
         self.z0 = self.z1 = self.z2 = 0.0
         self.w = [0.0] * len(self.p.rbf_centres)
         self.beta_ref = 0.0
+        self.beta_lo = 0.0
         self.rho = 0.0
 
     def step(self, m: Measurement) -> Command:
@@ -192,6 +198,7 @@ class HosmcFowt:
             self.started = True
             self.z0, self.z1, self.z2 = e, 0.0, 0.0
             self.beta_ref = m.blade_pitch_deg
+            self.beta_lo = 0.0
             self.rho = 0.0
         else:
             z0, z1, z2 = self.z0, self.z1, self.z2
@@ -227,24 +234,27 @@ class HosmcFowt:
             sat = cmd != u
             a_eff = 0.0
         else:
-            a = u / (self._cu * p.g_sn)
             rho_old = self.rho
-            rho = rho_old + ts * a
+            rho = rho_old + u * self._k_step  # Ts a as one product, as the op list
             sat = False
             if rho > p.rate_max:
                 rho, sat = p.rate_max, True
             elif rho < -p.rate_max:
                 rho, sat = -p.rate_max, True
-            beta = self.beta_ref + ts * rho
-            if beta > p.pitch_max:
-                beta, sat = p.pitch_max, True
-                if rho > 0.0:
-                    rho = 0.0
-            elif beta < p.pitch_min:
-                beta, sat = p.pitch_min, True
-                if rho < 0.0:
-                    rho = 0.0
-            a_eff = (rho - rho_old) / ts
+            # the stops as a rate window: the reference lands on a stop and stays there; the
+            # reference is beta_ref + beta_lo (beta_lo: the sum's rounding error, as the op list)
+            inv_ts = 1.0 / ts
+            lo = self.beta_lo
+            r_lo = min(max((p.pitch_min - self.beta_ref - lo) * inv_ts, -p.rate_max), 0.0)
+            r_hi = max(min((p.pitch_max - self.beta_ref - lo) * inv_ts, p.rate_max), 0.0)
+            if rho > r_hi:
+                rho, sat = r_hi, True
+            elif rho < r_lo:
+                rho, sat = r_lo, True
+            dbeta = ts * rho + lo
+            beta = min(max(self.beta_ref + dbeta, p.pitch_min), p.pitch_max)
+            self.beta_lo = min(max(dbeta - (beta - self.beta_ref), -LO_MAX), LO_MAX)
+            a_eff = (rho - rho_old) * inv_ts
             self.rho = rho
             self.beta_ref = beta
             # 7. actuator compensation

@@ -44,8 +44,11 @@ def test_op_list_f64_equals_prototype_in_closed_loop(paper_inputs, proto_name, s
     else:
         proto = run(proto_name, paper_inputs)
     ref = run(f"rbfnn-hosmc-ref:f64,spec={shipped_spec(spec)}", paper_inputs)
-    for ch in ("pitch_cmd_deg", "rotor_speed_rpm", "platform_pitch_deg"):
-        assert np.max(np.abs(ref[ch] - proto[ch])) < 1e-9, ch
+    # the command 1e-8: where the reference lands on a stop, the actuator inverse passes it on
+    # with k_acc / Ts^2 = 253 (the rate drops to 0 within one sample), so the twins' 1e-11 deg
+    # of rounding-level difference after 30 s shows as 2e-9 deg there (the paper's law)
+    for ch, tol in (("pitch_cmd_deg", 1e-8), ("rotor_speed_rpm", 1e-9), ("platform_pitch_deg", 1e-9)):
+        assert np.max(np.abs(ref[ch] - proto[ch])) < tol, ch
     assert np.ptp(proto["pitch_cmd_deg"]) > 1.0  # the law was active
 
 

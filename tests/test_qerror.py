@@ -155,21 +155,18 @@ def test_paper_scenario_open_loop_f32_within_0p01_deg_and_no_numeric_flag():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the law's stops, not the formats: q takes a pitch_min stop one sample "
-                   "after f64 (t = 357.41 s: f64's margin 1.7e-7 deg, q's beta_ref 2.8e-7 deg off), which moves "
-                   "the stop's actuator-inverse spike (the rate zeroed, a_eff / w0^2 = 5.0 deg) by one sample: "
-                   "5.64 deg at t = 357.42 s; again at t = 357.56 s (1.25 deg), a tie of 2.2e-10 deg; 7.5e-5 deg "
-                   "at every other sample. The bang-bang reference returns to the stop along equal steps, so "
-                   "its ties are structural and their margins are set by uNN (4e-9 there, q's uNN 4e-8 off): "
-                   "beta_ref with a residual state (the integral exact to Q32) and the rate step in Q28 "
-                   "(weight_limit 50) still flip the second one, and f32 then flips it too. A stop continuous "
-                   "in beta (region 3's rate window) would hold q to 0.0033-0.0094 deg (emulated); that is a "
-                   "change of the law")
 def test_paper_scenario_open_loop_q_within_0p01_deg():
+    """The paper's law in q against f64, same inputs: within 0.01 deg at every sample of the
+    600 s (measured 0.0023 deg at t = 315.89 s). It took the stops as a rate window (a stop
+    decided by a comparison moved the actuator inverse's 5 deg jump by a sample: 5.64 deg), the
+    reference's rounding kept in beta_lo, the rate step as one product (Q28) and weight_limit 50
+    (u in Q23, was Q19); `python tests/paper_open_loop.py fowt_r3.toml --decisions` lists what
+    q still decides otherwise than f64."""
     from paper_open_loop import open_loop
 
     ol = open_loop("fowt_r3.toml")
     ref = ol.outputs["f64"]["pitch_cmd"]
+    assert len(ref) == 60_000
     assert np.max(np.abs(ol.outputs["q"]["pitch_cmd"] - ref)) <= 0.01
 
 

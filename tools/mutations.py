@@ -144,7 +144,7 @@ MUTATIONS: tuple[Mutation, ...] = (
         regen=True),
     Mutation(
         "sign_input_map", "sign", "the FOWT input map's sign flipped (pitch acceleration per chain input)",
-        (Edit("codegen/fowt.py", 'prm("a_per_u", 1 / (cg * T**3', 'prm("a_per_u", -1 / (cg * T**3'),),
+        (Edit("codegen/fowt.py", 'prm("rate_step_per_u", one_m(ts) / (cg', 'prm("rate_step_per_u", -one_m(ts) / (cg'),),
         (README,), regen=True),
     # ---- CAN: CRC, alive counter, E2E ---------------------------------------------------------
     Mutation(
