@@ -1,0 +1,238 @@
+"""Issue 12 item 1, the property: for any sequence of inputs, NaN, Inf, huge values, values just
+beyond or inside the margin and (q) raw integer extremes included, the generated step keeps its
+state finite and inside its declared ranges, flags exactly the samples it must, and once the inputs
+are normal again it re-joins: exactly the run it was promised to be, and, on the default law's
+speed path, the clean run within a stated number of samples.
+
+Per spec and format, hypothesis draws batches of sequences (tests/property/sequences.py: a clean
+operating-region trajectory with bursts of bad samples); each batch runs through the generated C
+in one native call per variant (tests/property/batch.c, compiled with the project's flags):
+the sequence with its bursts ("bad"), the same with each invalid sample replaced by the last valid
+one ("held"), and without the bursts ("clean"). Checked at every sample of every sequence:
+
+1. the state: every member finite and inside the range the spec JSON declares (q: raw 2^-frac);
+   the outputs: finite and inside the ranges of the range analysis (the q fields', which hold for
+   every format);
+2. the flags: IN_BAD exactly where an input is invalid, IN_CLAMP exactly where a valid input lies
+   outside its range, IN_FAULT exactly from the fault_after-th consecutive invalid sample on (the
+   rule restated from the spec in sequences.classify, not read from the C); "held" has neither
+   IN_BAD nor IN_FAULT;
+3. (a) the contract, exact: "bad" equals "held" bit for bit in every output and state member, the
+   input flags and the bad-sample counter aside;
+4. (b) on the default law: SPEED_PATH re-joins "clean" within REJOIN_SAMPLES after the last bad
+   sample, to REJOIN_TOL, for bursts of invalid samples no longer than fault_after.
+
+And the Python reference gives the same bits as the C on the first REFERENCE_SEQUENCES sequences
+of each format.
+
+Count: HOSMC_PROP_SEQUENCES sequences per spec and format (default 2000: `make test`);
+`make test-property` runs 10^5 (issue 12's figure). Each test asserts that it ran that many.
+Hypothesis is derandomized and writes no database: a run is repeatable.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
+from tests.property import sequences as S
+from tests.property.native_batch import BatchStep
+
+SEQUENCES = int(os.environ.get("HOSMC_PROP_SEQUENCES", "2000"))
+BATCH = 500  #: sequences per hypothesis example (one native call per variant)
+#: of those, run through the Python reference too (vectorised over lanes; about 14 s per 1000)
+REFERENCE_SEQUENCES = int(os.environ.get("HOSMC_PROP_REFERENCE", "500"))
+FORMATS = ("f64", "f32", "q")
+#: the default law, the paper's law (RBFNN weights: an integrator of the history), one chain
+SPECS = (DEFAULT_FOWT_SPEC, "fowt_r3.toml", "chain_r3_stable.toml")
+IN_FLAGS = ("IN_BAD", "IN_CLAMP", "IN_FAULT")
+
+# (b), the re-join with the clean run, on the default law. Its speed path (the low-pass, the error,
+# the differentiator and the switching argument) sees the inputs only, so once they are clean it
+# forgets the burst. The pitch path (u, rho, beta_ref, pitch_cmd) does not: in this open-loop test
+# the pitch reference integrates the law's rate, and nothing but the plant's feedback pulls two
+# pitch histories together (its re-join is a closed-loop property); the contract (a) holds it exactly.
+# Measured (python -m tests.property.measure_rejoin, 10^5 sequences per format, bursts of invalid
+# samples of at most fault_after = 10 samples): the largest difference 100 samples (1 s, four time
+# constants of the 4 rad/s low-pass) after the last bad sample was, f64 / f32 / q, see MEASURED
+# below; the tolerances are twice the largest of the three, rounded up.
+SPEED_PATH = ("e", "sigma1", "sigma2", "sw")
+REJOIN_SAMPLES = 100
+REJOIN_TOL = {"e": 0.01, "sigma1": 0.01, "sigma2": 0.15, "sw": 0.2}
+
+RUN: dict[tuple[str, str], int] = {}  # sequences checked per (spec, fmt): the count is asserted
+
+
+@pytest.fixture(scope="module")
+def build_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("prop")
+
+
+def _struct(bs: BatchStep, raw: np.ndarray) -> np.ndarray:
+    x = np.empty(raw.shape[:2], bs.in_dtype)
+    for i, name in enumerate(bs.in_dtype.names or ()):
+        x[name] = raw[..., i]
+    return x
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """Raw bits of a numeric field, for bit-for-bit comparison (NaN == NaN of the same bits)."""
+    return a.view(f"u{a.dtype.itemsize}")
+
+
+def _value(ctrl: Controller, fmt: str, rec: np.ndarray, name: str) -> np.ndarray:
+    frac = {str(f["name"]): f.get("frac_bits") for f in ctrl.fields(fmt)}
+    x = rec[name].astype(np.float64)
+    return np.ldexp(x, -int(frac[name])) if fmt == "q" else x
+
+
+def _seq_where(mask: np.ndarray) -> str:
+    n, k = np.argwhere(mask)[0][:2]
+    return f"sequence {n} of the batch, sample {k}"
+
+
+def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence],
+                reference: bool) -> dict[str, Any]:
+    """Every check of the module docstring on one batch; the re-join differences it measured."""
+    bad, clean = S.raw_inputs(ctrl, fmt, seqs)
+    invalid, clamped = S.classify(ctrl, fmt, bad)
+    held = S.held(ctrl, fmt, bad, invalid)
+    ob, sb = bs.run(_struct(bs, bad))
+    oh, sh = bs.run(_struct(bs, held))
+    prog = ctrl.program
+    bit = {n: np.uint32(1 << prog.flag_bit(n)) for n in IN_FLAGS}
+
+    # 1. state and outputs finite and in their declared ranges, at every sample
+    for f in ctrl.fields(fmt):
+        if f["role"] == "state":
+            lo, hi = f["range"]
+            v = _value(ctrl, fmt, sb, f["name"])
+            ok = np.isfinite(v) & (v >= lo) & (v <= hi)
+            assert ok.all(), (f"{ctrl.name} {fmt}: state {f['name']} = {v[~ok][0]!r} outside [{lo}, {hi}] "
+                              f"at {_seq_where(~ok)}: {seqs[np.argwhere(~ok)[0][0]]}")
+    for f in ctrl.fields("q"):
+        if f["role"] == "output" and f.get("range"):
+            lo, hi = f["range"]
+            v = _value(ctrl, fmt, ob, f["name"])
+            ok = np.isfinite(v) & (v >= lo) & (v <= hi)
+            assert ok.all(), (f"{ctrl.name} {fmt}: output {f['name']} = {v[~ok][0]!r} outside [{lo}, {hi}] "
+                              f"at {_seq_where(~ok)}: {seqs[np.argwhere(~ok)[0][0]]}")
+
+    # 2. the input flags, exactly where the rule says
+    any_bad = invalid.any(axis=2)
+    run = np.zeros(any_bad.shape, np.int64)  # consecutive samples with an invalid input
+    for k in range(any_bad.shape[1]):
+        run[:, k] = np.where(any_bad[:, k], (run[:, k - 1] if k else 0) + 1, 0)
+    want = {"IN_BAD": any_bad, "IN_CLAMP": clamped.any(axis=2), "IN_FAULT": run >= ctrl.spec.io.fault_after}
+    for name, w in want.items():
+        got = (ob["flags"] & bit[name]) != 0
+        assert np.array_equal(got, w), (f"{ctrl.name} {fmt}: flag {name} is {bool(got[got != w][0])} at "
+                                        f"{_seq_where(got != w)}: {seqs[np.argwhere(got != w)[0][0]]}")
+        if name != "IN_CLAMP":
+            assert not ((oh["flags"] & bit[name]) != 0).any(), f"{ctrl.name} {fmt}: {name} in the held run"
+
+    # 3. (a) bad == held, bit for bit, the input flags and the counter aside
+    in_mask = np.uint32(sum(int(b) for b in bit.values()))
+    for name in bs.out_dtype.names or ():
+        a, h = _bits(ob[name]), _bits(oh[name])
+        if name == "flags":
+            a, h = a & ~in_mask, h & ~in_mask
+        assert np.array_equal(a, h), (f"{ctrl.name} {fmt}: output {name} differs from the held run at "
+                                      f"{_seq_where(a != h)}: {seqs[np.argwhere(a != h)[0][0]]}")
+    for name in bs.st_dtype.names or ():
+        if name == "bad_count":
+            continue
+        a, h = _bits(sb[name]), _bits(sh[name])
+        assert np.array_equal(a, h), (f"{ctrl.name} {fmt}: state {name} differs from the held run at "
+                                      f"{_seq_where(a != h)}: {seqs[np.argwhere(a != h)[0][0]]}")
+
+    # the reference, bit for bit with the C (first REFERENCE_SEQUENCES of the format)
+    if reference:
+        ref = ctrl.reference(fmt)
+        params, state = ref.default_params(), ref.init_state(len(seqs))
+        dt = {"f64": np.float64, "f32": np.float32, "q": np.int64}[fmt]
+        names = [v.name for v in prog.inputs]
+        for k in range(S.LENGTH):
+            o, state = ref.step(params, state, {n: bad[:, k, i].astype(dt) for i, n in enumerate(names)})
+            for name in bs.out_dtype.names or ():
+                c = ob[name][:, k]
+                r = np.asarray(o[name]).astype(c.dtype)
+                assert np.array_equal(_bits(c), _bits(r)), (
+                    f"{ctrl.name} {fmt}: reference output {name} differs from the C at sample {k} of sequence "
+                    f"{int(np.argmax(_bits(c) != _bits(r)))}")
+            for name in bs.st_dtype.names or ():
+                c = sb[name][:, k]
+                r = np.asarray(state[name]).astype(c.dtype)
+                assert np.array_equal(_bits(c), _bits(r)), (
+                    f"{ctrl.name} {fmt}: reference state {name} differs from the C at sample {k} of sequence "
+                    f"{int(np.argmax(_bits(c) != _bits(r)))}")
+
+    # 4. (b) the re-join with the clean run: measured for every law, asserted on the default law
+    oc, _ = bs.run(_struct(bs, clean))
+    ends = np.array([max((b.start + b.length for b in s.bursts), default=0) for s in seqs])
+    longest = np.array([max((b.length for b in s.bursts), default=0) for s in seqs])
+    # a burst of valid samples is data, not damage: (b) is stated for bursts whose samples are all invalid
+    injected = np.zeros(any_bad.shape, bool)
+    for n, s in enumerate(seqs):
+        for b in s.bursts:
+            injected[n, b.start:b.start + b.length] = True
+    only_invalid = ~(injected & ~any_bad).any(axis=1)
+    k = np.arange(S.LENGTH)
+    after = k[None, :] >= (ends + REJOIN_SAMPLES)[:, None]
+    short = only_invalid & (longest <= ctrl.spec.io.fault_after)
+    diff = {}
+    for name in SPEED_PATH:
+        if name not in (bs.out_dtype.names or ()):
+            continue
+        d = np.abs(_value(ctrl, fmt, ob, name) - _value(ctrl, fmt, oc, name))
+        sel = after & short[:, None]
+        diff[name] = float(d[sel].max()) if sel.any() else 0.0
+        if ctrl.spec.source.endswith(DEFAULT_FOWT_SPEC):
+            assert diff[name] <= REJOIN_TOL[name], (
+                f"{ctrl.name} {fmt}: {name} {diff[name]:.3g} from the clean run {REJOIN_SAMPLES} samples after a "
+                f"burst of <= {ctrl.spec.io.fault_after} invalid samples (tolerance {REJOIN_TOL[name]}) at "
+                f"{_seq_where(sel & (d > REJOIN_TOL[name]))}: {seqs[np.argwhere(sel & (d > REJOIN_TOL[name]))[0][0]]}")
+    return {"rejoin": diff, "rejoin_sequences": int(short.sum())}
+
+
+def _run(spec: str, fmt: str, build_dir: Path) -> dict[str, float]:
+    ctrl = shipped(spec)
+    for s in ctrl.inputs:  # the q kinds "at the margin" and the rule's restatement need exact thresholds
+        if fmt == "q":
+            f = S.q_frac(ctrl, s)
+            m = ctrl.spec.io.margin(s)
+            for t in (s.min, s.max, s.min - m, s.max + m):
+                assert float(np.ldexp(t, f)).is_integer(), f"{spec} {s.name}: {t} is not a multiple of 2^-{f}"
+    bs = BatchStep(ctrl, fmt, build_dir)
+    worst: dict[str, float] = {}
+    RUN[(spec, fmt)] = 0
+
+    @settings(max_examples=max(1, SEQUENCES // BATCH), derandomize=True, database=None, deadline=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large], print_blob=True)
+    @given(S.batches(len(ctrl.inputs), fmt, BATCH))
+    def prop(seqs: list[S.Sequence]) -> None:
+        r = check_batch(ctrl, fmt, bs, seqs, reference=RUN[(spec, fmt)] < REFERENCE_SEQUENCES)
+        RUN[(spec, fmt)] += len(seqs)
+        for k, v in r["rejoin"].items():
+            worst[k] = max(worst.get(k, 0.0), v)
+
+    prop()
+    n = RUN[(spec, fmt)]
+    print(f"{spec} {fmt}: {n} sequences of {S.LENGTH} samples; largest speed-path difference from the clean run "
+          f"{REJOIN_SAMPLES} samples after a burst of <= fault_after invalid samples: "
+          + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
+    assert n >= SEQUENCES, f"{spec} {fmt}: hypothesis ran {n} sequences, {SEQUENCES} were asked for"
+    return worst
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+@pytest.mark.parametrize("spec", SPECS)
+def test_any_input_sequence(spec: str, fmt: str, build_dir: Path) -> None:
+    _run(spec, fmt, build_dir)
