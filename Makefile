@@ -1,4 +1,4 @@
-# Single entry point: setup, gen, check-gen, build, test, lint, sil, bench, bench-target, arm, run.
+# Single entry point: setup, gen, check-gen, build, test (test-property: the input property at 10^5), lint, sil, bench, bench-target, arm, run.
 SHELL := /bin/bash
 VENV  := .venv
 PY    := $(VENV)/bin/python
@@ -14,7 +14,7 @@ ARM_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi
 SPECS := codegen/specs/chain_r3_paper.toml codegen/specs/chain_r3_stable.toml codegen/specs/fowt_r3.toml codegen/specs/fowt_r2_implicit.toml
 OUT   ?= out/run
 
-.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-bounds-full test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table sweep ablation sweep-report bench bench-sil bench-target arm run mutate check-numbers clean
+.PHONY: setup gen check-gen build discon openfast openfast-check test test-host test-bounds-full test-property test-vcan test-fuzz fuzz lint sil sil-vcan soak fault-table sweep ablation sweep-report bench bench-sil bench-target arm run mutate check-numbers clean
 
 # The Debian packages are checked on every setup (idempotent, a dpkg query per package), so a
 # package added to APT_PKGS reaches machines whose venv is already set up.
@@ -61,6 +61,11 @@ test-host: setup
 # Every output within its stated error bound on 10^5 random and 10^4 near-manifold points (~7 min).
 test-bounds-full: setup
 	nice -n 10 $(PY) -m pytest -q -m full tests/test_qerror.py
+
+# The input property of issue 12 item 1 on 10^5 hypothesis-drawn sequences per spec and format, the
+# Python reference on 1000 of them (make test runs 2000 and 500: tests/test_input_property.py).
+test-property: setup
+	HOSMC_PROP_SEQUENCES=100000 HOSMC_PROP_REFERENCE=1000 nice -n 10 $(PY) -m pytest -q -s tests/test_input_property.py
 
 test-vcan: setup
 	@bash .ci/vcan-tests

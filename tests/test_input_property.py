@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
@@ -66,6 +66,7 @@ IN_FLAGS = ("IN_BAD", "IN_CLAMP", "IN_FAULT")
 SPEED_PATH = ("e", "sigma1", "sigma2", "sw")
 REJOIN_SAMPLES = 100
 REJOIN_TOL = {"e": 0.01, "sigma1": 0.01, "sigma2": 0.15, "sw": 0.2}
+REJOIN_MEASURED = (0, 25, 50, REJOIN_SAMPLES, 150)  #: samples after the burst at which the difference is printed
 
 RUN: dict[tuple[str, str], int] = {}  # sequences checked per (spec, fmt): the count is asserted
 
@@ -185,24 +186,26 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
             injected[n, b.start:b.start + b.length] = True
     only_invalid = ~(injected & ~any_bad).any(axis=1)
     k = np.arange(S.LENGTH)
-    after = k[None, :] >= (ends + REJOIN_SAMPLES)[:, None]
     short = only_invalid & (longest <= ctrl.spec.io.fault_after)
-    diff = {}
+    diff: dict[tuple[str, int], float] = {}  # (output, samples after the burst) -> largest difference
     for name in SPEED_PATH:
         if name not in (bs.out_dtype.names or ()):
             continue
         d = np.abs(_value(ctrl, fmt, ob, name) - _value(ctrl, fmt, oc, name))
-        sel = after & short[:, None]
-        diff[name] = float(d[sel].max()) if sel.any() else 0.0
+        for n_after in REJOIN_MEASURED:
+            sel = (k[None, :] >= (ends + n_after)[:, None]) & short[:, None]
+            diff[(name, n_after)] = float(d[sel].max()) if sel.any() else 0.0
+        sel = (k[None, :] >= (ends + REJOIN_SAMPLES)[:, None]) & short[:, None]
         if ctrl.spec.source.endswith(DEFAULT_FOWT_SPEC):
-            assert diff[name] <= REJOIN_TOL[name], (
-                f"{ctrl.name} {fmt}: {name} {diff[name]:.3g} from the clean run {REJOIN_SAMPLES} samples after a "
+            worse = sel & (d > REJOIN_TOL[name])
+            assert not worse.any(), (
+                f"{ctrl.name} {fmt}: {name} {d[worse].max():.3g} from the clean run {REJOIN_SAMPLES} samples after a "
                 f"burst of <= {ctrl.spec.io.fault_after} invalid samples (tolerance {REJOIN_TOL[name]}) at "
-                f"{_seq_where(sel & (d > REJOIN_TOL[name]))}: {seqs[np.argwhere(sel & (d > REJOIN_TOL[name]))[0][0]]}")
+                f"{_seq_where(worse)}: {seqs[np.argwhere(worse)[0][0]]}")
     return {"rejoin": diff, "rejoin_sequences": int(short.sum())}
 
 
-def _run(spec: str, fmt: str, build_dir: Path) -> dict[str, float]:
+def _run(spec: str, fmt: str, build_dir: Path) -> None:
     ctrl = shipped(spec)
     for s in ctrl.inputs:  # the q kinds "at the margin" and the rule's restatement need exact thresholds
         if fmt == "q":
@@ -211,25 +214,30 @@ def _run(spec: str, fmt: str, build_dir: Path) -> dict[str, float]:
             for t in (s.min, s.max, s.min - m, s.max + m):
                 assert float(np.ldexp(t, f)).is_integer(), f"{spec} {s.name}: {t} is not a multiple of 2^-{f}"
     bs = BatchStep(ctrl, fmt, build_dir)
-    worst: dict[str, float] = {}
+    worst: dict[tuple[str, int], float] = {}
+    n_rejoin = [0]
     RUN[(spec, fmt)] = 0
 
+    # no shrink phase: an example is BATCH sequences (about a second), shrinking would rerun hundreds;
+    # the failure message names the failing sequence in full and hypothesis prints the example
     @settings(max_examples=max(1, SEQUENCES // BATCH), derandomize=True, database=None, deadline=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large], print_blob=True)
+              phases=[Phase.explicit, Phase.generate], suppress_health_check=[HealthCheck.too_slow,
+              HealthCheck.data_too_large], print_blob=True)
     @given(S.batches(len(ctrl.inputs), fmt, BATCH))
     def prop(seqs: list[S.Sequence]) -> None:
         r = check_batch(ctrl, fmt, bs, seqs, reference=RUN[(spec, fmt)] < REFERENCE_SEQUENCES)
         RUN[(spec, fmt)] += len(seqs)
+        n_rejoin[0] += r["rejoin_sequences"]
         for k, v in r["rejoin"].items():
             worst[k] = max(worst.get(k, 0.0), v)
 
     prop()
     n = RUN[(spec, fmt)]
-    print(f"{spec} {fmt}: {n} sequences of {S.LENGTH} samples; largest speed-path difference from the clean run "
-          f"{REJOIN_SAMPLES} samples after a burst of <= fault_after invalid samples: "
-          + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
+    print(f"\n{spec} {fmt}: {n} sequences of {S.LENGTH} samples; {n_rejoin[0]} with bursts of <= fault_after "
+          "invalid samples only: their largest difference from the clean run N samples after the last bad one:")
+    for name in dict.fromkeys(k for k, _ in worst):
+        print(f"    {name:8s}" + "  ".join(f"N={m}: {worst[(name, m)]:.3g}" for m in REJOIN_MEASURED))
     assert n >= SEQUENCES, f"{spec} {fmt}: hypothesis ran {n} sequences, {SEQUENCES} were asked for"
-    return worst
 
 
 @pytest.mark.parametrize("fmt", FORMATS)

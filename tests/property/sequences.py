@@ -83,11 +83,21 @@ def random_sequences(rng: np.random.Generator, n: int, n_inputs: int, fmt: str) 
     return out
 
 
-def batches(n_inputs: int, fmt: str, size: int) -> st.SearchStrategy[list[Sequence]]:
+class Batch(list):  # type: ignore[type-arg]
+    """A batch of sequences whose repr is what regenerates it (hypothesis prints a failing example)."""
+
+    def __init__(self, drawn: list[Sequence], seed: int, size: int, n_inputs: int, fmt: str) -> None:
+        super().__init__(drawn + random_sequences(np.random.default_rng(seed), size - len(drawn), n_inputs, fmt))
+        self.drawn, self.seed = drawn, seed
+
+    def __repr__(self) -> str:
+        return f"Batch(drawn={self.drawn!r}, seed={self.seed}, size={len(self)})"
+
+
+def batches(n_inputs: int, fmt: str, size: int) -> st.SearchStrategy[Batch]:
     """`size` sequences: one to four drawn by hypothesis, the rest by numpy from a seed hypothesis draws."""
-    def fill(drawn: list[Sequence], seed: int) -> list[Sequence]:
-        return drawn + random_sequences(np.random.default_rng(seed), size - len(drawn), n_inputs, fmt)
-    return st.builds(fill, st.lists(sequences(n_inputs, fmt), min_size=1, max_size=4), st.integers(0, 2**32 - 1))
+    return st.builds(Batch, st.lists(sequences(n_inputs, fmt), min_size=1, max_size=4), st.integers(0, 2**32 - 1),
+                     st.just(size), st.just(n_inputs), st.just(fmt))
 
 
 def operating_region(ctrl: Controller) -> list[tuple[float, float]]:
