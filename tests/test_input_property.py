@@ -39,7 +39,6 @@ from typing import Any
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
-from hypothesis import strategies as st
 
 from codegen.controller import DEFAULT_FOWT_SPEC, Controller, shipped
 from tests.property import sequences as S
@@ -89,9 +88,11 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 
 def _value(ctrl: Controller, fmt: str, rec: np.ndarray, name: str) -> np.ndarray:
-    frac = {str(f["name"]): f.get("frac_bits") for f in ctrl.fields(fmt)}
     x = rec[name].astype(np.float64)
-    return np.ldexp(x, -int(frac[name])) if fmt == "q" else x
+    if fmt != "q":
+        return x
+    frac = {str(f["name"]): int(f["frac_bits"]) for f in ctrl.fields(fmt) if "frac_bits" in f}
+    return np.ldexp(x, -frac[name])
 
 
 def _seq_where(mask: np.ndarray) -> str:
@@ -127,7 +128,7 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
                               f"at {_seq_where(~ok)}: {seqs[np.argwhere(~ok)[0][0]]}")
 
     # 2. the input flags, exactly where the rule says
-    any_bad = invalid.any(axis=2)
+    any_bad = np.asarray(invalid.any(axis=2))
     run = np.zeros(any_bad.shape, np.int64)  # consecutive samples with an invalid input
     for k in range(any_bad.shape[1]):
         run[:, k] = np.where(any_bad[:, k], (run[:, k - 1] if k else 0) + 1, 0)
@@ -185,7 +186,7 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
         for b in s.bursts:
             injected[n, b.start:b.start + b.length] = True
     only_invalid = ~(injected & ~any_bad).any(axis=1)
-    k = np.arange(S.LENGTH)
+    samples = np.arange(S.LENGTH)
     short = only_invalid & (longest <= ctrl.spec.io.fault_after)
     diff: dict[tuple[str, int], float] = {}  # (output, samples after the burst) -> largest difference
     for name in SPEED_PATH:
@@ -193,16 +194,18 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
             continue
         d = np.abs(_value(ctrl, fmt, ob, name) - _value(ctrl, fmt, oc, name))
         for n_after in REJOIN_MEASURED:
-            sel = (k[None, :] >= (ends + n_after)[:, None]) & short[:, None]
+            sel = (samples[None, :] >= (ends + n_after)[:, None]) & short[:, None]
             diff[(name, n_after)] = float(d[sel].max()) if sel.any() else 0.0
-        sel = (k[None, :] >= (ends + REJOIN_SAMPLES)[:, None]) & short[:, None]
+        sel = (samples[None, :] >= (ends + REJOIN_SAMPLES)[:, None]) & short[:, None]
         if ctrl.spec.source.endswith(DEFAULT_FOWT_SPEC):
             worse = sel & (d > REJOIN_TOL[name])
             assert not worse.any(), (
                 f"{ctrl.name} {fmt}: {name} {d[worse].max():.3g} from the clean run {REJOIN_SAMPLES} samples after a "
                 f"burst of <= {ctrl.spec.io.fault_after} invalid samples (tolerance {REJOIN_TOL[name]}) at "
                 f"{_seq_where(worse)}: {seqs[np.argwhere(worse)[0][0]]}")
-    return {"rejoin": diff, "rejoin_sequences": int(short.sum())}
+    return {"rejoin": diff, "rejoin_sequences": int(short.sum()),
+            "flag_samples": {n: int(w.sum()) for n, w in want.items()},
+            "kinds": {kd for sq in seqs for b in sq.bursts for kd in b.kinds}}
 
 
 def _run(spec: str, fmt: str, build_dir: Path) -> None:
@@ -211,11 +214,13 @@ def _run(spec: str, fmt: str, build_dir: Path) -> None:
         if fmt == "q":
             f = S.q_frac(ctrl, s)
             m = ctrl.spec.io.margin(s)
-            for t in (s.min, s.max, s.min - m, s.max + m):
+            for t in (s.min, s.max, s.min - m, s.max + m, ctrl.spec.io.hold(s)):
                 assert float(np.ldexp(t, f)).is_integer(), f"{spec} {s.name}: {t} is not a multiple of 2^-{f}"
     bs = BatchStep(ctrl, fmt, build_dir)
     worst: dict[tuple[str, int], float] = {}
     n_rejoin = [0]
+    flagged = dict.fromkeys(IN_FLAGS, 0)  # samples with each input flag: the run reached every path
+    kinds_seen: set[str] = set()
     RUN[(spec, fmt)] = 0
 
     # no shrink phase: an example is BATCH sequences (about a second), shrinking would rerun hundreds;
@@ -228,6 +233,9 @@ def _run(spec: str, fmt: str, build_dir: Path) -> None:
         r = check_batch(ctrl, fmt, bs, seqs, reference=RUN[(spec, fmt)] < REFERENCE_SEQUENCES)
         RUN[(spec, fmt)] += len(seqs)
         n_rejoin[0] += r["rejoin_sequences"]
+        kinds_seen.update(r["kinds"])
+        for name, c in r["flag_samples"].items():
+            flagged[name] += c
         for k, v in r["rejoin"].items():
             worst[k] = max(worst.get(k, 0.0), v)
 
@@ -237,7 +245,10 @@ def _run(spec: str, fmt: str, build_dir: Path) -> None:
           "invalid samples only: their largest difference from the clean run N samples after the last bad one:")
     for name in dict.fromkeys(k for k, _ in worst):
         print(f"    {name:8s}" + "  ".join(f"N={m}: {worst[(name, m)]:.3g}" for m in REJOIN_MEASURED))
+    print(f"    samples flagged: {flagged}")
     assert n >= SEQUENCES, f"{spec} {fmt}: hypothesis ran {n} sequences, {SEQUENCES} were asked for"
+    assert kinds_seen == set(S.kinds(fmt)), f"{spec} {fmt}: kinds never drawn: {set(S.kinds(fmt)) - kinds_seen}"
+    assert min(flagged.values()) > 0 and n_rejoin[0] > 0, f"{spec} {fmt}: a path was never reached: {flagged}, {n_rejoin}"
 
 
 @pytest.mark.parametrize("fmt", FORMATS)

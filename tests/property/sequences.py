@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
@@ -187,7 +188,7 @@ def _bad_value(ctrl: Controller, fmt: str, i: int, kind: str, payload: int) -> f
             "lsb_out": int(np.ldexp(s.max, f)) + 1, "-lsb_out": int(np.ldexp(s.min, f)) - 1,
         }[kind]
         return max(I32_MIN, min(I32_MAX, raw))
-    T = np.float64 if fmt == "f64" else np.float32
+    T: Any = np.float64 if fmt == "f64" else np.float32
     u = np.uint64 if fmt == "f64" else np.uint32
     fi = np.finfo(T)
     if kind == "nan_payload":  # any NaN: sign and payload drawn (exponent all ones, mantissa != 0)
@@ -252,13 +253,14 @@ def held(ctrl: Controller, fmt: str, raw: np.ndarray, invalid: np.ndarray) -> np
     out = raw.copy()
     for i, s in enumerate(ctrl.inputs):
         hold = ctrl.spec.io.hold(s)
-        lo, hi = s.min, s.max
-        if fmt == "q":
+        lo: Any
+        hi: Any
+        if fmt == "q":  # exact: the test requires hold, min and max to be multiples of the input's LSB
             f = q_frac(ctrl, s)
-            hold_raw, lo, hi = (int(np.ldexp(v, f)) for v in (hold, lo, hi))
+            hold_raw, lo, hi = (int(np.ldexp(v, f)) for v in (hold, s.min, s.max))
         else:
-            T = np.float64 if fmt == "f64" else np.float32
-            hold_raw, lo, hi = T(hold), T(lo), T(hi)
+            T: Any = np.float64 if fmt == "f64" else np.float32
+            hold_raw, lo, hi = T(hold), T(s.min), T(s.max)
         col = out[..., i]
         bad = invalid[..., i]
         last = np.full(col.shape[0], hold_raw, dtype=col.dtype)
