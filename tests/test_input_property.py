@@ -19,8 +19,9 @@ one ("held"), and without the bursts ("clean"). Checked at every sample of every
    IN_BAD nor IN_FAULT;
 3. (a) the contract, exact: "bad" equals "held" bit for bit in every output and state member, the
    input flags and the bad-sample counter aside;
-4. (b) on the default law: SPEED_PATH re-joins "clean" within REJOIN_SAMPLES after the last bad
-   sample, to REJOIN_TOL, for bursts of invalid samples no longer than fault_after.
+4. (b) the outputs in REJOIN re-join "clean" within its number of samples after the last bad
+   sample, to its tolerance, for bursts of invalid samples no longer than fault_after after a valid
+   first sample.
 
 And the Python reference gives the same bits as the C on the first REFERENCE_SEQUENCES sequences
 of each format.
@@ -53,19 +54,29 @@ FORMATS = ("f64", "f32", "q")
 SPECS = (DEFAULT_FOWT_SPEC, "fowt_r3.toml", "chain_r3_stable.toml")
 IN_FLAGS = ("IN_BAD", "IN_CLAMP", "IN_FAULT")
 
-# (b), the re-join with the clean run, on the default law. Its speed path (the low-pass, the error,
-# the differentiator and the switching argument) sees the inputs only, so once they are clean it
-# forgets the burst. The pitch path (u, rho, beta_ref, pitch_cmd) does not: in this open-loop test
-# the pitch reference integrates the law's rate, and nothing but the plant's feedback pulls two
-# pitch histories together (its re-join is a closed-loop property); the contract (a) holds it exactly.
-# Measured (python -m tests.property.measure_rejoin, 10^5 sequences per format, bursts of invalid
-# samples of at most fault_after = 10 samples): the largest difference 100 samples (1 s, four time
-# constants of the 4 rad/s low-pass) after the last bad sample was, f64 / f32 / q, see MEASURED
-# below; the tolerances are twice the largest of the three, rounded up.
-SPEED_PATH = ("e", "sigma1", "sigma2", "sw")
-REJOIN_SAMPLES = 100
-REJOIN_TOL = {"e": 0.01, "sigma1": 0.01, "sigma2": 0.15, "sw": 0.2}
-REJOIN_MEASURED = (0, 25, 50, REJOIN_SAMPLES, 150)  #: samples after the burst at which the difference is printed
+# (b), the re-join with the clean run: per spec, (samples after the last bad one, {output: tolerance}),
+# for bursts of invalid samples no longer than fault_after, the first sample valid (a burst of valid
+# samples, clamped or not, is data the law must use: nothing to re-join from).
+# - The default law: its speed path (the low-pass, the error, the differentiator, the switching
+#   argument) sees the inputs only, so once they are clean it forgets the burst, exponentially (the
+#   4 rad/s low-pass: 100 samples are four of its time constants). Measured (make test-property,
+#   10^5 sequences per format, printed per N): REJOIN_MEASURED_NOTE; the tolerances are about twice
+#   the largest of the three formats.
+# - The paper's law: e has no filter, so it re-joins at the first clean sample, exactly; its
+#   differentiator (fixed Lipschitz constant, order 2) still differs by ~0.5 (sigma_1) 150 samples on,
+#   and the RBFNN weights integrate a different history: they never re-join; their difference is
+#   bounded by the declared weight range, which check 1 holds.
+# - The chain law: sw and u0 are functions of the current inputs, exact at the first clean sample;
+#   the weights, as in the paper's law.
+# The pitch path (u, rho, beta_ref, pitch_cmd) of the FOWT laws does not re-join in this open-loop
+# test: the pitch reference integrates the law's rate and only the plant's feedback pulls two pitch
+# histories together (a closed-loop property); the contract (a) holds it exactly.
+REJOIN: dict[str, tuple[int, dict[str, float]]] = {
+    DEFAULT_FOWT_SPEC: (100, {"e": 0.01, "sigma1": 0.01, "sigma2": 0.15, "sw": 0.2}),
+    "fowt_r3.toml": (0, {"e": 0.0}),
+    "chain_r3_stable.toml": (0, {"sw": 0.0, "u0": 0.0}),
+}
+REJOIN_MEASURED = (0, 25, 50, 100, 150)  #: samples after the burst at which the differences are printed
 
 RUN: dict[tuple[str, str], int] = {}  # sequences checked per (spec, fmt): the count is asserted
 
@@ -187,22 +198,22 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
             injected[n, b.start:b.start + b.length] = True
     only_invalid = ~(injected & ~any_bad).any(axis=1)
     samples = np.arange(S.LENGTH)
-    short = only_invalid & (longest <= ctrl.spec.io.fault_after)
+    # and after the first sample: an invalid first sample is replaced by the row's hold (no sample to
+    # hold yet), from which the filters start (the default law's speed from 0 rpm: a step of the
+    # rated speed when the data arrives, a start-up transient rather than a re-join)
+    short = only_invalid & (longest <= ctrl.spec.io.fault_after) & ~any_bad[:, 0]
     diff: dict[tuple[str, int], float] = {}  # (output, samples after the burst) -> largest difference
-    for name in SPEED_PATH:
-        if name not in (bs.out_dtype.names or ()):
-            continue
+    n_after, tol = REJOIN[next(k for k in REJOIN if ctrl.spec.source.endswith(k))]
+    for name in tol:
         d = np.abs(_value(ctrl, fmt, ob, name) - _value(ctrl, fmt, oc, name))
-        for n_after in REJOIN_MEASURED:
-            sel = (samples[None, :] >= (ends + n_after)[:, None]) & short[:, None]
-            diff[(name, n_after)] = float(d[sel].max()) if sel.any() else 0.0
-        sel = (samples[None, :] >= (ends + REJOIN_SAMPLES)[:, None]) & short[:, None]
-        if ctrl.spec.source.endswith(DEFAULT_FOWT_SPEC):
-            worse = sel & (d > REJOIN_TOL[name])
-            assert not worse.any(), (
-                f"{ctrl.name} {fmt}: {name} {d[worse].max():.3g} from the clean run {REJOIN_SAMPLES} samples after a "
-                f"burst of <= {ctrl.spec.io.fault_after} invalid samples (tolerance {REJOIN_TOL[name]}) at "
-                f"{_seq_where(worse)}: {seqs[np.argwhere(worse)[0][0]]}")
+        for m in REJOIN_MEASURED:
+            sel = (samples[None, :] >= (ends + m)[:, None]) & short[:, None]
+            diff[(name, m)] = float(d[sel].max()) if sel.any() else 0.0
+        worse = (samples[None, :] >= (ends + n_after)[:, None]) & short[:, None] & (d > tol[name])
+        assert not worse.any(), (
+            f"{ctrl.name} {fmt}: {name} {d[worse].max():.3g} from the clean run {n_after} samples after a burst of "
+            f"<= {ctrl.spec.io.fault_after} invalid samples (tolerance {tol[name]}) at {_seq_where(worse)}: "
+            f"{seqs[np.argwhere(worse)[0][0]]}")
     return {"rejoin": diff, "rejoin_sequences": int(short.sum()),
             "flag_samples": {n: int(w.sum()) for n, w in want.items()},
             "kinds": {kd for sq in seqs for b in sq.bursts for kd in b.kinds}}
@@ -242,7 +253,7 @@ def _run(spec: str, fmt: str, build_dir: Path) -> None:
     prop()
     n = RUN[(spec, fmt)]
     print(f"\n{spec} {fmt}: {n} sequences of {S.LENGTH} samples; {n_rejoin[0]} with bursts of <= fault_after "
-          "invalid samples only: their largest difference from the clean run N samples after the last bad one:")
+          "invalid samples only after a valid first one: their largest difference from the clean run N samples after the\n    last bad one:")
     for name in dict.fromkeys(k for k, _ in worst):
         print(f"    {name:8s}" + "  ".join(f"N={m}: {worst[(name, m)]:.3g}" for m in REJOIN_MEASURED))
     print(f"    samples flagged: {flagged}")
