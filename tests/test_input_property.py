@@ -1,11 +1,13 @@
 """Issue 12 item 1, the property: for any sequence of inputs, NaN, Inf, huge values, values just
 beyond or inside the margin and (q) raw integer extremes included, the generated step keeps its
 state finite and inside its declared ranges, flags exactly the samples it must, and once the inputs
-are normal again it re-joins: exactly the run it was promised to be, and, on the default law's
-speed path, the clean run within a stated number of samples.
+are normal again it re-joins: exactly the run it was promised to be, and the clean run within a
+stated number of samples where the law's memory of the inputs is not an integrator (REJOIN).
 
-Per spec and format, hypothesis draws batches of sequences (tests/property/sequences.py: a clean
-operating-region trajectory with bursts of bad samples); each batch runs through the generated C
+Per spec and format, hypothesis draws batches of BATCH sequences (tests/property/sequences.py: a
+clean operating-region trajectory with bursts of bad samples; one to four sequences drawn field by
+field, the rest by numpy from a seed hypothesis draws, as hypothesis costs about 2 ms a sequence
+here); each batch runs through the generated C
 in one native call per variant (tests/property/batch.c, compiled with the project's flags):
 the sequence with its bursts ("bad"), the same with each invalid sample replaced by the last valid
 one ("held"), and without the bursts ("clean"). Checked at every sample of every sequence:
