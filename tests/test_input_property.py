@@ -62,8 +62,13 @@ IN_FLAGS = ("IN_BAD", "IN_CLAMP", "IN_FAULT")
 # - The default law: its speed path (the low-pass, the error, the differentiator, the switching
 #   argument) sees the inputs only, so once they are clean it forgets the burst, exponentially (the
 #   4 rad/s low-pass: 100 samples are four of its time constants). Measured (make test-property,
-#   10^5 sequences per format, printed per N): REJOIN_MEASURED_NOTE; the tolerances are about twice
-#   the largest of the three formats.
+#   10^5 sequences per format, about 22 000 of them with such bursts; the test prints it per N), the
+#   largest difference N samples after the last bad sample, the largest of f64 / f32 / q:
+#              N = 0    25     50     100     150
+#     e, sigma1    0.079  0.079  0.053  0.0036  0.0031   [rpm; chain units, c = 1/rpm]
+#     sigma2       0.53   0.29   0.29   0.093   0.093
+#     sw           0.55   0.38   0.38   0.094   0.094
+#   The tolerance at N = 100 is twice the measured value, rounded up to one significant digit.
 # - The paper's law: e has no filter, so it re-joins at the first clean sample, exactly; its
 #   differentiator (fixed Lipschitz constant, order 2) still differs by ~0.5 (sigma_1) 150 samples on,
 #   and the RBFNN weights integrate a different history: they never re-join; their difference is
@@ -74,7 +79,7 @@ IN_FLAGS = ("IN_BAD", "IN_CLAMP", "IN_FAULT")
 # test: the pitch reference integrates the law's rate and only the plant's feedback pulls two pitch
 # histories together (a closed-loop property); the contract (a) holds it exactly.
 REJOIN: dict[str, tuple[int, dict[str, float]]] = {
-    DEFAULT_FOWT_SPEC: (100, {"e": 0.01, "sigma1": 0.01, "sigma2": 0.15, "sw": 0.2}),
+    DEFAULT_FOWT_SPEC: (100, {"e": 0.01, "sigma1": 0.01, "sigma2": 0.2, "sw": 0.2}),
     "fowt_r3.toml": (0, {"e": 0.0}),
     "chain_r3_stable.toml": (0, {"sw": 0.0, "u0": 0.0}),
 }
