@@ -63,7 +63,8 @@ test-bounds-full: setup
 	nice -n 10 $(PY) -m pytest -q -m full tests/test_qerror.py
 
 # The input property of issue 12 item 1 on 10^5 hypothesis-drawn sequences per spec and format, the
-# Python reference on 1000 of them (make test runs 2000 and 500: tests/test_input_property.py).
+# Python reference on 1000 of them (make test runs 2000 and 500: tests/test_input_property.py); about
+# 10 min per spec and format on this 2-core machine under load (the default law's three: 30 min).
 test-property: setup
 	HOSMC_PROP_SEQUENCES=100000 HOSMC_PROP_REFERENCE=1000 nice -n 10 $(PY) -m pytest -q -s tests/test_input_property.py
 
