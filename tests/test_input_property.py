@@ -199,11 +199,13 @@ def check_batch(ctrl: Controller, fmt: str, bs: BatchStep, seqs: list[S.Sequence
     ends = np.array([max((b.start + b.length for b in s.bursts), default=0) for s in seqs])
     longest = np.array([max((b.length for b in s.bursts), default=0) for s in seqs])
     # a burst of valid samples is data, not damage: (b) is stated for bursts whose samples are all invalid
-    injected = np.zeros(any_bad.shape, bool)
+    injected = np.zeros(invalid.shape, bool)  # per sample and input: a burst wrote it
     for n, s in enumerate(seqs):
         for b in s.bursts:
-            injected[n, b.start:b.start + b.length] = True
-    only_invalid = ~(injected & ~any_bad).any(axis=1)
+            for i in range(invalid.shape[2]):
+                if b.inputs >> i & 1:
+                    injected[n, b.start:b.start + b.length, i] = True
+    only_invalid = ~(injected & ~invalid).any(axis=(1, 2))
     samples = np.arange(S.LENGTH)
     # and after the first sample: an invalid first sample is replaced by the row's hold (no sample to
     # hold yet), from which the filters start (the default law's speed from 0 rpm: a step of the
