@@ -404,8 +404,10 @@ class FormatEmitter:
                    f"+ ((int64_t)1 << {kk - 1})) >> {kk});"]
             return out
         if k == "gt":
-            ea, wa = _shift_c(a[0], A[0], d["sa"], False)
-            eb, wb = _shift_c(a[1], A[1], d["sb"], False)
+            # a raw input is any int32, not its declared range: its side aligned in int64
+            raw = [self.p.ops[j].kind == "input" for j in o.args]
+            ea, wa = _shift_c(f"(int64_t){a[0]}" if raw[0] else a[0], (0, 0) if raw[0] else A[0], d["sa"], raw[0])
+            eb, wb = _shift_c(f"(int64_t){a[1]}" if raw[1] else a[1], (0, 0) if raw[1] else A[1], d["sb"], raw[1])
             return [f"const bool {t} = {ea} > {eb};"]
         if k == "or":
             return [f"const bool {t} = {a[0]} || {a[1]};"]

@@ -150,8 +150,8 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t7_lo = -1342177280;
     const int32_t t7_hi = 1342177280;
     const int32_t t7 = (i_sigma1 < t7_lo) ? t7_lo : ((i_sigma1 > t7_hi) ? t7_hi : i_sigma1);
-    const bool t8 = -1342177280 > i_sigma1;
-    const bool t9 = i_sigma1 > 1342177280;
+    const bool t8 = -1342177280 > (int64_t)i_sigma1;
+    const bool t9 = (int64_t)i_sigma1 > 1342177280;
     const bool t10 = t8 || t9;
     const bool t11 = t3 && t10;
     if (t11) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }
@@ -161,8 +161,8 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t18_lo = -1342177280;
     const int32_t t18_hi = 1342177280;
     const int32_t t18 = (i_sigma2 < t18_lo) ? t18_lo : ((i_sigma2 > t18_hi) ? t18_hi : i_sigma2);
-    const bool t19 = -1342177280 > i_sigma2;
-    const bool t20 = i_sigma2 > 1342177280;
+    const bool t19 = -1342177280 > (int64_t)i_sigma2;
+    const bool t20 = (int64_t)i_sigma2 > 1342177280;
     const bool t21 = t19 || t20;
     const bool t22 = t16 && t21;
     if (t22) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }
@@ -173,8 +173,8 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t30_lo = -1342177280;
     const int32_t t30_hi = 1342177280;
     const int32_t t30 = (i_sigma3 < t30_lo) ? t30_lo : ((i_sigma3 > t30_hi) ? t30_hi : i_sigma3);
-    const bool t31 = -1342177280 > i_sigma3;
-    const bool t32 = i_sigma3 > 1342177280;
+    const bool t31 = -1342177280 > (int64_t)i_sigma3;
+    const bool t32 = (int64_t)i_sigma3 > 1342177280;
     const bool t33 = t31 || t32;
     const bool t34 = t28 && t33;
     if (t34) { flags |= CHAIN_R3_STABLE_FLAG_IN_CLAMP; }

@@ -262,7 +262,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t7_hi = ((2013265920 + 512) >> 10);
     const int32_t t7 = (i_rotor_speed < t7_lo) ? t7_lo : ((i_rotor_speed > t7_hi) ? t7_hi : i_rotor_speed);
     const bool t8 = 0 > ((int64_t)i_rotor_speed * ((int64_t)1 << 30));
-    const bool t9 = (i_rotor_speed * 1024) > 2013265920;
+    const bool t9 = ((int64_t)i_rotor_speed * ((int64_t)1 << 10)) > 2013265920;
     const bool t10 = t8 || t9;
     const bool t11 = t3 && t10;
     if (t11) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
@@ -272,8 +272,8 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t22_lo = ((-1342177280 + 4096) >> 13);
     const int32_t t22_hi = ((1342177280 + 4096) >> 13);
     const int32_t t22 = (i_platform_pitch_rate < t22_lo) ? t22_lo : ((i_platform_pitch_rate > t22_hi) ? t22_hi : i_platform_pitch_rate);
-    const bool t23 = -1342177280 > (i_platform_pitch_rate * 8192);
-    const bool t24 = (i_platform_pitch_rate * 8192) > 1342177280;
+    const bool t23 = -1342177280 > ((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13));
+    const bool t24 = ((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) > 1342177280;
     const bool t25 = t23 || t24;
     const bool t26 = t18 && t25;
     if (t26) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
@@ -285,7 +285,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t38_hi = ((1593835520 + 2048) >> 12);
     const int32_t t38 = (i_blade_pitch < t38_lo) ? t38_lo : ((i_blade_pitch > t38_hi) ? t38_hi : i_blade_pitch);
     const bool t39 = -1342177280 > ((int64_t)i_blade_pitch * ((int64_t)1 << 16));
-    const bool t40 = (i_blade_pitch * 4096) > 1593835520;
+    const bool t40 = ((int64_t)i_blade_pitch * ((int64_t)1 << 12)) > 1593835520;
     const bool t41 = t39 || t40;
     const bool t42 = t34 && t41;
     if (t42) { flags |= FOWT_PAPER_FLAG_IN_CLAMP; }
