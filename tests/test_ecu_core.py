@@ -28,6 +28,7 @@ from can_bridge import codec, prebuild
 from can_bridge.codec import Fault, Mode, Sensors
 from can_bridge.ecu import (CMD, HEARTBEAT_MS, PASSTHROUGH_FAULT_DEG, EcuLaw, EcuNode, GeneratedStep, WatchdogConfig,
                             in_fault_flag, layout, passthrough)
+from can_bridge.signals import bus_map
 from codegen.controller import DEFAULT_FOWT_SPEC, shipped
 from codegen.rounding import round_half_up
 
@@ -608,25 +609,39 @@ def test_in_fault_holds_ramps_to_safe_and_recovers(programs: dict[str, Path], cf
     assert run.summary["bad"] == n_fault and run.summary["mode"] == int(Mode.NORMAL)
 
 
+class RawEntry:
+    """GeneratedStep driven through step_raw (the raw bus integers the SIL's ECU node passes)
+    with __call__'s signature."""
+
+    def __init__(self, step: GeneratedStep) -> None:
+        self.step, self.law = step, step.law
+        self.rows = bus_map(shipped(DEFAULT_FOWT_SPEC)).inputs
+
+    def __call__(self, s: Sensors) -> tuple[int | None, int]:
+        return self.step.step_raw({i.signal: round_half_up(getattr(s, i.measurement), i.frac) for i in self.rows})
+
+
+@pytest.mark.parametrize("entry", ["call", "step_raw"])
 @pytest.mark.parametrize("fmt", ["f64", "f32", "q"])
 @pytest.mark.parametrize("impl", ["c", "python"])
-def test_generated_step_resets_a_corrupted_state(fmt: str, impl: str) -> None:
+def test_generated_step_resets_a_corrupted_state(fmt: str, impl: str, entry: str) -> None:
     """GeneratedStep (the binding's twin): a state check_state refuses (a member NaN / at the
     type's maximum, as corrupted RAM) gives no command, counts a reset and starts afresh: the
-    next commands equal a fresh controller's."""
-    law, fresh = GeneratedStep(fmt, impl), GeneratedStep(fmt, impl)
+    next commands equal a fresh controller's; through both entries."""
+    step, fresh = GeneratedStep(fmt, impl), GeneratedStep(fmt, impl)
+    law = RawEntry(step) if entry == "step_raw" else step
     samples = [Sensors(k, 12.1 + 0.25 * k, 1.0, 0.5, 8.0) for k in range(6)]
     for s_ in samples[:4]:
         assert law(s_)[0] is not None
     name = "beta_ref"
     bad = 2**31 - 1 if fmt == "q" else float("nan")
     if impl == "c":
-        setattr(law.law.c_state, name, bad)
+        setattr(step.law.c_state, name, bad)
     else:
-        law.law.state[name][0] = bad
-    assert law.law.check_state() != 0 and law.law.state_name(law.law.check_state()) == name
-    assert law(samples[4]) == (None, 0) and law.state_resets == 1
-    assert law.law.check_state() == 0
+        step.law.state[name][0] = bad
+    assert step.law.check_state() != 0 and step.law.state_name(step.law.check_state()) == name
+    assert law(samples[4]) == (None, 0) and step.state_resets == 1
+    assert step.law.check_state() == 0
     assert law(samples[5]) == fresh(samples[5])
 
 
