@@ -65,12 +65,14 @@ def test_paper_law_reproduces_todays_table_one_with_ideal_sensors():
     """The README's former 'generated C, q' column (paper scenario, 600 s, seed 1, from 60 s on:
     12.08 / 0.270 rpm, 1.800 / 0.974 deg, 0.350 deg/s, 1661 deg), within 3 %: the fixed-point
     fixes of issue 12 (sgn(x - y) exact, the network on clipped sigma, the stops compared against
-    the room left) move the q trajectory a little (now 12.093 / 0.263, 1.798 / 0.949, 0.346, 1659);
-    the explicit scheme's chatter, its signature, is all there."""
+    the room left) move the q trajectory a little, and the stops as a rate window (so that q
+    stays within 0.01 deg of f64) lower the speed std by 5.5 % (now 12.078 / 0.255, 1.798 /
+    0.971, 0.350, 1647; hence 6 % on that one figure); the explicit scheme's chatter, its
+    signature, is all there."""
     r = run("fowt_r3.toml", "q", "paper", 600.0, sensors=False)
     m = compute_metrics(r, 60.0)
     assert m["rotor_speed_rpm"]["mean"] == pytest.approx(12.08, abs=0.02)
-    assert m["rotor_speed_rpm"]["std"] == pytest.approx(0.270, rel=0.03)
+    assert m["rotor_speed_rpm"]["std"] == pytest.approx(0.270, rel=0.06)
     assert m["platform_pitch_deg"]["mean"] == pytest.approx(1.800, rel=0.03)
     assert m["platform_pitch_deg"]["std"] == pytest.approx(0.974, rel=0.03)
     assert m["platform_pitch_rate_deg_s"]["std"] == pytest.approx(0.350, rel=0.03)

@@ -88,7 +88,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "q_root_round_floor", "rounding",
         "fixed-point square, cube and n-th roots truncated instead of rounded (C helpers, emitter and twin)",
-        (Edit("codegen/runtime/hosmc_q.h", ")) + 1u) >> 1);", "))) >> 1);", count=2),  # sqrt, cbrt
+        (Edit("codegen/runtime/hosmc_q.h", ")) + 1u) >> 1;", "))) >> 1;"),  # sqrt (saturated after)
+         Edit("codegen/runtime/hosmc_q.h", ")) + 1u) >> 1);", "))) >> 1);"),  # cbrt
          Edit("codegen/runtime/hosmc_q.h", ", n) + 1u) >> 1);", ", n)) >> 1);"),  # n-th root
          Edit("codegen/fixedpoint.py", ", dtype=np.int64) + 1) >> 1", ", dtype=np.int64)) >> 1", count=3),
          Edit("codegen/emit_c.py", 'r = f"(int32_t)(({fn}({arg}{extra}) + 1u) >> 1)"',
