@@ -15,7 +15,6 @@ simulator's clock (:meth:`EcuNode.poll`, deterministic fault runs on the virtual
 
 from __future__ import annotations
 
-import functools
 import math
 import threading
 import time
@@ -238,7 +237,7 @@ class GeneratedStep:
 EcuLaw = Callable[[Sensors], "tuple[int | None, int]"]
 
 
-@functools.cache
+@cache
 def in_fault_flag(ctrl: Controller | None = None) -> int:
     """The controller's FLAG_IN_FAULT bit (ECU_CTRL_FLAG_IN_FAULT in the C, generated from the
     default FOWT controller like the rest of ecu_ctrl.h)."""
