@@ -20,10 +20,12 @@ from .ir import Program, Var
 from .qbounds import fits32, shift
 from .qerror import ErrorPlan, error_line, error_plan
 from .ranges import analyse, signs
-from .records import C_TYPE, companion, kahan_bound, state_bounds, state_members
+from .records import C_TYPE, companion, compensated, kahan_bound, state_bounds, state_members
 from .spec import Spec
 
 SUFFIX = {"f64": "f64", "f32": "f32", "q": "q"}
+#: the largest argument hosmc_rt_exp_le0_* takes (its 2^k fits the exponent field)
+EXP_NO_OVERFLOW = {"f32": 88.0, "f64": 709.0}
 
 
 def template_env() -> jinja2.Environment:
@@ -72,6 +74,8 @@ class FormatEmitter:
         self.sfx = SUFFIX[fmt]
         self.zero = "0" if fmt == "q" else c_float(0.0, fmt)
         self._signs = signs(prog)
+        self._state_var = {v.name: v for v in prog.states}
+        self._negated: set[int] = set()
 
     # ---------------------------------------------------------------- docs and members
     def _range_doc(self, v: Var) -> str:
@@ -161,7 +165,7 @@ class FormatEmitter:
                 out.append((v.name, f"{raw}" if v.wide else _int_lit(raw)))
             else:
                 out.append((v.name, c_float(float_literal(v.default, self.fmt), self.fmt)))
-                if v.wide:
+                if compensated(self.fmt, v):
                     out.append((companion(v.name), self.zero))
         return out
 
@@ -187,6 +191,7 @@ class FormatEmitter:
 
     def statements(self) -> list[str]:
         lines: list[str] = self.q_input_guards()
+        self._negated = set()  # float acc_add limits whose negation is printed
         for o in self.p.ops:
             if o.kind in ("input", "param", "state", "const") or (o.kind == "acc_read" and self.q is None):
                 continue
@@ -203,14 +208,16 @@ class FormatEmitter:
             return [f"const {T} {t} = {a[0]} {infix[k]} {a[1]};"]
         if k == "neg":
             return [f"const {T} {t} = -{a[0]};"]
-        if k == "abs":
-            return [f"const {T} {t} = ({a[0]} < {z}) ? -{a[0]} : {a[0]};"]
+        if k == "abs":  # the sign bit cleared: one AND, not a compare and a branch
+            return [f"const {T} {t} = hosmc_rt_abs_{K}({a[0]});"]
         if k == "sgn":
             # two selects of literals, not an int difference converted: no int -> float
             # conversion (VCVT and a core-FPU move on a Cortex-M4F); the same value, NaN -> 0
             one, mone = c_float(1.0, self.fmt), c_float(-1.0, self.fmt)
             return [f"const {T} {t} = ({a[0]} > {z}) ? {one} : (({a[0]} < {z}) ? {mone} : {z});"]
-        if k == "exp" and self._signs[o.args[0]] < 0:  # proven <= 0: no overflow branch
+        if k == "exp" and (self._signs[o.args[0]] < 0 or self._intervals[o.args[0]].hi <= EXP_NO_OVERFLOW[K]):
+            # proven <= 0, or below where k = round(x / ln 2) reaches the top exponent (with
+            # validated parameters: the factorised Gaussians' exp(-sum/2) is within +-12)
             return [f"const {T} {t} = hosmc_rt_exp_le0_{K}({a[0]});"]
         if k in ("sqrt", "cbrt", "exp"):
             return [f"const {T} {t} = hosmc_rt_{k}_{K}({a[0]});"]
@@ -264,12 +271,28 @@ class FormatEmitter:
             return [f"if ({a[0]}) {{ flags |= {self.flag_macro(o.attr[0])}; }}"]
         if k == "select":
             return [f"const {T} {t} = {a[0]} ? {a[1]} : {a[2]};"]
-        if k == "acc_add":  # Kahan step into the accumulator, then the projection clamp
+        if k == "acc_add":  # a (Kahan where compensated) step of the accumulator in place, then the clamp
             w, f = o.attr[0], self.flag_macro(o.attr[1])
-            return [f"{T} {t}, {t}_c;",
-                    f"if (hosmc_rt_acc_add_{self.sfx}(s->{w}, s->{companion(w)}, {a[0]}, {a[1]}, {a[2]}, &{t}, &{t}_c)) "
-                    f"{{ flags |= {f}; }}"]
+            self._check_in_place(o)
+            # the bounds once for every weight, as locals: the compiler keeps them in registers
+            # (a parameter read after a store into the state would be read again)
+            lo, hi, pre = f"t{o.args[2]}_lo", f"t{o.args[2]}_hi", []
+            if o.args[2] not in self._negated:
+                self._negated.add(o.args[2])
+                pre = [f"const {T} {lo} = {_neg(a[2])};", f"const {T} {hi} = {a[2]};"]
+            ptrs = f"&s->{w}, &s->{companion(w)}" if compensated(K, self._state_var[w]) else f"&s->{w}"
+            return [*pre, f"if (hosmc_rt_acc_add_{self.sfx}({ptrs}, {a[0]}, {a[1]}, {lo}, {hi})) {{ flags |= {f}; }}"]
         raise ValueError(f"no float printer for {k}")
+
+    def _check_in_place(self, o: Any) -> None:
+        """A float acc_add writes its state in place: nothing may read the state after it, nor
+        its result except the update (true of every program the lowering builds)."""
+        w = o.attr[0]
+        later = [x for x in self.p.ops[o.id + 1:]
+                 if o.id in x.args or (x.kind in ("acc_read", "state") and x.attr[0] == w)]
+        outs = [v.name for v, i in self.p.outputs if i == o.id]
+        if later or outs:
+            raise ValueError(f"acc_add of {w} is read after its in-place update ({later[:1] or outs})")
 
     # ---------------------------------------------------------------- fixed point
     # Every shift below is a literal: the layout fixed it when the C was generated. A
@@ -524,9 +547,9 @@ class FormatEmitter:
 
                 out.append(f"s->{name} = {self._narrow(self.ref(i), False, q_rescale(self._qiv(i), sh))};")
                 continue
-            out.append(f"s->{name} = {self.ref(i)};")
             if o.kind == "acc_add" and self.q is None:
-                out.append(f"s->{companion(name)} = t{i}_c;")
+                continue  # updated in place (the step's statements)
+            out.append(f"s->{name} = {self.ref(i)};")
         return out
 
     def outputs(self) -> list[str]:

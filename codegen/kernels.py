@@ -17,7 +17,6 @@ of the input's shape.
 from __future__ import annotations
 
 import math
-import struct
 from typing import Any
 
 import numpy as np
@@ -43,7 +42,7 @@ __all__ = [
     "exp_q_round",
 ]
 
-HOSMC_RT_ABI = 2
+HOSMC_RT_ABI = 3
 
 F32 = np.float32
 F64 = np.float64
@@ -96,33 +95,17 @@ def sqrt_f32(x: Any) -> Any:
 
 
 def _sqrt_core_f64(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    ix = x.view(U64)
-    s = (U64(0x1FF76A0000000000) + (ix >> U64(1))).view(F64)
-    h = F64(0.5)
-    s = h * (s + x / s)
-    s = h * (s + x / s)
-    s = h * (s + x / s)
-    s = h * (s + x / s)
-    return s
+    # correctly rounded, like SQRTSD / VSQRT.F64 / the C's portable Heron + integer test
+    return np.sqrt(x)
 
 
 def _sqrt_f64_scalar(x: float) -> float:
-    """sqrt_f64 on one Python float (binary64 arithmetic, the same steps): for the host-side
-    callers that take one value per sample (the ECU's |w|), where numpy's per-call cost would
-    dominate; tests/test_kernels.py holds it equal to the array twin bit for bit."""
+    """sqrt_f64 on one Python float: for the host-side callers that take one value per sample
+    (the ECU's |w|), where numpy's per-call cost would dominate (math.sqrt is correctly
+    rounded); tests/test_kernels.py holds it equal to the array twin bit for bit."""
     if not x > 0.0:
         return 0.0
-    ix = struct.unpack("<Q", struct.pack("<d", x))[0]
-    if ix >= 0x7FF0000000000000:
-        return x
-    scale = 1.0
-    if ix < 0x0010000000000000:
-        x, scale = x * 2.0**54, 2.0**-27
-        ix = struct.unpack("<Q", struct.pack("<d", x))[0]
-    s = struct.unpack("<d", struct.pack("<Q", 0x1FF76A0000000000 + (ix >> 1)))[0]
-    for _ in range(4):
-        s = 0.5 * (s + x / s)
-    return s * scale
+    return math.sqrt(x)
 
 
 def sqrt_f64(x: Any) -> Any:
@@ -398,12 +381,12 @@ def exp_q(x: Any, fx: int, fy: int) -> Any:
 
 
 def exp_le0_f32(x: Any) -> Any:
-    """Twin of ``hosmc_rt_exp_le0_f32`` on its domain (x <= 0 or NaN): exp_f32's bits there."""
+    """Twin of ``hosmc_rt_exp_le0_f32`` on its domain (x <= 88 or NaN): exp_f32's bits there."""
     return exp_f32(x)
 
 
 def exp_le0_f64(x: Any) -> Any:
-    """Twin of ``hosmc_rt_exp_le0_f64`` on its domain (x <= 0 or NaN)."""
+    """Twin of ``hosmc_rt_exp_le0_f64`` on its domain (x <= 709 or NaN)."""
     return exp_f64(x)
 
 

@@ -1,8 +1,8 @@
 """The record layout of a generated controller: C types, state members and replay fields.
 
 One place for the conventions every consumer shares: the C type of each format, how a wide
-state (an accumulator) is stored (fixed point: one `int64_t`; float: the value plus its Kahan
-compensation `<name>_c`), the order of the replay records (inputs, outputs with `flags`, then
+state (an accumulator) is stored (fixed point: one `int64_t`; float32: the value plus its Kahan
+compensation `<name>_c`; float64: the value alone), the order of the replay records (inputs, outputs with `flags`, then
 the state), and the raw bit patterns the records carry.
 """
 
@@ -26,6 +26,19 @@ HEX_DIGITS = {"double": 16, "float": 8, "int32_t": 8, "int64_t": 16, "uint32_t":
 NUMPY_TYPE = {"f64": np.float64, "f32": np.float32, "q": np.int64}  # q raws held in int64
 
 
+#: the float formats whose wide states (the weights) are Kahan-compensated sums. Measured over
+#: 1e6 samples of the bench trajectory (``python -m tools.weight_drift``; increments g h of
+#: median 3e-5, weights up to 112): float32 needs it, plain sums end 0.10 from the exact clamped
+#: sum (9e-4 of |w|; compensated: 3.8e-6); float64 does not, plain sums stay within 5.7e-12
+#: (5e-14 of |w|), 6.7e5 times closer than compensated float32. Plain f64: -38 instructions.
+COMPENSATED = frozenset({"f32"})
+
+
+def compensated(fmt: str, v: Var) -> bool:
+    """Whether the state v of format fmt carries a Kahan companion."""
+    return v.wide and fmt in COMPENSATED
+
+
 def companion(name: str) -> str:
     """The Kahan compensation member of a wide float state."""
     return name + "_c"
@@ -47,7 +60,7 @@ def state_members(prog: Program, fmt: str) -> list[StateMember]:
             out.append(StateMember(v.name, "int64_t" if v.wide else "int32_t", v))
         else:
             out.append(StateMember(v.name, C_TYPE[fmt], v))
-            if v.wide:
+            if compensated(fmt, v):
                 out.append(StateMember(companion(v.name), C_TYPE[fmt], v, True))
     return out
 

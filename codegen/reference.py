@@ -17,7 +17,7 @@ from . import fixedpoint as fx
 from . import kernels
 from .formats import QLayout, float_literal, q_layout
 from .ir import Program
-from .records import companion, state_bounds, state_members
+from .records import companion, compensated, state_bounds, state_members
 
 OK, ERR_NULL, ERR_STATE_BASE = 0, -1, -2  # the codes of <p>_check_state_<t> (controller.h.jinja)
 
@@ -32,6 +32,7 @@ class Reference:
         self.fmt = fmt
         self.q: QLayout | None = (layout or q_layout(prog)) if fmt == "q" else None
         self.bits = {n: i for i, (n, _) in enumerate(prog.flags)}
+        self.p_state = {v.name: v for v in prog.states}
 
     # ---------------------------------------------------------------- raw values
     def default_params(self) -> dict[str, Any]:
@@ -53,7 +54,7 @@ class Reference:
             else:
                 dt: Any = DT[self.fmt]
                 st[v.name] = np.full(n, float_literal(v.default, self.fmt), dtype=dt)
-                if v.wide:
+                if compensated(self.fmt, v):
                     st[companion(v.name)] = np.zeros(n, dtype=dt)
         return st
 
@@ -131,8 +132,8 @@ class Reference:
                 r = a[0] * a[1]
             elif k == "neg":
                 r = -a[0]
-            elif k == "abs":  # x < 0 ? -x : x, as the C does (keeps -0.0)
-                r = np.where(a[0] < 0, -a[0], a[0])
+            elif k == "abs":  # the sign bit cleared, as the C does (-0.0 -> +0.0)
+                r = np.abs(a[0])
             elif k == "sgn":
                 r = ((a[0] > 0).astype(dt) - (a[0] < 0).astype(dt)).astype(dt)
             elif k == "sqrt":
@@ -191,19 +192,26 @@ class Reference:
                 r = a[0]
             elif k == "select":
                 r = np.where(a[0], a[1], a[2])
-            elif k == "acc_add":  # Kahan step, then the projection clamp
+            elif k == "acc_add":  # a (Kahan where compensated) step, then the projection clamp
                 name = o.attr[0]
-                w, c = state[name], state[companion(name)]
+                kahan = compensated(self.fmt, self.p_state[name])
+                w = state[name]
                 inc = a[0] * a[1]
-                y = inc - c
-                t = w + y
-                cn = (t - w) - y
+                if kahan:
+                    c = state[companion(name)]
+                    y = inc - c
+                    t = w + y
+                    cn = (t - w) - y
+                else:
+                    t = w + inc
                 lim = a[2]
                 hi_, lo_ = t > lim, t < -lim
                 flags |= np.where(hi_ | lo_, 1 << self.bits[o.attr[1]], 0)
                 t = np.where(hi_, lim, np.where(lo_, -lim, t))
-                cn = np.where(hi_ | lo_, np.zeros_like(cn), cn)
-                r = (t, {name: t.astype(dt), companion(name): cn.astype(dt)})
+                nxt = {name: t.astype(dt)}
+                if kahan:
+                    nxt[companion(name)] = np.where(hi_ | lo_, np.zeros_like(cn), cn).astype(dt)
+                r = (t, nxt)
             else:
                 raise ValueError(f"no float rule for {k}")
             if not isinstance(r, tuple) and k not in ("gt", "or", "and", "not", "inrange", "setflag"):

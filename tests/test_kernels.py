@@ -379,7 +379,7 @@ def test_hypothesis_integer(gcc_lib: CLib, x: int, n: int, xq: int, fx: int, fy:
 # Accuracy against mpmath (documented bounds, see docs/kernels.md).
 
 # the bounds docs/kernels.md states, per kernel (sqrt_f32 is correctly rounded)
-ULP_BOUND = {"sqrt_f32": 0.5, "sqrt_f64": 0.750, "cbrt_f32": 0.873, "cbrt_f64": 0.667,
+ULP_BOUND = {"sqrt_f32": 0.5, "sqrt_f64": 0.5, "cbrt_f32": 0.873, "cbrt_f64": 0.667,
              "exp_f32": 0.938, "exp_f64": 0.933, "root_f32": 1.02, "root_f64": 1.02}
 EXP_Q_BOUND = {30: 0.94, 26: 0.526, 16: 0.5}  # LSB
 
@@ -505,18 +505,18 @@ def test_object_has_no_libm_symbols(build_dir: Path, cc: str, opt: str) -> None:
 
 def test_header_abi_and_prefix() -> None:
     text = (HEADER_DIR / "hosmc_rt.h").read_text()
-    assert "#define HOSMC_RT_ABI 2" in text and K.HOSMC_RT_ABI == 2
+    assert "#define HOSMC_RT_ABI 3" in text and K.HOSMC_RT_ABI == 3
     includes = [ln for ln in text.splitlines() if ln.startswith("#include")]
     assert includes == ["#include <stdint.h>", "#include <string.h>"]
     import re
-    funcs = re.findall(r"static inline \w+ (\w+)\(", text)
+    funcs = re.findall(r"^(?:static inline|HOSMC_RT_P_SIZE_OUTLINE) \w+ (\w+)\(", text, re.M)
     assert funcs and all(f.startswith("hosmc_rt_") for f in funcs)
     public = {f[len("hosmc_rt_"):] for f in funcs if not f.startswith("hosmc_rt_p_")}
     # the generator's entry points (exp without its overflow branch, the fixed-point exp's core
     # and rounding) are checked against their twins in tests/test_target.py; the accumulator
-    # step (acc_add) by every bit-for-bit test of a generated step with a wide state
+    # step (acc_add) and the sign-bit abs by every bit-for-bit test of a generated step
     assert public == {k.name for k in KERNS} | {"exp_le0_f32", "exp_le0_f64", "exp_q_m31", "exp_q_round",
-                                                "exp_q_core", "acc_add_f32", "acc_add_f64"}
+                                                "exp_q_core", "acc_add_f32", "acc_add_f64", "abs_f32", "abs_f64"}
 
 
 def test_sqrt_f64_scalar_path_equals_the_array_twin() -> None:

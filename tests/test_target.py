@@ -36,6 +36,8 @@ void w_le0_f64(const double *x, double *y, size_t n);
 void w_le0_f64(const double *x, double *y, size_t n) { size_t i; for (i = 0; i < n; ++i) y[i] = hosmc_rt_exp_le0_f64(x[i]); }
 void w_sqrt_f32(const float *x, float *y, size_t n);
 void w_sqrt_f32(const float *x, float *y, size_t n) { size_t i; for (i = 0; i < n; ++i) y[i] = hosmc_rt_sqrt_f32(x[i]); }
+void w_sqrt_f64(const double *x, double *y, size_t n);
+void w_sqrt_f64(const double *x, double *y, size_t n) { size_t i; for (i = 0; i < n; ++i) y[i] = hosmc_rt_sqrt_f64(x[i]); }
 void w_m31(const int64_t *a, uint32_t *e, int32_t *k, size_t n);
 void w_m31(const int64_t *a, uint32_t *e, int32_t *k, size_t n) { size_t i; for (i = 0; i < n; ++i) e[i] = hosmc_rt_exp_q_m31(a[i], &k[i]); }
 void w_round(const uint32_t *e, const int32_t *sh, int32_t *y, size_t n);
@@ -74,11 +76,14 @@ def lib(request, tmp_path_factory):
 
 
 def test_exp_le0_equals_exp_on_its_domain(lib):
+    from codegen.emit_c import EXP_NO_OVERFLOW
+    assert EXP_NO_OVERFLOW == {"f32": 88.0, "f64": 709.0}
     rng = np.random.default_rng(13)
-    for dt, fn, lo in ((np.float32, lib.w_le0_f32, -120.0), (np.float64, lib.w_le0_f64, -800.0)):
+    # the domain: x <= 0, NaN, and positive x up to 88 / 709 (codegen.emit_c.EXP_NO_OVERFLOW)
+    for dt, fn, lo, hi in ((np.float32, lib.w_le0_f32, -120.0, 88.0), (np.float64, lib.w_le0_f64, -800.0, 709.0)):
         x = np.concatenate([-rng.uniform(0, -lo, 20000), -rng.uniform(0, 1e-3, 2000),
-                            -(10.0 ** rng.uniform(-40, 0, 2000)),
-                            [0.0, -0.0, np.nan, -np.inf, lo, float(K.EXP_F32_LO), float(K.EXP_F64_LO)]]).astype(dt)
+                            -(10.0 ** rng.uniform(-40, 0, 2000)), rng.uniform(0, hi, 20000), rng.uniform(0, 1, 2000),
+                            [0.0, -0.0, np.nan, -np.inf, lo, hi, float(K.EXP_F32_LO), float(K.EXP_F64_LO)]]).astype(dt)
         c = _call(fn, x, dt)
         py = (K.exp_le0_f32 if dt is np.float32 else K.exp_le0_f64)(x)
         assert np.array_equal(_bits(c), _bits(np.asarray(py, dtype=dt)))
@@ -98,6 +103,29 @@ def test_sqrt_f32_correctly_rounded_on_every_path(tmp_path, portable):
     x = u.view(np.float32)
     c = _call(lib.w_sqrt_f32, x, np.float32)
     assert np.array_equal(_bits(c), _bits(np.asarray(K.sqrt_f32(x), dtype=np.float32)))
+    pos = (x > 0) & np.isfinite(x)
+    assert np.array_equal(c[pos], np.sqrt(x[pos]))
+
+
+@pytest.mark.parametrize("portable", [False, True])
+def test_sqrt_f64_correctly_rounded_on_every_path(tmp_path, portable):
+    """float64 as float32: SQRTSD here, and the portable path (4 Heron steps and the exact
+    integer rounding test), both equal numpy's correctly rounded sqrt, the twin; random bit
+    patterns of every exponent, subnormals, exact squares and their neighbours."""
+    lib = _lib(tmp_path, "gcc", ["-DHOSMC_RT_PORTABLE_SQRT"] if portable else [])
+    rng = np.random.default_rng(6)
+    r = rng.integers(1, 1 << 53, 100000, dtype=np.uint64).astype(np.float64)
+    sq = r * r  # rounded squares: their roots sit next to ties of the rounding test
+    u = np.concatenate([rng.integers(0, 0x7FF0000000000000, 300000, dtype=np.uint64),
+                        np.arange(0, 5000, dtype=np.uint64),  # zero and subnormals
+                        sq.view(np.uint64), np.nextafter(sq, 0).view(np.uint64),
+                        np.nextafter(sq, np.inf).view(np.uint64),
+                        np.array([0x000FFFFFFFFFFFFF, 0x0010000000000000, 0x7FEFFFFFFFFFFFFF, 0x7FF0000000000000,
+                                  0x8000000000000001, 0xFFF0000000000000, 0x7FF8000000000000, 0x3FF0000000000000,
+                                  0x4010000000000000], dtype=np.uint64)])
+    x = u.view(np.float64)
+    c = _call(lib.w_sqrt_f64, x, np.float64)
+    assert np.array_equal(_bits(c), _bits(np.asarray(K.sqrt_f64(x), dtype=np.float64)))
     pos = (x > 0) & np.isfinite(x)
     assert np.array_equal(c[pos], np.sqrt(x[pos]))
 

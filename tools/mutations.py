@@ -106,15 +106,12 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_rounding.py",), regen=True),
     # ---- kernels: iteration counts, rounding --------------------------------------------------
     Mutation(
-        "sqrt_f64_three_heron_steps", "kernel", "sqrt_f64 with 3 Heron steps instead of 4 (C and both twins)",
+        "sqrt_f64_three_heron_steps", "kernel",
+        "the portable sqrt_f64 with 3 Heron steps instead of 4 (too far for its integer rounding test)",
         (Edit("codegen/runtime/hosmc_rt.h", "    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n"
               "    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n",
-              "    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n"),
-         Edit("codegen/kernels.py", "    for _ in range(4):\n        s = 0.5 * (s + x / s)",
-              "    for _ in range(3):\n        s = 0.5 * (s + x / s)"),
-         Edit("codegen/kernels.py", "    s = h * (s + x / s)\n    s = h * (s + x / s)\n    s = h * (s + x / s)\n"
-              "    s = h * (s + x / s)\n", "    s = h * (s + x / s)\n    s = h * (s + x / s)\n    s = h * (s + x / s)\n")),
-        (f"{KERNELS}::test_accuracy_against_mpmath",), regen=True),
+              "    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n    s = 0.5 * (s + x / s);\n"),),
+        ("tests/test_target.py::test_sqrt_f64_correctly_rounded_on_every_path",), regen=True),
     Mutation(
         "root_f64_two_halley_steps", "kernel", "root_f64 with 2 Halley steps instead of 4 (C and twin)",
         (Edit("codegen/runtime/hosmc_rt.h", "    for (i = 0u; i < 4u; ++i) {\n        p = 1.0;",

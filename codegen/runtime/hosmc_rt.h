@@ -19,7 +19,7 @@
 #include <string.h>
 
 /** ABI version of this runtime; generated code checks it with #error. */
-#define HOSMC_RT_ABI 2
+#define HOSMC_RT_ABI 3
 
 #if defined(__FLT_EVAL_METHOD__) && (__FLT_EVAL_METHOD__ != 0)
 #error "hosmc_rt.h: needs FLT_EVAL_METHOD == 0 (SSE2/VFP arithmetic, not x87)"
@@ -65,15 +65,42 @@ static inline double hosmc_rt_p_from_bits_f64(uint64_t u)
     return x;
 }
 
+/* ---- abs ------------------------------------------------------------------------------- */
+
+/* |x|: the sign bit cleared (-0 -> +0, NaN stays NaN). GCC/Clang's fabs builtin is that
+   operation, expanded inline (VABS.F32, ANDPD; a bit clear without an FPU), never a libm
+   call; elsewhere the bit cast. */
+/** |x| (sign bit cleared), float32. */
+static inline float hosmc_rt_abs_f32(float x)
+{
+#if defined(__GNUC__)
+    return __builtin_fabsf(x);
+#else
+    return hosmc_rt_p_from_bits_f32(hosmc_rt_p_bits_f32(x) & 0x7fffffffu);
+#endif
+}
+
+/** |x| (sign bit cleared), float64. */
+static inline double hosmc_rt_abs_f64(double x)
+{
+#if defined(__GNUC__)
+    return __builtin_fabs(x);
+#else
+    return hosmc_rt_p_from_bits_f64(hosmc_rt_p_bits_f64(x) & 0x7fffffffffffffffu);
+#endif
+}
+
 /* ---- sqrt ------------------------------------------------------------------------------ */
 
-/* Correctly rounded square root of a positive normal float: IEEE 754 requires the
+/* Correctly rounded square root of a positive float (a normal one on the portable path; the
+   instructions take subnormals and +inf too): IEEE 754 requires the
    hardware square root to round correctly, so VSQRT.F32 (Cortex-M4F/M7, any ARM FPU) and
    SQRTSS (x86 SSE) give the same bits as the integer method below, which is the portable
    path (exact integer root of the 24-bit significand, rounded to nearest; a tie cannot
    occur; HOSMC_RT_PORTABLE_SQRT selects it everywhere, which the tests do). ix: the bits of
    x. */
 #if !defined(HOSMC_RT_PORTABLE_SQRT) && defined(__GNUC__) && defined(__ARM_FP) && ((__ARM_FP & 4) != 0)
+#define HOSMC_RT_P_HW_SQRT_F32 1
 static inline float hosmc_rt_p_sqrt_core_f32(float x, uint32_t ix)
 {
     float r;
@@ -82,6 +109,7 @@ static inline float hosmc_rt_p_sqrt_core_f32(float x, uint32_t ix)
     return r;
 }
 #elif !defined(HOSMC_RT_PORTABLE_SQRT) && defined(__GNUC__) && (defined(__x86_64__) || (defined(__i386__) && defined(__SSE__)))
+#define HOSMC_RT_P_HW_SQRT_F32 1
 static inline float hosmc_rt_p_sqrt_core_f32(float x, uint32_t ix)
 {
     float r;
@@ -118,6 +146,10 @@ static inline float hosmc_rt_p_sqrt_core_f32(float x, uint32_t ix)
  */
 static inline float hosmc_rt_sqrt_f32(float x)
 {
+#if defined(HOSMC_RT_P_HW_SQRT_F32)
+    /* the instruction rounds subnormals and +inf correctly itself */
+    return x > 0.0f ? hosmc_rt_p_sqrt_core_f32(x, 0u) : 0.0f;
+#else
     uint32_t ix = hosmc_rt_p_bits_f32(x);
     if (ix - 0x00800000u >= 0x7f000000u) { /* +-0, subnormal, negative, inf, NaN */
         if (!(x > 0.0f)) {
@@ -130,28 +162,76 @@ static inline float hosmc_rt_sqrt_f32(float x)
         return hosmc_rt_p_sqrt_core_f32(x, hosmc_rt_p_bits_f32(x)) * 0x1p-12f;
     }
     return hosmc_rt_p_sqrt_core_f32(x, ix);
+#endif
 }
 
-/* Core for positive normal x: bit-hack guess, 4 Heron steps. */
+/* Correctly rounded square root of a positive double (a normal one on the portable path), as
+   the f32 one: SQRTSD (x86 SSE2) or VSQRT.F64 (an ARM FPU with double precision) where the
+   target has one (IEEE 754 requires correct rounding), else the portable path
+   (HOSMC_RT_PORTABLE_SQRT selects it everywhere, which the tests do): the bit-hack guess and
+   4 Heron steps (within 1 ulp), then the exact integer test on the significand picks the
+   rounded root among r - 1, r, r + 1. ix: the bits of x. */
+#if !defined(HOSMC_RT_PORTABLE_SQRT) && defined(__GNUC__) && defined(__ARM_FP) && ((__ARM_FP & 8) != 0)
+#define HOSMC_RT_P_HW_SQRT_F64 1
 static inline double hosmc_rt_p_sqrt_core_f64(double x, uint64_t ix)
 {
+    double r;
+    (void)ix;
+    __asm__("vsqrt.f64 %P0, %P1" : "=w"(r) : "w"(x));
+    return r;
+}
+#elif !defined(HOSMC_RT_PORTABLE_SQRT) && defined(__GNUC__) && (defined(__x86_64__) || (defined(__i386__) && defined(__SSE2__)))
+#define HOSMC_RT_P_HW_SQRT_F64 1
+static inline double hosmc_rt_p_sqrt_core_f64(double x, uint64_t ix)
+{
+    double r;
+    (void)ix;
+    __asm__("sqrtsd %1, %0" : "=x"(r) : "x"(x));
+    return r;
+}
+#else
+static inline double hosmc_rt_p_sqrt_core_f64(double x, uint64_t ix)
+{
+    const uint32_t e = (uint32_t)(ix >> 52);           /* x = m 2^(e - 1075), m in [2^52, 2^53) */
+    const uint64_t m = (ix & 0x000fffffffffffffu) | 0x0010000000000000u;
+    const uint64_t M = (e & 1u) != 0u ? m << 52 : m << 53; /* low 64 bits of m 2^(52 or 53) */
+    /* sqrt(x) = sqrt(m 2^(52 or 53)) 2^E, the root in [2^52, 2^53): E biased, as a field */
+    const uint64_t E = (uint64_t)((e + 1023u - ((e & 1u) != 0u ? 52u : 53u) + 52u) >> 1) << 52;
+    uint64_t r, u;
+    int i;
     double s = hosmc_rt_p_from_bits_f64(0x1ff76a0000000000u + (ix >> 1));
     s = 0.5 * (s + x / s);
     s = 0.5 * (s + x / s);
     s = 0.5 * (s + x / s);
     s = 0.5 * (s + x / s);
-    return s;
+    r = hosmc_rt_p_bits_f64(s) - E + 0x0010000000000000u; /* the root as an integer, +-1 */
+    for (i = 0; i < 2; ++i) {
+        /* u = M - r^2 + r modulo 2^64 (the true value is small): in [1, 2r] iff r is the root
+           rounded to nearest (no tie: M - r^2 = r would make sqrt(M) = r + 1/2) */
+        u = M + r - r * r;
+        if (u - 1u >= 2u * r) {
+            r = u - 1u < 0x8000000000000000u ? r + 1u : r - 1u;
+        }
+    }
+    (void)x;
+    return hosmc_rt_p_from_bits_f64(E + r - 0x0010000000000000u); /* r = 2^53 carries */
 }
+#endif
 
 /**
  * @brief Square root, float64.
  * Domain: x > 0 finite; returns +0 for x <= 0 (incl. -0), for negative x and for NaN;
  * +inf for +inf. Subnormals are scaled by 2^54 first.
- * Algorithm: guess (ix >> 1) + magic, 4 Heron steps s = (s + x/s)/2 (divisions).
- * Accuracy: <= 1 ulp (measured, see docs/kernels.md).
+ * Algorithm: correctly rounded: SQRTSD / VSQRT.F64 where the target has them, else 4 Heron
+ * steps and an exact integer rounding test. Every path gives the same bits.
+ * Accuracy: correctly rounded (<= 0.5 ulp).
  */
 static inline double hosmc_rt_sqrt_f64(double x)
 {
+#if defined(HOSMC_RT_P_HW_SQRT_F64)
+    /* the instruction rounds subnormals and +inf correctly itself */
+    return x > 0.0 ? hosmc_rt_p_sqrt_core_f64(x, 0u) : 0.0;
+#else
     uint64_t ix = hosmc_rt_p_bits_f64(x);
     if (ix - 0x0010000000000000u >= 0x7fe0000000000000u) {
         if (!(x > 0.0)) {
@@ -164,6 +244,7 @@ static inline double hosmc_rt_sqrt_f64(double x)
         return hosmc_rt_p_sqrt_core_f64(x, hosmc_rt_p_bits_f64(x)) * 0x1p-27;
     }
     return hosmc_rt_p_sqrt_core_f64(x, ix);
+#endif
 }
 
 /* ---- cbrt ------------------------------------------------------------------------------ */
@@ -250,51 +331,57 @@ static inline double hosmc_rt_cbrt_f64(double x)
 
 /* ---- accumulators --------------------------------------------------------------------- */
 
+/* at -Os one copy, called per weight (inlined five times it is 330 bytes on a Cortex-M4F);
+   inlined wherever the compiler optimises for speed */
+#if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)
+#define HOSMC_RT_P_SIZE_OUTLINE static __attribute__((noinline, unused))
+#else
+#define HOSMC_RT_P_SIZE_OUTLINE static inline
+#endif
+
 /**
- * @brief One step of a compensated (Kahan) accumulator and its projection on [-lim, lim]:
- *        *wn = w + g h with compensation c (*cn the next one); returns 1 where the bound was
- *        hit (then *cn = 0), else 0. The generated step calls it once per wide state (the
- *        compiler inlines it: the same code as the statements written out).
+ * @brief One step of a compensated (Kahan) accumulator in place and its projection on [lo, hi]
+ *        (lo = -hi, both read once by the caller for all weights): *w += g h with compensation
+ *        *c, both updated; returns 1 where a bound was hit (then *c = 0), else 0. The generated
+ *        float32 step calls it once per wide state.
  */
-static inline uint32_t hosmc_rt_acc_add_f32(float w, float c, float g, float h, float lim, float *wn, float *cn)
+HOSMC_RT_P_SIZE_OUTLINE uint32_t hosmc_rt_acc_add_f32(float *w, float *c, float g, float h, float lo, float hi)
 {
-    const float y = g * h - c;
-    float t = w + y;
-    float tc = (t - w) - y;
+    const float y = g * h - *c;
+    float t = *w + y;
+    float tc = (t - *w) - y;
     uint32_t hit = 0u;
-    if (t > lim) {
-        t = lim;
+    if (t > hi) {
+        t = hi;
         tc = 0.0f;
         hit = 1u;
-    } else if (t < -lim) {
-        t = -lim;
+    } else if (t < lo) {
+        t = lo;
         tc = 0.0f;
         hit = 1u;
     }
-    *wn = t;
-    *cn = tc;
+    *w = t;
+    *c = tc;
     return hit;
 }
 
-/** @brief hosmc_rt_acc_add_f32 in double. */
-static inline uint32_t hosmc_rt_acc_add_f64(double w, double c, double g, double h, double lim, double *wn,
-                                            double *cn)
+/**
+ * @brief One step of a plain float64 accumulator in place (no compensation:
+ *        codegen.records.COMPENSATED) and its projection on [lo, hi]: *w += g h; returns 1 where
+ *        a bound was hit.
+ */
+static inline uint32_t hosmc_rt_acc_add_f64(double *w, double g, double h, double lo, double hi)
 {
-    const double y = g * h - c;
-    double t = w + y;
-    double tc = (t - w) - y;
+    double t = *w + g * h;
     uint32_t hit = 0u;
-    if (t > lim) {
-        t = lim;
-        tc = 0.0;
+    if (t > hi) {
+        t = hi;
         hit = 1u;
-    } else if (t < -lim) {
-        t = -lim;
-        tc = 0.0;
+    } else if (t < lo) {
+        t = lo;
         hit = 1u;
     }
-    *wn = t;
-    *cn = tc;
+    *w = t;
     return hit;
 }
 
@@ -341,9 +428,9 @@ static inline float hosmc_rt_exp_f32(float x)
 }
 
 /**
- * @brief Exponential, float32, for arguments the generator proved non-positive (x <= 0 or NaN).
- * Same bits as hosmc_rt_exp_f32 there; without its overflow branch (x > 88), which such an
- * argument never takes. x > 0 is outside the domain.
+ * @brief Exponential, float32, for arguments the generator proved at most 88 (x <= 0, or an
+ * interval below 88, or NaN). Same bits as hosmc_rt_exp_f32 there; without its overflow
+ * branch (x > 88), which such an argument never takes. x > 88 is outside the domain.
  */
 static inline float hosmc_rt_exp_le0_f32(float x)
 {
@@ -413,8 +500,9 @@ static inline double hosmc_rt_exp_f64(double x)
 }
 
 /**
- * @brief Exponential, float64, for arguments the generator proved non-positive (x <= 0 or NaN).
- * Same bits as hosmc_rt_exp_f64 there; without its overflow branch.
+ * @brief Exponential, float64, for arguments the generator proved at most 709 (x <= 0, or an
+ * interval below 709, or NaN). Same bits as hosmc_rt_exp_f64 there; without its overflow
+ * branch.
  */
 static inline double hosmc_rt_exp_le0_f64(double x)
 {

@@ -9,7 +9,7 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "the generated float code assumes FLT_EVAL_METHOD == 0 (no excess precision)"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 
@@ -206,7 +206,7 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     const bool t48 = !t47;
     if (t48) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
     const float t51 = t13 * p->l1_pow_3_2;
-    const float t52 = (t24 < 0x0p+0f) ? -t24 : t24;
+    const float t52 = hosmc_rt_abs_f32(t24);
     const float t53 = hosmc_rt_sqrt_f32(t52);
     const float t54 = t24 * t53;
     const float t55 = t51 + t54;
@@ -231,7 +231,7 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     const float t80 = t66 + t67;
     const float t81 = t80 + t68;
     const float t82 = t81 * -0x1.0000000000000p-1f;
-    const float t83 = hosmc_rt_exp_f32(t82);
+    const float t83 = hosmc_rt_exp_le0_f32(t82);
     const float t84 = t83 * t83;
     const float t85 = t79 * t84;
     const float t87 = t77 * 0x1.18c4f00000000p-2f;
@@ -253,12 +253,12 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     const float t108 = t63 - t107;
     const float t109 = -t58;
     const float t110 = t74 * t68;
-    const float t111 = (t68 < 0x0p+0f) ? -t68 : t68;
+    const float t111 = hosmc_rt_abs_f32(t68);
     const float t112 = t110 * t111;
     const float t113 = (t109 < t65) ? t65 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
     const float t114 = t113 * t113;
     const float t115 = t114 * t113;
-    const float t116 = (t113 < 0x0p+0f) ? -t113 : t113;
+    const float t116 = hosmc_rt_abs_f32(t113);
     const float t117 = t115 * t116;
     const float t118 = t112 - t117;
     const float t120 = -p->psi_limit;
@@ -267,16 +267,13 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     else if (t118 > p->psi_limit) { t121 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
     else { t121 = t118; }
     const float t123 = p->eta_ts * t121;
-    float t125, t125_c;
-    if (hosmc_rt_acc_add_f32(s->w1, s->w1_c, t123, t85, p->weight_limit, &t125, &t125_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    float t126, t126_c;
-    if (hosmc_rt_acc_add_f32(s->w2, s->w2_c, t123, t88, p->weight_limit, &t126, &t126_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    float t127, t127_c;
-    if (hosmc_rt_acc_add_f32(s->w3, s->w3_c, t123, t89, p->weight_limit, &t127, &t127_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    float t128, t128_c;
-    if (hosmc_rt_acc_add_f32(s->w4, s->w4_c, t123, t91, p->weight_limit, &t128, &t128_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    float t129, t129_c;
-    if (hosmc_rt_acc_add_f32(s->w5, s->w5_c, t123, t93, p->weight_limit, &t129, &t129_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const float t124_lo = -p->weight_limit;
+    const float t124_hi = p->weight_limit;
+    if (hosmc_rt_acc_add_f32(&s->w1, &s->w1_c, t123, t85, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w2, &s->w2_c, t123, t88, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w3, &s->w3_c, t123, t89, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w4, &s->w4_c, t123, t91, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w5, &s->w5_c, t123, t93, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->u = t108;
     out->u0 = t63;
@@ -288,16 +285,6 @@ void chain_r3_paper_step_f32(const chain_r3_paper_params_f32_t *p, chain_r3_pape
     s->sigma2_last = t24;
     s->sigma3_last = t36;
     s->bad_count = t46;
-    s->w1 = t125;
-    s->w1_c = t125_c;
-    s->w2 = t126;
-    s->w2_c = t126_c;
-    s->w3 = t127;
-    s->w3_c = t127_c;
-    s->w4 = t128;
-    s->w4_c = t128_c;
-    s->w5 = t129;
-    s->w5_c = t129_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -9,7 +9,7 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "the generated float code assumes FLT_EVAL_METHOD == 0 (no excess precision)"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 
@@ -31,15 +31,10 @@ void chain_r3_paper_reset_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pap
     s->sigma3_last = 0x0p+0;
     s->bad_count = 0x0p+0;
     s->w1 = 0x0p+0;
-    s->w1_c = 0x0p+0;
     s->w2 = 0x0p+0;
-    s->w2_c = 0x0p+0;
     s->w3 = 0x0p+0;
-    s->w3_c = 0x0p+0;
     s->w4 = 0x0p+0;
-    s->w4_c = 0x0p+0;
     s->w5 = 0x0p+0;
-    s->w5_c = 0x0p+0;
 }
 
 /* Validated ranges of the parameters, in header order (constants, not state). */
@@ -108,32 +103,17 @@ int chain_r3_paper_check_state_f64(const chain_r3_paper_params_f64_t *p, const c
     if (!(s->w1 >= -0x1.f400000000000p+9 && s->w1 <= 0x1.f400000000000p+9)) {
         return CHAIN_R3_PAPER_ERR_STATE_BASE - 4;
     }
-    if (!(s->w1_c >= -0x1.8000000000000p-43 && s->w1_c <= 0x1.8000000000000p-43)) {
+    if (!(s->w2 >= -0x1.f400000000000p+9 && s->w2 <= 0x1.f400000000000p+9)) {
         return CHAIN_R3_PAPER_ERR_STATE_BASE - 5;
     }
-    if (!(s->w2 >= -0x1.f400000000000p+9 && s->w2 <= 0x1.f400000000000p+9)) {
+    if (!(s->w3 >= -0x1.f400000000000p+9 && s->w3 <= 0x1.f400000000000p+9)) {
         return CHAIN_R3_PAPER_ERR_STATE_BASE - 6;
     }
-    if (!(s->w2_c >= -0x1.8000000000000p-43 && s->w2_c <= 0x1.8000000000000p-43)) {
+    if (!(s->w4 >= -0x1.f400000000000p+9 && s->w4 <= 0x1.f400000000000p+9)) {
         return CHAIN_R3_PAPER_ERR_STATE_BASE - 7;
     }
-    if (!(s->w3 >= -0x1.f400000000000p+9 && s->w3 <= 0x1.f400000000000p+9)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 8;
-    }
-    if (!(s->w3_c >= -0x1.8000000000000p-43 && s->w3_c <= 0x1.8000000000000p-43)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 9;
-    }
-    if (!(s->w4 >= -0x1.f400000000000p+9 && s->w4 <= 0x1.f400000000000p+9)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 10;
-    }
-    if (!(s->w4_c >= -0x1.8000000000000p-43 && s->w4_c <= 0x1.8000000000000p-43)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 11;
-    }
     if (!(s->w5 >= -0x1.f400000000000p+9 && s->w5 <= 0x1.f400000000000p+9)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 12;
-    }
-    if (!(s->w5_c >= -0x1.8000000000000p-43 && s->w5_c <= 0x1.8000000000000p-43)) {
-        return CHAIN_R3_PAPER_ERR_STATE_BASE - 13;
+        return CHAIN_R3_PAPER_ERR_STATE_BASE - 8;
     }
     return CHAIN_R3_PAPER_OK;
 }
@@ -141,23 +121,18 @@ int chain_r3_paper_check_state_f64(const chain_r3_paper_params_f64_t *p, const c
 const char *chain_r3_paper_state_name_f64(int code)
 {
     /* a char table, not pointers: read-only data with no relocation */
-    static const char names[14][12] = {
+    static const char names[9][12] = {
         "sigma1_last",
         "sigma2_last",
         "sigma3_last",
         "bad_count",
         "w1",
-        "w1_c",
         "w2",
-        "w2_c",
         "w3",
-        "w3_c",
         "w4",
-        "w4_c",
         "w5",
-        "w5_c",
     };
-    if (code > CHAIN_R3_PAPER_ERR_STATE_BASE || code < CHAIN_R3_PAPER_ERR_STATE_BASE - 13) {
+    if (code > CHAIN_R3_PAPER_ERR_STATE_BASE || code < CHAIN_R3_PAPER_ERR_STATE_BASE - 8) {
         return NULL;
     }
     return names[CHAIN_R3_PAPER_ERR_STATE_BASE - code];
@@ -206,7 +181,7 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     const bool t48 = !t47;
     if (t48) { flags |= CHAIN_R3_PAPER_FLAG_IN_FAULT; }
     const double t51 = t13 * p->l1_pow_3_2;
-    const double t52 = (t24 < 0x0p+0) ? -t24 : t24;
+    const double t52 = hosmc_rt_abs_f64(t24);
     const double t53 = hosmc_rt_sqrt_f64(t52);
     const double t54 = t24 * t53;
     const double t55 = t51 + t54;
@@ -231,7 +206,7 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     const double t80 = t66 + t67;
     const double t81 = t80 + t68;
     const double t82 = t81 * -0x1.0000000000000p-1;
-    const double t83 = hosmc_rt_exp_f64(t82);
+    const double t83 = hosmc_rt_exp_le0_f64(t82);
     const double t84 = t83 * t83;
     const double t85 = t79 * t84;
     const double t87 = t77 * 0x1.18c4efae1d0d5p-2;
@@ -253,12 +228,12 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     const double t108 = t63 - t107;
     const double t109 = -t58;
     const double t110 = t74 * t68;
-    const double t111 = (t68 < 0x0p+0) ? -t68 : t68;
+    const double t111 = hosmc_rt_abs_f64(t68);
     const double t112 = t110 * t111;
     const double t113 = (t109 < t65) ? t65 : ((t109 > p->sigma_clip) ? p->sigma_clip : t109);
     const double t114 = t113 * t113;
     const double t115 = t114 * t113;
-    const double t116 = (t113 < 0x0p+0) ? -t113 : t113;
+    const double t116 = hosmc_rt_abs_f64(t113);
     const double t117 = t115 * t116;
     const double t118 = t112 - t117;
     const double t120 = -p->psi_limit;
@@ -267,16 +242,13 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     else if (t118 > p->psi_limit) { t121 = p->psi_limit; flags |= CHAIN_R3_PAPER_FLAG_PSI_SAT; }
     else { t121 = t118; }
     const double t123 = p->eta_ts * t121;
-    double t125, t125_c;
-    if (hosmc_rt_acc_add_f64(s->w1, s->w1_c, t123, t85, p->weight_limit, &t125, &t125_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    double t126, t126_c;
-    if (hosmc_rt_acc_add_f64(s->w2, s->w2_c, t123, t88, p->weight_limit, &t126, &t126_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    double t127, t127_c;
-    if (hosmc_rt_acc_add_f64(s->w3, s->w3_c, t123, t89, p->weight_limit, &t127, &t127_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    double t128, t128_c;
-    if (hosmc_rt_acc_add_f64(s->w4, s->w4_c, t123, t91, p->weight_limit, &t128, &t128_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
-    double t129, t129_c;
-    if (hosmc_rt_acc_add_f64(s->w5, s->w5_c, t123, t93, p->weight_limit, &t129, &t129_c)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    const double t124_lo = -p->weight_limit;
+    const double t124_hi = p->weight_limit;
+    if (hosmc_rt_acc_add_f64(&s->w1, t123, t85, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w2, t123, t88, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w3, t123, t89, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w4, t123, t91, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w5, t123, t93, t124_lo, t124_hi)) { flags |= CHAIN_R3_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->u = t108;
     out->u0 = t63;
@@ -288,16 +260,6 @@ void chain_r3_paper_step_f64(const chain_r3_paper_params_f64_t *p, chain_r3_pape
     s->sigma2_last = t24;
     s->sigma3_last = t36;
     s->bad_count = t46;
-    s->w1 = t125;
-    s->w1_c = t125_c;
-    s->w2 = t126;
-    s->w2_c = t126_c;
-    s->w3 = t127;
-    s->w3_c = t127_c;
-    s->w4 = t128;
-    s->w4_c = t128_c;
-    s->w5 = t129;
-    s->w5_c = t129_c;
     out->flags = flags;
     (void)p;
     (void)s;

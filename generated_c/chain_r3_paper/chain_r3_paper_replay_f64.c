@@ -99,52 +99,27 @@ int main(void)
             }
             memcpy(&r.w1, &u, sizeof r.w1);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w1_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w1_c, &u, sizeof r.w1_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w2: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w2, &u, sizeof r.w2);
-            if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w2_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w2_c, &u, sizeof r.w2_c);
             if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w3: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w3, &u, sizeof r.w3);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w3_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w3_c, &u, sizeof r.w3_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w4: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w4, &u, sizeof r.w4);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w4_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w4_c, &u, sizeof r.w4_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w5: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w5, &u, sizeof r.w5);
-            if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w5_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w5_c, &u, sizeof r.w5_c);
             if (strtok(NULL, " \t\r\n") != NULL) {
-                fprintf(stderr, "replay: line %lu: a state record has 14 fields\n", lineno);
+                fprintf(stderr, "replay: line %lu: a state record has 9 fields\n", lineno);
                 return 2;
             }
             code = chain_r3_paper_check_state_f64(&p, &r);
@@ -188,15 +163,10 @@ int main(void)
         put_double(s.sigma3_last, 0);
         put_double(s.bad_count, 0);
         put_double(s.w1, 0);
-        put_double(s.w1_c, 0);
         put_double(s.w2, 0);
-        put_double(s.w2_c, 0);
         put_double(s.w3, 0);
-        put_double(s.w3_c, 0);
         put_double(s.w4, 0);
-        put_double(s.w4_c, 0);
-        put_double(s.w5, 0);
-        put_double(s.w5_c, 1);
+        put_double(s.w5, 1);
     }
     return 0;
 }

@@ -57,15 +57,10 @@ typedef struct {
     double sigma3_last; /**< last valid sample of sigma3 (the value used when a sample is invalid) [sigma units], range [-10, 10] */
     double bad_count; /**< consecutive samples with an invalid input (saturates) [samples], range [0, 10] */
     double w1; /**< RBFNN weight w_1 [control units], range [-1000, 1000] */
-    double w1_c; /**< Kahan compensation of w1 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w2; /**< RBFNN weight w_2 [control units], range [-1000, 1000] */
-    double w2_c; /**< Kahan compensation of w2 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w3; /**< RBFNN weight w_3 [control units], range [-1000, 1000] */
-    double w3_c; /**< Kahan compensation of w3 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w4; /**< RBFNN weight w_4 [control units], range [-1000, 1000] */
-    double w4_c; /**< Kahan compensation of w4 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w5; /**< RBFNN weight w_5 [control units], range [-1000, 1000] */
-    double w5_c; /**< Kahan compensation of w5 [control units], |value| <= 1.7053e-13 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
 } chain_r3_stable_state_f64_t;
 
 /** Inputs (f64), sampled every 0.01 s. */

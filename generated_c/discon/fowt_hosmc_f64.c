@@ -9,7 +9,7 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "the generated float code assumes FLT_EVAL_METHOD == 0 (no excess precision)"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 
@@ -421,7 +421,7 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t95 = p->diff_h_pow1 * s->z1;
     const double t96 = s->z0 + t95;
     const double t97 = t96 - t87;
-    const double t100 = (t97 < 0x0p+0) ? -t97 : t97;
+    const double t100 = hosmc_rt_abs_f64(t97);
     const bool t101 = t100 > p->diff_dead;
     const bool t102 = t96 > t87;
     const bool t103 = t87 > t96;
@@ -486,15 +486,15 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t177 = p->pitch_max - t144;
     const double t178_p = t177 * p->inv_ts;
     const double t178 = (t178_p < 0x0p+0) ? 0x0p+0 : ((t178_p > p->rate_max) ? p->rate_max : t178_p);
-    const double t179 = (t178 < 0x0p+0) ? -t178 : t178;
-    const double t180 = (t176 < 0x0p+0) ? -t176 : t176;
+    const double t179 = hosmc_rt_abs_f64(t178);
+    const double t180 = hosmc_rt_abs_f64(t176);
     const bool t181 = t179 > t180;
     const double t182 = t181 ? t176 : t178;
     const bool t183 = t176 > t178;
     const double t184 = t183 ? t182 : t176;
     const double t185 = t183 ? t182 : t178;
-    const double t186 = (t185 < 0x0p+0) ? -t185 : t185;
-    const double t187 = (t184 < 0x0p+0) ? -t184 : t184;
+    const double t186 = hosmc_rt_abs_f64(t185);
+    const double t187 = hosmc_rt_abs_f64(t184);
     const bool t188 = t186 > t187;
     const double t189 = t188 ? t184 : t185;
     const bool t190 = t184 > t185;
@@ -509,7 +509,7 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t201 = t200 ? p->l2 : t194;
     const double t203 = p->law_t12 * t139;
     const double t204 = t137 + t203;
-    const double t207 = (t204 < 0x0p+0) ? -t204 : t204;
+    const double t207 = hosmc_rt_abs_f64(t204);
     const double t208 = 0x1.0000000000000p+1 * t207;
     const double t209 = 0x1.0000000000000p+2 * t207;
     const double t210 = p->law_h2_l1_2 + t209;
@@ -535,7 +535,7 @@ void fowt_hosmc_step_f64(const fowt_hosmc_params_f64_t *p, fowt_hosmc_state_f64_
     const double t228 = t144 + t227;
     const double t229 = (t228 < p->pitch_min) ? p->pitch_min : ((t228 > p->pitch_max) ? p->pitch_max : t228);
     const double t230 = (t137 > 0x0p+0) ? 0x1.0000000000000p+0 : ((t137 < 0x0p+0) ? -0x1.0000000000000p+0 : 0x0p+0);
-    const double t231 = (t137 < 0x0p+0) ? -t137 : t137;
+    const double t231 = hosmc_rt_abs_f64(t137);
     const double t232 = hosmc_rt_sqrt_f64(t231);
     const double t233 = t230 * t232;
     const double t235 = t233 * p->l1;

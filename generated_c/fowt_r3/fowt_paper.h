@@ -84,15 +84,10 @@ typedef struct {
     double z1; /**< differentiator estimate of de/dt [rpm/s], range [-50, 50] */
     double z2; /**< differentiator estimate of d2e/dt2 [rpm/s^2], range [-500, 500] */
     double w1; /**< RBFNN weight w_1 [control units], range [-50, 50] */
-    double w1_c; /**< Kahan compensation of w1 [control units], |value| <= 1.06581e-14 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w2; /**< RBFNN weight w_2 [control units], range [-50, 50] */
-    double w2_c; /**< Kahan compensation of w2 [control units], |value| <= 1.06581e-14 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w3; /**< RBFNN weight w_3 [control units], range [-50, 50] */
-    double w3_c; /**< Kahan compensation of w3 [control units], |value| <= 1.06581e-14 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w4; /**< RBFNN weight w_4 [control units], range [-50, 50] */
-    double w4_c; /**< Kahan compensation of w4 [control units], |value| <= 1.06581e-14 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double w5; /**< RBFNN weight w_5 [control units], range [-50, 50] */
-    double w5_c; /**< Kahan compensation of w5 [control units], |value| <= 1.06581e-14 (1.5 ulp of the weight's bound; keeps increments far below the weight's ulp) */
     double rho; /**< pitch-reference rate [deg/s], range [-8, 8] */
     double beta_ref; /**< pitch reference [deg], range [0, 90] */
     double beta_lo; /**< pitch reference: the part of it beta_ref's rounding dropped [deg], range [-1.52588e-05, 1.52588e-05] */

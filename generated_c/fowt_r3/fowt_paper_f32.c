@@ -9,7 +9,7 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "the generated float code assumes FLT_EVAL_METHOD == 0 (no excess precision)"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 
@@ -322,7 +322,7 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     const bool t64 = s->started > 0x1.0000000000000p-1f;
     const float t71 = s->z0 - t61;
     const float t72 = hosmc_rt_cbrt_f32(t71);
-    const float t73 = (t72 < 0x0p+0f) ? -t72 : t72;
+    const float t73 = hosmc_rt_abs_f32(t72);
     const float t74 = t72 * t73;
     const float t75 = p->diff_k0 * t74;
     const float t76 = s->z1 - t75;
@@ -364,7 +364,7 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     const float t110 = p->sigma_gain2 * t100;
     const float t112 = p->sigma_gain3 * t106;
     const float t114 = t108 * p->l1_pow_3_2;
-    const float t115 = (t110 < 0x0p+0f) ? -t110 : t110;
+    const float t115 = hosmc_rt_abs_f32(t110);
     const float t116 = hosmc_rt_sqrt_f32(t115);
     const float t117 = t110 * t116;
     const float t118 = t114 + t117;
@@ -389,7 +389,7 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     const float t143 = t129 + t130;
     const float t144 = t143 + t131;
     const float t145 = t144 * -0x1.0000000000000p-1f;
-    const float t146 = hosmc_rt_exp_f32(t145);
+    const float t146 = hosmc_rt_exp_le0_f32(t145);
     const float t147 = t146 * t146;
     const float t148 = t142 * t147;
     const float t150 = t140 * 0x1.18c4f00000000p-2f;
@@ -411,12 +411,12 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     const float t171 = t126 - t170;
     const float t172 = -t121;
     const float t173 = t137 * t131;
-    const float t174 = (t131 < 0x0p+0f) ? -t131 : t131;
+    const float t174 = hosmc_rt_abs_f32(t131);
     const float t175 = t173 * t174;
     const float t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
     const float t177 = t176 * t176;
     const float t178 = t177 * t176;
-    const float t179 = (t176 < 0x0p+0f) ? -t176 : t176;
+    const float t179 = hosmc_rt_abs_f32(t176);
     const float t180 = t178 * t179;
     const float t181 = t175 - t180;
     const float t183 = -p->psi_limit;
@@ -479,16 +479,13 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     else if (t237 > p->pitch_max) { t238 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
     else { t238 = t237; }
     const float t239 = t229 ? 0x0p+0f : t186;
-    float t240, t240_c;
-    if (hosmc_rt_acc_add_f32(s->w1, s->w1_c, t239, t148, p->weight_limit, &t240, &t240_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    float t241, t241_c;
-    if (hosmc_rt_acc_add_f32(s->w2, s->w2_c, t239, t151, p->weight_limit, &t241, &t241_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    float t242, t242_c;
-    if (hosmc_rt_acc_add_f32(s->w3, s->w3_c, t239, t152, p->weight_limit, &t242, &t242_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    float t243, t243_c;
-    if (hosmc_rt_acc_add_f32(s->w4, s->w4_c, t239, t154, p->weight_limit, &t243, &t243_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    float t244, t244_c;
-    if (hosmc_rt_acc_add_f32(s->w5, s->w5_c, t239, t156, p->weight_limit, &t244, &t244_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const float t187_lo = -p->weight_limit;
+    const float t187_hi = p->weight_limit;
+    if (hosmc_rt_acc_add_f32(&s->w1, &s->w1_c, t239, t148, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w2, &s->w2_c, t239, t151, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w3, &s->w3_c, t239, t152, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w4, &s->w4_c, t239, t154, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f32(&s->w5, &s->w5_c, t239, t156, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->pitch_cmd = t238;
     out->u = t171;
@@ -512,16 +509,6 @@ void fowt_paper_step_f32(const fowt_paper_params_f32_t *p, fowt_paper_state_f32_
     s->rho = t210;
     s->beta_ref = t214;
     s->beta_lo = t222;
-    s->w1 = t240;
-    s->w1_c = t240_c;
-    s->w2 = t241;
-    s->w2_c = t241_c;
-    s->w3 = t242;
-    s->w3_c = t242_c;
-    s->w4 = t243;
-    s->w4_c = t243_c;
-    s->w5 = t244;
-    s->w5_c = t244_c;
     out->flags = flags;
     (void)p;
     (void)s;

@@ -9,7 +9,7 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "the generated float code assumes FLT_EVAL_METHOD == 0 (no excess precision)"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 
@@ -54,15 +54,10 @@ void fowt_paper_reset_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64
     s->z1 = 0x0p+0;
     s->z2 = 0x0p+0;
     s->w1 = 0x0p+0;
-    s->w1_c = 0x0p+0;
     s->w2 = 0x0p+0;
-    s->w2_c = 0x0p+0;
     s->w3 = 0x0p+0;
-    s->w3_c = 0x0p+0;
     s->w4 = 0x0p+0;
-    s->w4_c = 0x0p+0;
     s->w5 = 0x0p+0;
-    s->w5_c = 0x0p+0;
     s->rho = 0x0p+0;
     s->beta_ref = 0x0p+0;
     s->beta_lo = 0x0p+0;
@@ -203,41 +198,26 @@ int fowt_paper_check_state_f64(const fowt_paper_params_f64_t *p, const fowt_pape
     if (!(s->w1 >= -0x1.9000000000000p+5 && s->w1 <= 0x1.9000000000000p+5)) {
         return FOWT_PAPER_ERR_STATE_BASE - 8;
     }
-    if (!(s->w1_c >= -0x1.8000000000000p-47 && s->w1_c <= 0x1.8000000000000p-47)) {
+    if (!(s->w2 >= -0x1.9000000000000p+5 && s->w2 <= 0x1.9000000000000p+5)) {
         return FOWT_PAPER_ERR_STATE_BASE - 9;
     }
-    if (!(s->w2 >= -0x1.9000000000000p+5 && s->w2 <= 0x1.9000000000000p+5)) {
+    if (!(s->w3 >= -0x1.9000000000000p+5 && s->w3 <= 0x1.9000000000000p+5)) {
         return FOWT_PAPER_ERR_STATE_BASE - 10;
     }
-    if (!(s->w2_c >= -0x1.8000000000000p-47 && s->w2_c <= 0x1.8000000000000p-47)) {
+    if (!(s->w4 >= -0x1.9000000000000p+5 && s->w4 <= 0x1.9000000000000p+5)) {
         return FOWT_PAPER_ERR_STATE_BASE - 11;
     }
-    if (!(s->w3 >= -0x1.9000000000000p+5 && s->w3 <= 0x1.9000000000000p+5)) {
+    if (!(s->w5 >= -0x1.9000000000000p+5 && s->w5 <= 0x1.9000000000000p+5)) {
         return FOWT_PAPER_ERR_STATE_BASE - 12;
     }
-    if (!(s->w3_c >= -0x1.8000000000000p-47 && s->w3_c <= 0x1.8000000000000p-47)) {
+    if (!(s->rho >= -0x1.0000000000000p+3 && s->rho <= 0x1.0000000000000p+3)) {
         return FOWT_PAPER_ERR_STATE_BASE - 13;
     }
-    if (!(s->w4 >= -0x1.9000000000000p+5 && s->w4 <= 0x1.9000000000000p+5)) {
+    if (!(s->beta_ref >= 0x0p+0 && s->beta_ref <= 0x1.6800000000000p+6)) {
         return FOWT_PAPER_ERR_STATE_BASE - 14;
     }
-    if (!(s->w4_c >= -0x1.8000000000000p-47 && s->w4_c <= 0x1.8000000000000p-47)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 15;
-    }
-    if (!(s->w5 >= -0x1.9000000000000p+5 && s->w5 <= 0x1.9000000000000p+5)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 16;
-    }
-    if (!(s->w5_c >= -0x1.8000000000000p-47 && s->w5_c <= 0x1.8000000000000p-47)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 17;
-    }
-    if (!(s->rho >= -0x1.0000000000000p+3 && s->rho <= 0x1.0000000000000p+3)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 18;
-    }
-    if (!(s->beta_ref >= 0x0p+0 && s->beta_ref <= 0x1.6800000000000p+6)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 19;
-    }
     if (!(s->beta_lo >= -0x1.0000000000000p-16 && s->beta_lo <= 0x1.0000000000000p-16)) {
-        return FOWT_PAPER_ERR_STATE_BASE - 20;
+        return FOWT_PAPER_ERR_STATE_BASE - 15;
     }
     return FOWT_PAPER_OK;
 }
@@ -245,7 +225,7 @@ int fowt_paper_check_state_f64(const fowt_paper_params_f64_t *p, const fowt_pape
 const char *fowt_paper_state_name_f64(int code)
 {
     /* a char table, not pointers: read-only data with no relocation */
-    static const char names[21][25] = {
+    static const char names[16][25] = {
         "rotor_speed_last",
         "platform_pitch_rate_last",
         "blade_pitch_last",
@@ -255,20 +235,15 @@ const char *fowt_paper_state_name_f64(int code)
         "z1",
         "z2",
         "w1",
-        "w1_c",
         "w2",
-        "w2_c",
         "w3",
-        "w3_c",
         "w4",
-        "w4_c",
         "w5",
-        "w5_c",
         "rho",
         "beta_ref",
         "beta_lo",
     };
-    if (code > FOWT_PAPER_ERR_STATE_BASE || code < FOWT_PAPER_ERR_STATE_BASE - 20) {
+    if (code > FOWT_PAPER_ERR_STATE_BASE || code < FOWT_PAPER_ERR_STATE_BASE - 15) {
         return NULL;
     }
     return names[FOWT_PAPER_ERR_STATE_BASE - code];
@@ -322,7 +297,7 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const bool t64 = s->started > 0x1.0000000000000p-1;
     const double t71 = s->z0 - t61;
     const double t72 = hosmc_rt_cbrt_f64(t71);
-    const double t73 = (t72 < 0x0p+0) ? -t72 : t72;
+    const double t73 = hosmc_rt_abs_f64(t72);
     const double t74 = t72 * t73;
     const double t75 = p->diff_k0 * t74;
     const double t76 = s->z1 - t75;
@@ -364,7 +339,7 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const double t110 = p->sigma_gain2 * t100;
     const double t112 = p->sigma_gain3 * t106;
     const double t114 = t108 * p->l1_pow_3_2;
-    const double t115 = (t110 < 0x0p+0) ? -t110 : t110;
+    const double t115 = hosmc_rt_abs_f64(t110);
     const double t116 = hosmc_rt_sqrt_f64(t115);
     const double t117 = t110 * t116;
     const double t118 = t114 + t117;
@@ -389,7 +364,7 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const double t143 = t129 + t130;
     const double t144 = t143 + t131;
     const double t145 = t144 * -0x1.0000000000000p-1;
-    const double t146 = hosmc_rt_exp_f64(t145);
+    const double t146 = hosmc_rt_exp_le0_f64(t145);
     const double t147 = t146 * t146;
     const double t148 = t142 * t147;
     const double t150 = t140 * 0x1.18c4efae1d0d5p-2;
@@ -411,12 +386,12 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     const double t171 = t126 - t170;
     const double t172 = -t121;
     const double t173 = t137 * t131;
-    const double t174 = (t131 < 0x0p+0) ? -t131 : t131;
+    const double t174 = hosmc_rt_abs_f64(t131);
     const double t175 = t173 * t174;
     const double t176 = (t172 < t128) ? t128 : ((t172 > p->sigma_clip) ? p->sigma_clip : t172);
     const double t177 = t176 * t176;
     const double t178 = t177 * t176;
-    const double t179 = (t176 < 0x0p+0) ? -t176 : t176;
+    const double t179 = hosmc_rt_abs_f64(t176);
     const double t180 = t178 * t179;
     const double t181 = t175 - t180;
     const double t183 = -p->psi_limit;
@@ -479,16 +454,13 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     else if (t237 > p->pitch_max) { t238 = p->pitch_max; flags |= FOWT_PAPER_FLAG_CMD_SAT; }
     else { t238 = t237; }
     const double t239 = t229 ? 0x0p+0 : t186;
-    double t240, t240_c;
-    if (hosmc_rt_acc_add_f64(s->w1, s->w1_c, t239, t148, p->weight_limit, &t240, &t240_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    double t241, t241_c;
-    if (hosmc_rt_acc_add_f64(s->w2, s->w2_c, t239, t151, p->weight_limit, &t241, &t241_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    double t242, t242_c;
-    if (hosmc_rt_acc_add_f64(s->w3, s->w3_c, t239, t152, p->weight_limit, &t242, &t242_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    double t243, t243_c;
-    if (hosmc_rt_acc_add_f64(s->w4, s->w4_c, t239, t154, p->weight_limit, &t243, &t243_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
-    double t244, t244_c;
-    if (hosmc_rt_acc_add_f64(s->w5, s->w5_c, t239, t156, p->weight_limit, &t244, &t244_c)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    const double t187_lo = -p->weight_limit;
+    const double t187_hi = p->weight_limit;
+    if (hosmc_rt_acc_add_f64(&s->w1, t239, t148, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w2, t239, t151, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w3, t239, t152, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w4, t239, t154, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
+    if (hosmc_rt_acc_add_f64(&s->w5, t239, t156, t187_lo, t187_hi)) { flags |= FOWT_PAPER_FLAG_W_SAT; }
     /* Outputs */
     out->pitch_cmd = t238;
     out->u = t171;
@@ -512,16 +484,6 @@ void fowt_paper_step_f64(const fowt_paper_params_f64_t *p, fowt_paper_state_f64_
     s->rho = t210;
     s->beta_ref = t214;
     s->beta_lo = t222;
-    s->w1 = t240;
-    s->w1_c = t240_c;
-    s->w2 = t241;
-    s->w2_c = t241_c;
-    s->w3 = t242;
-    s->w3_c = t242_c;
-    s->w4 = t243;
-    s->w4_c = t243_c;
-    s->w5 = t244;
-    s->w5_c = t244_c;
     out->flags = flags;
     (void)p;
     (void)s;

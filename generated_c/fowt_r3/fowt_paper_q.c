@@ -9,7 +9,7 @@
 #if HOSMC_Q_ABI != 2
 #error "hosmc_q.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
-#if HOSMC_RT_ABI != 2
+#if HOSMC_RT_ABI != 3
 #error "hosmc_rt.h does not match this generated file: regenerate generated_c/ with make gen"
 #endif
 

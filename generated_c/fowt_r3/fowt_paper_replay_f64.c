@@ -119,50 +119,25 @@ int main(void)
             }
             memcpy(&r.w1, &u, sizeof r.w1);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w1_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w1_c, &u, sizeof r.w1_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w2: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w2, &u, sizeof r.w2);
-            if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w2_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w2_c, &u, sizeof r.w2_c);
             if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w3: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w3, &u, sizeof r.w3);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w3_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w3_c, &u, sizeof r.w3_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w4: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w4, &u, sizeof r.w4);
             if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w4_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w4_c, &u, sizeof r.w4_c);
-            if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field w5: expected 16 hex digits\n", lineno);
                 return 2;
             }
             memcpy(&r.w5, &u, sizeof r.w5);
-            if (!next_field(&save, 16u, &u)) {
-                fprintf(stderr, "replay: line %lu: state field w5_c: expected 16 hex digits\n", lineno);
-                return 2;
-            }
-            memcpy(&r.w5_c, &u, sizeof r.w5_c);
             if (!next_field(&save, 16u, &u)) {
                 fprintf(stderr, "replay: line %lu: state field rho: expected 16 hex digits\n", lineno);
                 return 2;
@@ -179,7 +154,7 @@ int main(void)
             }
             memcpy(&r.beta_lo, &u, sizeof r.beta_lo);
             if (strtok(NULL, " \t\r\n") != NULL) {
-                fprintf(stderr, "replay: line %lu: a state record has 21 fields\n", lineno);
+                fprintf(stderr, "replay: line %lu: a state record has 16 fields\n", lineno);
                 return 2;
             }
             code = fowt_paper_check_state_f64(&p, &r);
@@ -232,15 +207,10 @@ int main(void)
         put_double(s.z1, 0);
         put_double(s.z2, 0);
         put_double(s.w1, 0);
-        put_double(s.w1_c, 0);
         put_double(s.w2, 0);
-        put_double(s.w2_c, 0);
         put_double(s.w3, 0);
-        put_double(s.w3_c, 0);
         put_double(s.w4, 0);
-        put_double(s.w4_c, 0);
         put_double(s.w5, 0);
-        put_double(s.w5_c, 0);
         put_double(s.rho, 0);
         put_double(s.beta_ref, 0);
         put_double(s.beta_lo, 1);
