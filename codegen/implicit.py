@@ -219,7 +219,7 @@ def differentiator(b: Builder, f: int, z: list[int], scheme: str, lipschitz: flo
     D = prm("diff_dead", dead, f"h^{n + 1} k_{n}: the dead zone of the implicit step")
     invD = prm("diff_inv_dead", 1 / dead, f"1 / (h^{n + 1} k_{n})")
     ac = b.abs(c)
-    outside = b.gt(ac, D)
+    outside = b.gt(ac, D, case=True)  # qerror: the multiplier's error meets x only outside
     m = b.select(outside, b.sgn(c), b.mul(b.clamp(c, b.neg(D), D, ""), invD))
     R = b.select(outside, b.sub(ac, D), zero)
     q = [hm ** (i + 1) * k[i] for i in range(n)]  # x^(n+1) + sum_i q_i x^(n-i) = R

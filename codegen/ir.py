@@ -22,6 +22,7 @@ Primitive kinds (args are op ids; attributes in `attr`):
                            (attr: x0, step = 2^k), clamped at both ends: fixed point indexes it
                            with a shift
   gt(a, b), or(a, b), and(a, b), not(a) / select(c,a,b)  comparison and logic (booleans), choice
+                           (gt attr ("case",): a case split of codegen.qerror, same arithmetic)
   inrange(x, lo, hi)       lo <= x <= hi (false for NaN): the input check
   setflag(c, flag)         sets the flag bit where c holds (a statement, kept by prune)
   acc_read(state)          read a wide accumulator (Q: int64; float: Kahan pair)
@@ -172,8 +173,11 @@ class Builder:
         """Linear interpolation of the table (parameter ops) on x0 + j step (step = 2^k)."""
         return self.op("interp", x, *table, attr=(mpmath.nstr(mpmath.mpf(x0), 60), mpmath.nstr(mpmath.mpf(step), 60)))
 
-    def gt(self, a: int, b: int) -> int:
-        return self.op("gt", a, b)
+    def gt(self, a: int, b: int, case: bool = False) -> int:
+        """a > b; `case`: codegen.qerror bounds the errors downstream once per outcome (a
+        decision whose branches differ in magnitude, e.g. the implicit differentiator's dead
+        zone; the arithmetic is the same)."""
+        return self.op("gt", a, b, attr=("case",) if case else ())
 
     def or_(self, a: int, b: int) -> int:
         return self.op("or", a, b)

@@ -36,7 +36,7 @@ import mpmath
 
 from .formats import QLayout, float_literal, q_literal
 from .ir import Program
-from .ranges import analyse
+from .ranges import analyse, quadratic_root, quadratic_root_value
 
 #: unit roundoff (half an ulp, relative) and half the smallest subnormal, per float format
 UNIT = {"f64": (2.0**-53, 2.0**-1075), "f32": (2.0**-24, 2.0**-150)}
@@ -71,6 +71,24 @@ def _at_defaults(p: Program) -> Program:
     """The program with every parameter's range collapsed to its default value."""
     params = [replace(v, lo=float(v.default), hi=float(v.default)) for v in p.params]
     return Program(p.name, p.inputs, params, p.states, p.outputs, p.updates, p.ops, p.flags, p.effects)
+
+
+def _hull(*r: tuple[float, float]) -> tuple[float, float]:
+    return min(x[0] for x in r), max(x[1] for x in r)
+
+
+def _widen(r: tuple[float, float], w: float) -> tuple[float, float]:
+    """A computed range after a rounding of at most w: 0 is on every grid and rounding is
+    monotone, so an end at 0 stays."""
+    return (r[0] - w if r[0] != 0 else 0.0, r[1] + w if r[1] != 0 else 0.0)
+
+
+def _cap(iv: list[Any], cr: list[tuple[float, float]], lo: int, hi: int, wlo: float, whi: float) -> float:
+    """Width of an interval holding a clamp's exact and computed result alike: each is one of
+    its bounds or lies between them (exact bounds in the intervals iv, computed ones in their
+    computed ranges cr, widened by wlo, whi for their rounding into the result's format)."""
+    a, b = _hull((iv[lo].lo, iv[lo].hi), (iv[hi].lo, iv[hi].hi), _widen(cr[lo], wlo), _widen(cr[hi], whi))
+    return b - a
 
 
 def _lsb(f: int) -> float:
@@ -110,11 +128,39 @@ def _cbrt_prop(iv_lo: float, iv_hi: float, e: float) -> float:
     return h
 
 
+def case_decisions(p: Program) -> list[int]:
+    """The comparisons the builder marks as a case split (Builder.gt(case=True): the implicit
+    differentiator's dead zone decides its multiplier and its root's argument): error_plan
+    bounds every value once for each outcome, so that a branch's error meets only that
+    branch's magnitudes (the multiplier's dead-zone error, a root that is 0 there)."""
+    return [o.id for o in p.ops if o.kind == "gt" and o.attr == ("case",)]
+
+
 def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
     """Forward error propagation through the op list in format `fmt` (f64, f32 or q), at the
     default parameters (the magnitudes come from the range analysis with every parameter at
-    its default; the formats from the one with the validated parameter ranges)."""
-    iv = analyse(_at_defaults(p))
+    its default; the formats from the one with the validated parameter ranges).
+
+    Case split: for each of the case_decisions d, the propagation runs once with d true and
+    once with d false (selects on d take one branch, magnitudes from codegen.ranges with d
+    forced); where d goes as in the law (it is among the value's decisions) the larger of the
+    two bounds holds, so every value's bound is the least of the unsplit one and those."""
+    pd = _at_defaults(p)
+    base = _propagate(p, q, fmt, analyse(pd, refine=True), {})
+    err, margin = list(base.err), dict(base.margin)
+    for d in case_decisions(p):
+        cases = [_propagate(p, q, fmt, analyse(pd, {d: v}, refine=True), {d: v}) for v in (True, False)]
+        for i, dep in enumerate(base.deps):
+            if d in dep:
+                err[i] = min(err[i], max(c.err[i] for c in cases))
+        for k in margin:
+            if d in base.deps[k]:
+                margin[k] = min(margin[k], max(c.margin[k] for c in cases))
+    return ErrorPlan(fmt, err, base.deps, margin)
+
+
+def _propagate(p: Program, q: QLayout | None, fmt: str, iv: list[Any], forced: dict[int, bool]) -> ErrorPlan:
+    """error_plan's propagation on the intervals iv, the decisions in `forced` taken as given."""
     isq = fmt == "q"
     if isq and q is None:
         raise ValueError("the q format's error plan needs its Q layout")
@@ -128,6 +174,8 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
     kern: dict[int, float] = {}  # root ops: the kernel's own rounding
     arg_err: dict[int, float] = {}  # root ops: the error of the argument the kernel reads
     absr: dict[int, float] = {}  # abs ops: their own rounding
+    cr: list[tuple[float, float]] = []  # range of each computed value
+    fixed: dict[int, bool] = {}  # comparisons forced, or decided by the ranges
 
     def frnd(mag: float) -> float:  # one float rounding of a value of magnitude <= mag
         return u * mag + tiny
@@ -150,6 +198,56 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             return float(abs(mpmath.mpf(q_literal(value, frac)) / mpmath.mpf(2) ** frac - value))
         return float(abs(mpmath.mpf(float_literal(value, fmt)) - value))
 
+    def quad_root_err(o: Any, a: int, P: int, P2: int) -> float:
+        """x = 2 a / (P + sqrt(P2 + 4 a)), the root of x^2 + P x = a, as one function: the
+        exact root's Lipschitz constant 1 / sqrt(P^2 + 4 a_min) times a's error, plus the
+        formula's own rounding at the computed a' (>= a - e_a): relative in float (positive
+        terms, no cancellation), absolute in fixed point over a denominator >= P +
+        sqrt(P^2 + 4 a_min)."""
+        ea = err[a]
+        pv, p2v = iv[P].hi, iv[P2].hi  # the defaults (exact values)
+        s_lo = p2v + 4 * (max(iv[a].lo, 0.0) - ea)
+        if s_lo <= 0:
+            return math.inf
+        xmax = quadratic_root_value(iv[a].hi + ea, pv, p2v)
+        den_min = pv + math.sqrt(s_lo)
+        num, den = o.args
+        sq = next(i for i in p.ops[den].args if p.ops[i].kind == "sqrt")
+        inner = p.ops[sq].args[0]
+        m4 = next(i for i in p.ops[inner].args if i != P2)
+        if isq:
+            c2, c4 = (next(i for i in p.ops[m].args if i != a) for m in (num, m4))
+            own_num = iv[a].mag * err[c2] + _half(qops[num]["sh"], f[num])
+            own_m4 = iv[a].mag * err[c4] + _half(qops[m4]["sh"], f[m4])
+
+            def own_sum(s: int, lit: int, own_other: float) -> float:  # literal + value with own error
+                ds, x = qops[s], p.ops[s].args[0]
+                F = f[x] - ds["sa"]
+                sl, so = (ds["sa"], ds["sb"]) if x == lit else (ds["sb"], ds["sa"])
+                return moved(lit, sl, F) + own_other + _half(so, F) + _half(ds["sh"], f[s])
+
+            own_in = own_sum(inner, P2, own_m4)
+            if qops[sq]["s"] + 2 < 0:
+                own_in += _lsb(2 * f[sq] + 2)
+            own_sq = _sqrt_prop(s_lo, own_in) + 0.5 * _lsb(f[sq])
+            own_den = own_sum(den, P, own_sq)
+            if own_den >= den_min:
+                return math.inf
+            own = (own_num + xmax * own_den) / (den_min - own_den) + 0.5 * _lsb(f[o.id])
+        else:
+            r_p, r_p2 = err[P] / pv, err[P2] / p2v
+            r_in = max(r_p2, u) * (1 + u) + u  # P2 + 4 a': two positive terms, one rounding
+            r_sq = r_in / (1 + math.sqrt(max(1 - r_in, 0.0)))  # |sqrt(1 + r) - 1|
+            k_sq = KERNEL_ULP[fmt]["sqrt"] * 2 * u
+            r_sq = r_sq + k_sq + r_sq * k_sq
+            r_den = max(r_p, r_sq) * (1 + u) + u
+            if r_den >= 1:
+                return math.inf
+            r_x = (u + r_den) / (1 - r_den)
+            r_x = r_x + u + r_x * u
+            own = r_x * xmax + tiny * (1 + 2 / den_min)  # a subnormal 2 a' or x
+        return ea / math.sqrt(s_lo) + own
+
     for o, d in zip(p.ops, qops):
         k = o.kind
         A = [err[i] for i in o.args]
@@ -158,6 +256,7 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
         fy = f[o.id]
         mag = iv[o.id].mag
         e = 0.0
+        comp: tuple[float, float] | None = None  # clamp, select: the hull of the computed choices
         if k in ("input", "state"):
             e = 0.0
         elif k == "param":
@@ -185,9 +284,15 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             if k == "mulclamp":  # the bounds aligned to the product's format, then one rounding
                 fp = f[o.args[0]] + f[o.args[1]]
                 if isq:
-                    e = max(e, moved(o.args[2], d["slo"], fp), moved(o.args[3], d["shi"], fp)) + _half(d["sh"], fy)
+                    h = _half(d["sh"], fy)
+                    elo, ehi = moved(o.args[2], d["slo"], fp) + h, moved(o.args[3], d["shi"], fp) + h
+                    e = max(e + h, elo, ehi)
                 else:
-                    e = max(e + frnd(max(M[0] * M[1], mag) + e), A[2], A[3])
+                    elo, ehi = A[2], A[3]
+                    e = max(e + frnd(max(M[0] * M[1], mag) + e), elo, ehi)
+                w = (_half(d["slo"], fp) + h, _half(d["shi"], fp) + h) if isq else (0.0, 0.0)
+                e = min(e, _cap(iv, cr, o.args[2], o.args[3], *w))
+                comp = _hull(_widen(cr[o.args[2]], w[0]), _widen(cr[o.args[3]], w[1]))
             else:
                 e += _half(d["sh"], fy) if isq else frnd(mag + e)
         elif k in ("neg", "abs"):
@@ -228,9 +333,14 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             e += Q_EXP_LSB * _lsb(fy) + Q_EXP_CUTOFF if isq else KERNEL_ULP[fmt]["exp"] * 2 * frnd(mag + e)
         elif k == "clamp":  # 1-Lipschitz in each argument; the bounds rounded into the format
             if isq:
-                e = max(A[0], moved(o.args[1], d["slo"], fy), moved(o.args[2], d["shi"], fy))
+                elo, ehi = moved(o.args[1], d["slo"], fy), moved(o.args[2], d["shi"], fy)
             else:
-                e = max(A)
+                elo, ehi = A[1], A[2]
+            w = (_half(d["slo"], fy), _half(d["shi"], fy)) if isq else (0.0, 0.0)
+            e = min(max(A[0], elo, ehi), _cap(iv, cr, o.args[1], o.args[2], *w))
+            comp = _hull(_widen(cr[o.args[1]], w[0]), _widen(cr[o.args[2]], w[1]))
+        elif k == "div" and (qr := quadratic_root(p, o)) is not None:
+            e = quad_root_err(o, *qr)
         elif k == "div":
             b = iv[o.args[1]]
             bmin = min(abs(b.lo), abs(b.hi))
@@ -259,11 +369,20 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             del x0
         elif k == "gt":
             m = A[0] + A[1]
+            wa = wb = 0.0
             if isq:
                 F = f[o.args[0]] - d["sa"]
                 m = moved(o.args[0], d["sa"], F) + moved(o.args[1], d["sb"], F)
+                wa, wb = _half(d["sa"], F), _half(d["sb"], F)
             margin[o.id] = m
-            dep = dep | {o.id}
+            (alo, ahi), (blo, bhi) = _widen(cr[o.args[0]], wa), _widen(cr[o.args[1]], wb)
+            if o.id in forced:
+                fixed[o.id] = forced[o.id]
+                dep = dep | {o.id}
+            elif iv[o.id].lo == iv[o.id].hi and (ahi <= blo if iv[o.id].lo == 0 else alo > bhi):
+                fixed[o.id] = bool(iv[o.id].lo)  # the ranges decide it, exact and computed alike
+            else:
+                dep = dep | {o.id}
         elif k == "inrange":
             m = A[0] + max(A[1], A[2])
             if isq:
@@ -272,11 +391,19 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             dep = dep | {o.id}
         elif k in ("or", "and", "not", "setflag"):
             e = 0.0
+        elif k == "select" and o.args[0] in fixed:
+            j = 1 if fixed[o.args[0]] else 2
+            dep = deps[o.args[0]] | deps[o.args[j]]
+            e = moved(o.args[j], d["sa" if j == 1 else "sb"], fy) if isq else A[j]
+            w = _half(d["sa" if j == 1 else "sb"], fy) if isq else 0.0
+            comp = _widen(cr[o.args[j]], w)
         elif k == "select":
             if isq:
                 e = max(moved(o.args[1], d["sa"], fy), moved(o.args[2], d["sb"], fy))
             else:
                 e = max(A[1], A[2])
+            w = (_half(d["sa"], fy), _half(d["sb"], fy)) if isq else (0.0, 0.0)
+            comp = _hull(_widen(cr[o.args[1]], w[0]), _widen(cr[o.args[2]], w[1]))
         elif k == "acc_read":
             e = _half(d["sh"], fy) if isq else 0.0
         elif k == "acc_add":
@@ -291,6 +418,12 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             raise ValueError(f"no error rule for op kind {k}")
         err.append(e)
         deps.append(dep)
+        # the computed value's range: the exact one widened by the error, within the bounds
+        # a clamp or a select holds it to (so that a clamp's cap does not grow with its bounds')
+        lo_c, hi_c = iv[o.id].lo - e, iv[o.id].hi + e
+        if comp is not None:
+            lo_c, hi_c = max(lo_c, comp[0]), min(hi_c, comp[1])
+        cr.append((lo_c, hi_c))
     return ErrorPlan(fmt, err, deps, margin)
 
 

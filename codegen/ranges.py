@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import mpmath
 
-from .ir import Program
+from .ir import Op, Program
 
 F_MIN, F_MAX = -8, 46  # fraction-bit limits for int32 values
 ACC_BITS = 62  # int64 accumulators keep one bit of headroom below 2^63
@@ -50,9 +50,54 @@ def _cbrt(x: float) -> float:
     return math.copysign(abs(x) ** (1 / 3), x)
 
 
-def analyse(p: Program) -> list[Interval]:
-    """Interval of every op (booleans get [0, 1])."""
+def quadratic_root(p: Program, o: Op) -> tuple[int, int, int] | None:
+    """(a, P, P2) where op o is 2 a / (P + sqrt(P2 + 4 a)), P and P2 = P^2 parameters: the
+    positive root x of x^2 + P x = a written without cancellation (codegen.implicit builds it
+    for the differentiator's n = 1 step and the r = 2 law), else None."""
+    if o.kind != "div":
+        return None
+    num, den = (p.ops[i] for i in o.args)
+
+    def times(m: Op, c: int) -> int | None:  # the other factor of m = const c * x
+        if m.kind != "mul":
+            return None
+        for x, y in (m.args, m.args[::-1]):
+            if p.ops[x].kind == "const" and mpmath.mpf(p.ops[x].attr[0]) == c:
+                return y
+        return None
+
+    a = times(num, 2)
+    if a is None or den.kind != "add":
+        return None
+    for P, s in (den.args, den.args[::-1]):
+        sq = p.ops[s]
+        if p.ops[P].kind != "param" or sq.kind != "sqrt" or p.ops[sq.args[0]].kind != "add":
+            continue
+        for P2, f4 in (p.ops[sq.args[0]].args, p.ops[sq.args[0]].args[::-1]):
+            if p.ops[P2].kind == "param" and times(p.ops[f4], 4) == a:
+                var = {v.name: v.default for v in p.params}
+                pv, p2v = var[p.ops[P].attr[0]], var[p.ops[P2].attr[0]]
+                if abs(p2v - pv * pv) <= mpmath.mpf(10) ** -40 * p2v:
+                    return a, P, P2
+    return None
+
+
+def quadratic_root_value(a: float, P: float, P2: float) -> float:
+    """2 a / (P + sqrt(P2 + 4 a)) for a >= 0: increasing in a, decreasing in P and P2."""
+    return 2 * a / (P + math.sqrt(P2 + 4 * a))
+
+
+def analyse(p: Program, forced: dict[int, bool] | None = None, refine: bool = False) -> list[Interval]:
+    """Interval of every op (booleans get [0, 1]).
+
+    For the error bounds (codegen.qerror), not the Q formats: `forced` takes the decision ops
+    (gt) it lists as given, so the selects they decide take one branch's interval and a - b
+    where a > b is forced is >= 0; `refine` bounds a quadratic_root by its monotonicity, not
+    by dividing the intervals of its numerator and denominator, and takes a comparison its
+    operands' intervals decide as decided."""
     var = {v.name: v for v in p.inputs + p.params + p.states}
+    forced = forced or {}
+    pos = {p.ops[d].args for d, v in forced.items() if v and p.ops[d].kind == "gt"}  # (a, b) with a > b
     iv: list[Interval] = []
     for o in p.ops:
         A = [iv[i] for i in o.args]
@@ -67,6 +112,8 @@ def analyse(p: Program) -> list[Interval]:
             r = Interval(A[0].lo + A[1].lo, A[0].hi + A[1].hi)
         elif k == "sub":
             r = Interval(A[0].lo - A[1].hi, A[0].hi - A[1].lo)
+            if o.args in pos:
+                r = Interval(max(r.lo, 0.0), max(r.hi, 0.0))
         elif k == "mul":
             if o.args[0] == o.args[1]:
                 m = A[0].mag
@@ -108,12 +155,26 @@ def analyse(p: Program) -> list[Interval]:
                                  "a division needs a divisor bounded away from zero")
             c = [A[0].lo / b.lo, A[0].lo / b.hi, A[0].hi / b.lo, A[0].hi / b.hi]
             r = Interval(min(c), max(c))
+            qr = quadratic_root(p, o) if refine else None
+            if qr is not None:
+                x, P, P2 = (iv[i] for i in qr)
+                # a < 0 (only an interval's slack): 2 a / (P + s) >= 2 a / P, and x < 0 where a < 0
+                lo = quadratic_root_value(x.lo, P.hi, P2.hi) if x.lo >= 0 else 2 * x.lo / P.lo
+                r = Interval(lo, quadratic_root_value(x.hi, P.lo, P2.lo) if x.hi >= 0 else 0.0)
         elif k == "ratio":
             r = Interval(0.0, 1.0)
         elif k == "interp":
             r = Interval(min(t.lo for t in A[1:]), max(t.hi for t in A[1:]))
+        elif k == "gt" and o.id in forced:
+            r = Interval(float(forced[o.id]), float(forced[o.id]))
+        elif k == "gt" and refine and (A[0].hi <= A[1].lo or A[0].lo > A[1].hi):  # decided by the ranges
+            r = Interval(float(A[0].lo > A[1].hi), float(A[0].lo > A[1].hi))
         elif k in ("gt", "or", "and", "not", "inrange", "setflag"):
             r = Interval(0.0, 1.0)
+        elif k == "select" and o.args[0] in forced:
+            r = A[1] if forced[o.args[0]] else A[2]
+        elif k == "select" and refine and p.ops[o.args[0]].kind == "gt" and A[0].lo == A[0].hi:
+            r = A[1] if A[0].lo else A[2]
         elif k == "select":
             r = Interval(min(A[1].lo, A[2].lo), max(A[1].hi, A[2].hi))
         elif k == "acc_add":

@@ -124,6 +124,29 @@ def fowt_law_manifold_points(ctrl: Controller, n: int, seed: int
     return ins, st
 
 
+def dead_zone_points(ctrl: Controller, n: int, seed: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Region 3 (implicit differentiator, order 1): states whose c = z0 + h z1 - e lies at the
+    dead zone's edges |c| = h^2 k_1 (relative offsets 1e-9..1e-2) or inside it (where zeta_1'
+    = (e - z0) / h is a finite difference), z1 uniform, e from the f64 reference."""
+    rng = np.random.default_rng(seed)
+    ins, st = random_points(ctrl, n, seed + 1)
+    df, h = ctrl.spec.differentiator, ctrl.spec.controller.sample_time
+    assert df is not None and ctrl.spec.order == 2
+    dead = h * h * df.kappa[1] * df.lipschitz
+    st["started"] = np.ones(n)
+    ref = ctrl.reference("f64")
+    fst = ref.init_state(n)
+    fst.update({k: np.asarray(v, dtype=np.float64) for k, v in st.items()})
+    out, _ = ref.step(ref.default_params(), fst, {k: np.asarray(v) for k, v in ins.items()})
+    edge = rng.choice([-1, 1], n) * dead * (1 + rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-9, -2, n))
+    c = np.where(rng.random(n) < 0.5, edge, rng.uniform(-dead, dead, n))
+    z1 = rng.uniform(-1, 1, n)
+    f = ctrl.q.plan.var_frac
+    st["z1"] = exact_value(z1, f["z1"])
+    st["z0"] = exact_value(np.clip(out["e"] - h * st["z1"] + c, -df.estimate_max[0], df.estimate_max[0]), f["z0"])
+    return ins, st
+
+
 def _to_format(x: np.ndarray, fmt: str, frac: int, wide: bool = False) -> np.ndarray:
     if fmt == "q":
         return np.round(x * 2.0**frac).astype(np.int64)
@@ -176,15 +199,17 @@ def table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
+#: the near-manifold point sets of each kind of controller
+NEAR_POINTS = {"chain": [near_manifold_points], "fowt": [differentiator_manifold_points, fowt_law_manifold_points],
+               "region3": [dead_zone_points]}
+
+
 def main(argv: list[str]) -> int:
     spec, n = argv[0], int(argv[1]) if len(argv) > 1 else 2000
     ctrl = shipped(spec)
     rows = measure(ctrl, *random_points(ctrl, n, 1))
     print(f"## {spec}: {n} random points\n\n" + table(rows))
-    if ctrl.spec.kind not in ("chain", "fowt"):
-        return 0  # no near-manifold points defined for this kind (yet)
-    sets = [near_manifold_points] if ctrl.spec.kind == "chain" else [differentiator_manifold_points,
-                                                                       fowt_law_manifold_points]
+    sets = NEAR_POINTS[ctrl.spec.kind]
     for near in sets:
         rows = measure(ctrl, *near(ctrl, n // 10 or 1, 2))
         print(f"\n## {spec}: {n // 10} near-manifold points ({near.__name__})\n\n" + table(rows))
