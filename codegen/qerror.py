@@ -18,7 +18,14 @@ by forward error propagation over those intervals:
 * decisions (sgn, comparisons, the input check) are discontinuous: a value downstream of one
   is bounded *given that the decision is taken as in the exact law*, which holds wherever the
   decided quantity lies farther from its threshold than its own error bound (`margin`). Each
-  value lists the decisions it depends on; clamps are 1-Lipschitz and decide nothing.
+  value lists the decisions it depends on; clamps are 1-Lipschitz and decide nothing, and a
+  comparison the intervals decide for the exact and the computed values alike is none;
+* the implicit laws' blocks as functions (codegen.ranges.quadratic_root, root_step): the root
+  of x^2 + P x = a by its Lipschitz constant and its own rounding, s - xi = -sgn(xi) P x as
+  1-Lipschitz; a comparison marked as a case split (Builder.gt(case=True), the dead zone) is
+  propagated once per outcome (error_plan);
+* clamps: at most the width of the hull of their bounds' exact and computed ranges (the range
+  of every computed value is tracked alongside its error).
 
 What the bounds assume: no narrowing saturates (the internal saturation flag Q_SAT is clear;
 codegen.qbounds proves it for every narrowing it does not check) and the exact values lie in
@@ -36,7 +43,7 @@ import mpmath
 
 from .formats import QLayout, float_literal, q_literal
 from .ir import Program
-from .ranges import analyse, quadratic_root, quadratic_root_value
+from .ranges import analyse, quadratic_root, quadratic_root_value, root_step
 
 #: unit roundoff (half an ulp, relative) and half the smallest subnormal, per float format
 UNIT = {"f64": (2.0**-53, 2.0**-1075), "f32": (2.0**-24, 2.0**-150)}
@@ -176,6 +183,7 @@ def _propagate(p: Program, q: QLayout | None, fmt: str, iv: list[Any], forced: d
     absr: dict[int, float] = {}  # abs ops: their own rounding
     cr: list[tuple[float, float]] = []  # range of each computed value
     fixed: dict[int, bool] = {}  # comparisons forced, or decided by the ranges
+    own_x: dict[int, tuple[float, float, float]] = {}  # quadratic roots: own rounding, Lipschitz constant, max
 
     def frnd(mag: float) -> float:  # one float rounding of a value of magnitude <= mag
         return u * mag + tiny
@@ -246,7 +254,30 @@ def _propagate(p: Program, q: QLayout | None, fmt: str, iv: list[Any], forced: d
             r_x = (u + r_den) / (1 - r_den)
             r_x = r_x + u + r_x * u
             own = r_x * xmax + tiny * (1 + 2 / den_min)  # a subnormal 2 a' or x
+        own_x[o.id] = own, 1 / math.sqrt(s_lo), xmax
         return ea / math.sqrt(s_lo) + own
+
+    def root_step_err(o: Any, d_o: dict[str, int], xi: int, x: int, P: int) -> float:
+        """s - xi = -sgn(xi) P x(|xi|) (codegen.ranges.root_step) as one function: 1-Lipschitz
+        in xi, plus the computed s' = sgn x'^2 at the computed xi': |x'^2 - x^2| <= 2 x_max dx
+        + dx^2 with dx x's own rounding (and in fixed point |xi'|'s), then the roundings of
+        the square, its sign and the difference (its exact value within P x_max)."""
+        own, lip, xmax = own_x[x]
+        s_op = o.args[0]
+        ng, sq = p.ops[s_op].args[1:]
+        qr = quadratic_root(p, p.ops[x])
+        assert qr is not None
+        ab = qr[0]  # |xi|
+        dx = own + (lip * absr[ab] if isq else 0.0)
+        e_s = 2 * xmax * dx + dx * dx
+        if isq:
+            ds = qops[s_op]
+            e_s += _half(qops[sq]["sh"], f[sq]) + absr[ng] + max(_half(ds["sa"], f[s_op]), _half(ds["sb"], f[s_op]))
+            F = f[s_op] - d_o["sa"]
+            return e_s + _half(d_o["sa"], F) + err[xi] + _half(d_o["sb"], F) + _half(d_o["sh"], f[o.id])
+        e_s += frnd(xmax * xmax + e_s)
+        e = err[xi] + e_s
+        return e + frnd(iv[P].hi * xmax + e)
 
     for o, d in zip(p.ops, qops):
         k = o.kind
@@ -264,6 +295,8 @@ def _propagate(p: Program, q: QLayout | None, fmt: str, iv: list[Any], forced: d
             e = literal_err(mpmath.mpf(v.default), q.plan.var_frac[v.name] if q is not None and isq else 0)
         elif k == "const":
             e = literal_err(mpmath.mpf(o.attr[0]), fy)
+        elif k == "sub" and (rs := root_step(p, o)) is not None:
+            e = root_step_err(o, d, *rs)
         elif k in ("add", "sub"):
             if isq:
                 F = f[o.args[0]] - d["sa"]

@@ -82,6 +82,28 @@ def quadratic_root(p: Program, o: Op) -> tuple[int, int, int] | None:
     return None
 
 
+def root_step(p: Program, o: Op) -> tuple[int, int, int] | None:
+    """(xi, x, P) where op o is s - xi, s = sgn(xi) x^2 (a select on 0 > xi) and x the
+    quadratic_root of |xi| with coefficient P: then s - xi = -sgn(xi) P x, 1-Lipschitz in xi
+    (the r = 2 law's step, codegen.implicit.ChainLawOps._root2), else None."""
+    if o.kind != "sub":
+        return None
+    s, xi = (p.ops[i] for i in o.args)
+    if s.kind != "select" or p.ops[s.args[0]].kind != "gt" or p.ops[s.args[0]].args[1] != xi.id:
+        return None
+    neg, sq = (p.ops[i] for i in s.args[1:])
+    if neg.kind != "neg" or neg.args[0] != sq.id or sq.kind != "mul" or sq.args[0] != sq.args[1]:
+        return None
+    x = p.ops[sq.args[0]]
+    qr = quadratic_root(p, x)
+    if qr is None or p.ops[qr[0]].kind != "abs" or p.ops[qr[0]].args[0] != xi.id:
+        return None
+    zero = p.ops[p.ops[s.args[0]].args[0]]
+    if zero.kind != "const" or mpmath.mpf(zero.attr[0]) != 0:
+        return None
+    return xi.id, x.id, qr[1]
+
+
 def quadratic_root_value(a: float, P: float, P2: float) -> float:
     """2 a / (P + sqrt(P2 + 4 a)) for a >= 0: increasing in a, decreasing in P and P2."""
     return 2 * a / (P + math.sqrt(P2 + 4 * a))
@@ -114,6 +136,10 @@ def analyse(p: Program, forced: dict[int, bool] | None = None, refine: bool = Fa
             r = Interval(A[0].lo - A[1].hi, A[0].hi - A[1].lo)
             if o.args in pos:
                 r = Interval(max(r.lo, 0.0), max(r.hi, 0.0))
+            rs = root_step(p, o) if refine else None
+            if rs is not None:
+                t = iv[rs[2]].hi * max(iv[rs[1]].hi, 0.0)
+                r = Interval(-t, t)
         elif k == "mul":
             if o.args[0] == o.args[1]:
                 m = A[0].mag

@@ -9,8 +9,10 @@ Quick versions run in `make test` (3000 random and 1000 near-manifold points per
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import mpmath
@@ -21,13 +23,17 @@ import sympy as sp
 from codegen.controller import shipped
 from codegen.derive import SignedPow, derive
 from codegen.qbounds import saturation_sites
-from codegen.qerror import error_line, error_plan
+from codegen.qerror import error_line, error_plan, stated
+from codegen.ranges import analyse
 from exact_law import evaluate
-from qerror_check import (differentiator_manifold_points, fowt_law_manifold_points, measure, near_manifold_points,
-                          random_points, table)
+from qerror_check import NEAR_POINTS, measure, random_points, table
 
 CHAIN = ("chain_r3_stable.toml", "chain_r3_paper.toml")
-FOWT = ("fowt_r3.toml",)
+FOWT = ("fowt_r3.toml", "fowt_r2_implicit.toml")
+#: checked at the quick sizes only: its law's Illinois solve is bounded by the clamp (the width of
+#: [-l_3, l_3]), what 10^5 points would only confirm
+QUICK_ONLY = ("chain_r3_implicit.toml",)
+SHIPPED = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "codegen" / "specs").glob("*.toml"))
 NUMERIC_FLAGS = ("Q_SAT", "IN_BAD", "IN_CLAMP", "IN_FAULT", "EST_SAT", "PSI_SAT", "W_SAT")
 
 
@@ -35,11 +41,10 @@ def _check(spec: str, n: int, seed: int, near: bool) -> None:
     ctrl = shipped(spec)
     if not near:
         _check_points(ctrl, spec, random_points(ctrl, n, seed), near)
-    elif ctrl.spec.kind == "chain":
-        _check_points(ctrl, spec, near_manifold_points(ctrl, n, seed), near)
-    else:  # the FOWT: next to the differentiator's manifold, and to the law's
-        _check_points(ctrl, spec, differentiator_manifold_points(ctrl, n // 2, seed), near)
-        _check_points(ctrl, spec, fowt_law_manifold_points(ctrl, n // 2, seed + 1), near)
+        return
+    sets = NEAR_POINTS[ctrl.spec.kind]  # the FOWT: next to the differentiator's manifold, and to the law's
+    for j, points in enumerate(sets):
+        _check_points(ctrl, spec, points(ctrl, n // len(sets), seed + j), near)
 
 
 def _check_points(ctrl: Any, spec: str, pts: Any, near: bool) -> None:
@@ -57,14 +62,50 @@ def _check_points(ctrl: Any, spec: str, pts: Any, near: bool) -> None:
         assert r.checked >= need, f"{spec}: {r.output} {r.fmt} checked at {r.checked} of {r.total} points"
 
 
-@pytest.mark.parametrize("spec", CHAIN + FOWT)
+@pytest.mark.parametrize("spec", CHAIN + FOWT + QUICK_ONLY)
 def test_outputs_within_their_bounds_random(spec):
     _check(spec, 3_000, 1, near=False)
 
 
-@pytest.mark.parametrize("spec", CHAIN + FOWT)
+@pytest.mark.parametrize("spec", CHAIN + FOWT + QUICK_ONLY)
 def test_outputs_within_their_bounds_near_manifold(spec):
     _check(spec, 1_000, 2, near=True)
+
+
+#: outputs whose propagated bound exceeds their range's width, though finite: the paper law's
+#: f32 psi_r (18600 against [-8192, 8192]: the Hölder bounds of its signed powers at the top of
+#: the declared state ranges, not the implicit code; docs/fixed_point.md)
+WIDER_THAN_RANGE = {("fowt_r3.toml", "f32", "psi_r")}
+
+
+@pytest.mark.parametrize("spec", SHIPPED)
+def test_every_output_has_a_finite_bound_within_its_range(spec):
+    """Issue 12 item 3: no output of a shipped spec states an infinite bound, nor (but for
+    WIDER_THAN_RANGE) one wider than its range, as the header states both (the implicit laws
+    stated inf before the dead zone's case split and the quadratic root's rule in
+    codegen.qerror)."""
+    ctrl = shipped(spec)
+    for fmt in ("f64", "f32", "q"):
+        p = ctrl.program_for(fmt)
+        ep = error_plan(p, ctrl.q, fmt)
+        iv = ctrl.q.plan.intervals if fmt == "q" else analyse(p)  # the ranges the header states
+        for v, i in p.outputs:
+            e = stated(ep.err[i])
+            assert math.isfinite(e), (spec, fmt, v.name)
+            wide = e > iv[i].hi - iv[i].lo
+            assert wide == ((spec, fmt, v.name) in WIDER_THAN_RANGE), (spec, fmt, v.name, e, iv[i])
+
+
+def test_the_default_law_pitch_bounds():
+    """The default law's pitch command: stated bounds far below 0.01 deg in every format
+    (f64 1.25e-12, f32 7.12e-4, q 1.18e-4 deg: f32 from the speed low-pass's rounding, 2e-5 rpm,
+    that the dead zone's finite difference divides by h; q from the law's x^2 in Q12)."""
+    ctrl = shipped("fowt_r2_implicit.toml")
+    want = {"f64": 1e-11, "f32": 1e-3, "q": 2e-4}
+    for fmt, top in want.items():
+        p = ctrl.program_for(fmt)
+        e, _ = error_plan(p, ctrl.q, fmt).output(p, "pitch_cmd")
+        assert e <= top, (fmt, e)
 
 
 @pytest.mark.full

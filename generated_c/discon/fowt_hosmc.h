@@ -127,17 +127,17 @@ typedef struct {
 
 /** Outputs (f64). */
 typedef struct {
-    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 6.01e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    double u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= 2.4e-11 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    double u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= 2.4e-11 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 1.25e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= 4.95e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= 4.95e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0]; |error| vs the exact law <= 0 at the default parameters */
     double e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5]; |error| vs the exact law <= 3.43e-14 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sigma1; /**< sigma_1 [chain units], range [-100, 100]; |error| vs the exact law <= 7.4e-14 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sigma2; /**< sigma_2 [chain units], range [-100, 100]; |error| vs the exact law <= 4.85e-12 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     double sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120]; |error| vs the exact law <= 2.72e-07 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 7.4e-14) */
     double ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0]; |error| vs the exact law <= 2.83e-16 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 6.01e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    double rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= 6e-10 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 1.25e-12 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    double rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= 1.24e-10 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f64_t;
 
@@ -256,17 +256,17 @@ typedef struct {
 
 /** Outputs (f32). */
 typedef struct {
-    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 0.00345 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    float u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= 0.0138 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    float u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= 0.0138 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90]; |error| vs the exact law <= 0.000712 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16]; |error| vs the exact law <= 0.00283 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16]; |error| vs the exact law <= 0.00283 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0]; |error| vs the exact law <= 0 at the default parameters */
     float e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5]; |error| vs the exact law <= 2.02e-05 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sigma1; /**< sigma_1 [chain units], range [-100, 100]; |error| vs the exact law <= 4.35e-05 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sigma2; /**< sigma_2 [chain units], range [-100, 100]; |error| vs the exact law <= 0.00278 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     float sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120]; |error| vs the exact law <= 0.00885 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 4.35e-05) */
     float ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0]; |error| vs the exact law <= 1.66e-07 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 0.00345 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    float rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= 0.344 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float beta_ref; /**< pitch reference after the limits [deg], range [0, 90]; |error| vs the exact law <= 0.000712 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    float rho; /**< pitch-reference rate [deg/s], range [-8, 8]; |error| vs the exact law <= 0.0707 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_f32_t;
 
@@ -385,17 +385,17 @@ typedef struct {
 
 /** Outputs (q). */
 typedef struct {
-    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.000151 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    int32_t u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.000602 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    int32_t u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.000602 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t pitch_cmd; /**< collective blade-pitch command beta* [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.000118 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t u; /**< u = u0 - uNN, the chain input [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.000472 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t u0; /**< u0: Hong's law on the admissible interval [chain units], range [-16, 16], Q5.26 (raw = value * 2^26); |error| vs the exact law <= 0.000472 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t unn; /**< uNN = w^T h (0 with the network off) [chain units], range [0, 0], Q-15.46 (raw = value * 2^46); |error| vs the exact law <= 0 at the default parameters */
     int32_t e; /**< composite error e = w_f - w_rd (1 - k_y w_y) [rpm], range [-31.7, 37.5], Q6.25 (raw = value * 2^25); |error| vs the exact law <= 2.54e-07 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sigma1; /**< sigma_1 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 1.85e-05 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sigma2; /**< sigma_2 [chain units], range [-100, 100], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 2.99e-05 at the default parameters, where its 5 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     int32_t sw; /**< degree-1 switching argument sigma_r - v_(r-1) [chain units], range [-120, 120], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.0043 at the default parameters, where its 6 decisions go as in the law (each where its argument is farther from the threshold than its own bound; sgn: |argument| > 1.85e-05) */
     int32_t ku; /**< k_u = c T^r g(beta), the scheduled input gain [chain units per pitch unit], range [-0.67466, 0], Q0.31 (raw = value * 2^31); |error| vs the exact law <= 4.4e-10 at the default parameters, where its 2 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.000151 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
-    int32_t rho; /**< pitch-reference rate [deg/s], range [-8, 8], Q4.27 (raw = value * 2^27); |error| vs the exact law <= 0.0151 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t beta_ref; /**< pitch reference after the limits [deg], range [0, 90], Q7.24 (raw = value * 2^24); |error| vs the exact law <= 0.000118 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
+    int32_t rho; /**< pitch-reference rate [deg/s], range [-8, 8], Q4.27 (raw = value * 2^27); |error| vs the exact law <= 0.0118 at the default parameters, where its 8 decisions go as in the law (each where its argument is farther from the threshold than its own bound) */
     uint32_t flags; /**< limits hit in this step [bits]: FOWT_HOSMC_FLAG_* */
 } fowt_hosmc_output_q_t;
 
