@@ -150,18 +150,21 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
 
     Case split: for each of the case_decisions d, the propagation runs once with d true and
     once with d false (selects on d take one branch, magnitudes from codegen.ranges with d
-    forced); where d goes as in the law (it is among the value's decisions) the larger of the
-    two bounds holds, so every value's bound is the least of the unsplit one and those."""
+    forced); where d goes as in the law (it is among the value's decisions, and the cases
+    assume no decision the value does not list) the larger of the two bounds holds, so every
+    value's bound is the least of the unsplit one and those."""
     pd = _at_defaults(p)
     base = _propagate(p, q, fmt, analyse(pd, refine=True), {})
     err, margin = list(base.err), dict(base.margin)
     for d in case_decisions(p):
         cases = [_propagate(p, q, fmt, analyse(pd, {d: v}, refine=True), {d: v}) for v in (True, False)]
-        for i, dep in enumerate(base.deps):
-            if d in dep:
+        # where the value assumes d, and every decision the cases assume
+        holds = [d in dep and all(c.deps[i] <= dep for c in cases) for i, dep in enumerate(base.deps)]
+        for i in range(len(err)):
+            if holds[i]:
                 err[i] = min(err[i], max(c.err[i] for c in cases))
         for k in margin:
-            if d in base.deps[k]:
+            if holds[k]:
                 margin[k] = min(margin[k], max(c.margin[k] for c in cases))
     return ErrorPlan(fmt, err, base.deps, margin)
 
