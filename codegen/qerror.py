@@ -18,7 +18,14 @@ by forward error propagation over those intervals:
 * decisions (sgn, comparisons, the input check) are discontinuous: a value downstream of one
   is bounded *given that the decision is taken as in the exact law*, which holds wherever the
   decided quantity lies farther from its threshold than its own error bound (`margin`). Each
-  value lists the decisions it depends on; clamps are 1-Lipschitz and decide nothing.
+  value lists the decisions it depends on; clamps are 1-Lipschitz and decide nothing, and a
+  comparison the intervals decide for the exact and the computed values alike is none;
+* the implicit laws' blocks as functions (codegen.ranges.quadratic_root, root_step): the root
+  of x^2 + P x = a by its Lipschitz constant and its own rounding, s - xi = -sgn(xi) P x as
+  1-Lipschitz; a comparison marked as a case split (Builder.gt(case=True), the dead zone) is
+  propagated once per outcome (error_plan);
+* clamps: at most the width of the hull of their bounds' exact and computed ranges (the range
+  of every computed value is tracked alongside its error).
 
 What the bounds assume: no narrowing saturates (the internal saturation flag Q_SAT is clear;
 codegen.qbounds proves it for every narrowing it does not check) and the exact values lie in
@@ -36,7 +43,7 @@ import mpmath
 
 from .formats import QLayout, float_literal, q_literal
 from .ir import Program
-from .ranges import analyse
+from .ranges import analyse, quadratic_root, quadratic_root_value, root_step
 
 #: unit roundoff (half an ulp, relative) and half the smallest subnormal, per float format
 UNIT = {"f64": (2.0**-53, 2.0**-1075), "f32": (2.0**-24, 2.0**-150)}
@@ -71,6 +78,24 @@ def _at_defaults(p: Program) -> Program:
     """The program with every parameter's range collapsed to its default value."""
     params = [replace(v, lo=float(v.default), hi=float(v.default)) for v in p.params]
     return Program(p.name, p.inputs, params, p.states, p.outputs, p.updates, p.ops, p.flags, p.effects)
+
+
+def _hull(*r: tuple[float, float]) -> tuple[float, float]:
+    return min(x[0] for x in r), max(x[1] for x in r)
+
+
+def _widen(r: tuple[float, float], w: float) -> tuple[float, float]:
+    """A computed range after a rounding of at most w: 0 is on every grid and rounding is
+    monotone, so an end at 0 stays."""
+    return (r[0] - w if r[0] != 0 else 0.0, r[1] + w if r[1] != 0 else 0.0)
+
+
+def _cap(iv: list[Any], cr: list[tuple[float, float]], lo: int, hi: int, wlo: float, whi: float) -> float:
+    """Width of an interval holding a clamp's exact and computed result alike: each is one of
+    its bounds or lies between them (exact bounds in the intervals iv, computed ones in their
+    computed ranges cr, widened by wlo, whi for their rounding into the result's format)."""
+    a, b = _hull((iv[lo].lo, iv[lo].hi), (iv[hi].lo, iv[hi].hi), _widen(cr[lo], wlo), _widen(cr[hi], whi))
+    return b - a
 
 
 def _lsb(f: int) -> float:
@@ -110,11 +135,42 @@ def _cbrt_prop(iv_lo: float, iv_hi: float, e: float) -> float:
     return h
 
 
+def case_decisions(p: Program) -> list[int]:
+    """The comparisons the builder marks as a case split (Builder.gt(case=True): the implicit
+    differentiator's dead zone decides its multiplier and its root's argument): error_plan
+    bounds every value once for each outcome, so that a branch's error meets only that
+    branch's magnitudes (the multiplier's dead-zone error, a root that is 0 there)."""
+    return [o.id for o in p.ops if o.kind == "gt" and o.attr == ("case",)]
+
+
 def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
     """Forward error propagation through the op list in format `fmt` (f64, f32 or q), at the
     default parameters (the magnitudes come from the range analysis with every parameter at
-    its default; the formats from the one with the validated parameter ranges)."""
-    iv = analyse(_at_defaults(p))
+    its default; the formats from the one with the validated parameter ranges).
+
+    Case split: for each of the case_decisions d, the propagation runs once with d true and
+    once with d false (selects on d take one branch, magnitudes from codegen.ranges with d
+    forced); where d goes as in the law (it is among the value's decisions, and the cases
+    assume no decision the value does not list) the larger of the two bounds holds, so every
+    value's bound is the least of the unsplit one and those."""
+    pd = _at_defaults(p)
+    base = _propagate(p, q, fmt, analyse(pd, refine=True), {})
+    err, margin = list(base.err), dict(base.margin)
+    for d in case_decisions(p):
+        cases = [_propagate(p, q, fmt, analyse(pd, {d: v}, refine=True), {d: v}) for v in (True, False)]
+        # where the value assumes d, and every decision the cases assume
+        holds = [d in dep and all(c.deps[i] <= dep for c in cases) for i, dep in enumerate(base.deps)]
+        for i in range(len(err)):
+            if holds[i]:
+                err[i] = min(err[i], max(c.err[i] for c in cases))
+        for k in margin:
+            if holds[k]:
+                margin[k] = min(margin[k], max(c.margin[k] for c in cases))
+    return ErrorPlan(fmt, err, base.deps, margin)
+
+
+def _propagate(p: Program, q: QLayout | None, fmt: str, iv: list[Any], forced: dict[int, bool]) -> ErrorPlan:
+    """error_plan's propagation on the intervals iv, the decisions in `forced` taken as given."""
     isq = fmt == "q"
     if isq and q is None:
         raise ValueError("the q format's error plan needs its Q layout")
@@ -128,6 +184,9 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
     kern: dict[int, float] = {}  # root ops: the kernel's own rounding
     arg_err: dict[int, float] = {}  # root ops: the error of the argument the kernel reads
     absr: dict[int, float] = {}  # abs ops: their own rounding
+    cr: list[tuple[float, float]] = []  # range of each computed value
+    fixed: dict[int, bool] = {}  # comparisons forced, or decided by the ranges
+    own_x: dict[int, tuple[float, float, float]] = {}  # quadratic roots: own rounding, Lipschitz constant, max
 
     def frnd(mag: float) -> float:  # one float rounding of a value of magnitude <= mag
         return u * mag + tiny
@@ -150,6 +209,79 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             return float(abs(mpmath.mpf(q_literal(value, frac)) / mpmath.mpf(2) ** frac - value))
         return float(abs(mpmath.mpf(float_literal(value, fmt)) - value))
 
+    def quad_root_err(o: Any, a: int, P: int, P2: int) -> float:
+        """x = 2 a / (P + sqrt(P2 + 4 a)), the root of x^2 + P x = a, as one function: the
+        exact root's Lipschitz constant 1 / sqrt(P^2 + 4 a_min) times a's error, plus the
+        formula's own rounding at the computed a' (>= a - e_a): relative in float (positive
+        terms, no cancellation), absolute in fixed point over a denominator >= P +
+        sqrt(P^2 + 4 a_min)."""
+        ea = err[a]
+        pv, p2v = iv[P].hi, iv[P2].hi  # the defaults (exact values)
+        s_lo = p2v + 4 * (max(iv[a].lo, 0.0) - ea)
+        if s_lo <= 0:
+            return math.inf
+        xmax = quadratic_root_value(iv[a].hi + ea, pv, p2v)
+        den_min = pv + math.sqrt(s_lo)
+        num, den = o.args
+        sq = next(i for i in p.ops[den].args if p.ops[i].kind == "sqrt")
+        inner = p.ops[sq].args[0]
+        m4 = next(i for i in p.ops[inner].args if i != P2)
+        if isq:
+            c2, c4 = (next(i for i in p.ops[m].args if i != a) for m in (num, m4))
+            own_num = iv[a].mag * err[c2] + _half(qops[num]["sh"], f[num])
+            own_m4 = iv[a].mag * err[c4] + _half(qops[m4]["sh"], f[m4])
+
+            def own_sum(s: int, lit: int, own_other: float) -> float:  # literal + value with own error
+                ds, x = qops[s], p.ops[s].args[0]
+                F = f[x] - ds["sa"]
+                sl, so = (ds["sa"], ds["sb"]) if x == lit else (ds["sb"], ds["sa"])
+                return moved(lit, sl, F) + own_other + _half(so, F) + _half(ds["sh"], f[s])
+
+            own_in = own_sum(inner, P2, own_m4)
+            if qops[sq]["s"] + 2 < 0:
+                own_in += _lsb(2 * f[sq] + 2)
+            own_sq = _sqrt_prop(s_lo, own_in) + 0.5 * _lsb(f[sq])
+            own_den = own_sum(den, P, own_sq)
+            if own_den >= den_min:
+                return math.inf
+            own = (own_num + xmax * own_den) / (den_min - own_den) + 0.5 * _lsb(f[o.id])
+        else:
+            r_p, r_p2 = err[P] / pv, err[P2] / p2v
+            r_in = max(r_p2, u) * (1 + u) + u  # P2 + 4 a': two positive terms, one rounding
+            r_sq = r_in / (1 + math.sqrt(max(1 - r_in, 0.0)))  # |sqrt(1 + r) - 1|
+            k_sq = KERNEL_ULP[fmt]["sqrt"] * 2 * u
+            r_sq = r_sq + k_sq + r_sq * k_sq
+            r_den = max(r_p, r_sq) * (1 + u) + u
+            if r_den >= 1:
+                return math.inf
+            r_x = (u + r_den) / (1 - r_den)
+            r_x = r_x + u + r_x * u
+            own = r_x * xmax + tiny * (1 + 2 / den_min)  # a subnormal 2 a' or x
+        own_x[o.id] = own, 1 / math.sqrt(s_lo), xmax
+        return ea / math.sqrt(s_lo) + own
+
+    def root_step_err(o: Any, d_o: dict[str, int], xi: int, x: int, P: int) -> float:
+        """s - xi = -sgn(xi) P x(|xi|) (codegen.ranges.root_step) as one function: 1-Lipschitz
+        in xi, plus the computed s' = sgn x'^2 at the computed xi': |x'^2 - x^2| <= 2 x_max dx
+        + dx^2 with dx x's own rounding (and in fixed point |xi'|'s), then the roundings of
+        the square, its sign and the difference (its exact value within P x_max)."""
+        own, lip, xmax = own_x[x]
+        s_op = o.args[0]
+        ng, sq = p.ops[s_op].args[1:]
+        qr = quadratic_root(p, p.ops[x])
+        assert qr is not None
+        ab = qr[0]  # |xi|
+        dx = own + (lip * absr[ab] if isq else 0.0)
+        e_s = 2 * xmax * dx + dx * dx
+        if isq:
+            ds = qops[s_op]
+            e_s += _half(qops[sq]["sh"], f[sq]) + absr[ng] + max(_half(ds["sa"], f[s_op]), _half(ds["sb"], f[s_op]))
+            F = f[s_op] - d_o["sa"]
+            return e_s + _half(d_o["sa"], F) + err[xi] + _half(d_o["sb"], F) + _half(d_o["sh"], f[o.id])
+        e_s += frnd(xmax * xmax + e_s)
+        e = err[xi] + e_s
+        return e + frnd(iv[P].hi * xmax + e)
+
     for o, d in zip(p.ops, qops):
         k = o.kind
         A = [err[i] for i in o.args]
@@ -158,6 +290,7 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
         fy = f[o.id]
         mag = iv[o.id].mag
         e = 0.0
+        comp: tuple[float, float] | None = None  # clamp, select: the hull of the computed choices
         if k in ("input", "state"):
             e = 0.0
         elif k == "param":
@@ -165,6 +298,8 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             e = literal_err(mpmath.mpf(v.default), q.plan.var_frac[v.name] if q is not None and isq else 0)
         elif k == "const":
             e = literal_err(mpmath.mpf(o.attr[0]), fy)
+        elif k == "sub" and (rs := root_step(p, o)) is not None:
+            e = root_step_err(o, d, *rs)
         elif k in ("add", "sub"):
             if isq:
                 F = f[o.args[0]] - d["sa"]
@@ -185,9 +320,15 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             if k == "mulclamp":  # the bounds aligned to the product's format, then one rounding
                 fp = f[o.args[0]] + f[o.args[1]]
                 if isq:
-                    e = max(e, moved(o.args[2], d["slo"], fp), moved(o.args[3], d["shi"], fp)) + _half(d["sh"], fy)
+                    h = _half(d["sh"], fy)
+                    elo, ehi = moved(o.args[2], d["slo"], fp) + h, moved(o.args[3], d["shi"], fp) + h
+                    e = max(e + h, elo, ehi)
                 else:
-                    e = max(e + frnd(max(M[0] * M[1], mag) + e), A[2], A[3])
+                    elo, ehi = A[2], A[3]
+                    e = max(e + frnd(max(M[0] * M[1], mag) + e), elo, ehi)
+                w = (_half(d["slo"], fp) + h, _half(d["shi"], fp) + h) if isq else (0.0, 0.0)
+                e = min(e, _cap(iv, cr, o.args[2], o.args[3], *w))
+                comp = _hull(_widen(cr[o.args[2]], w[0]), _widen(cr[o.args[3]], w[1]))
             else:
                 e += _half(d["sh"], fy) if isq else frnd(mag + e)
         elif k in ("neg", "abs"):
@@ -228,9 +369,14 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             e += Q_EXP_LSB * _lsb(fy) + Q_EXP_CUTOFF if isq else KERNEL_ULP[fmt]["exp"] * 2 * frnd(mag + e)
         elif k == "clamp":  # 1-Lipschitz in each argument; the bounds rounded into the format
             if isq:
-                e = max(A[0], moved(o.args[1], d["slo"], fy), moved(o.args[2], d["shi"], fy))
+                elo, ehi = moved(o.args[1], d["slo"], fy), moved(o.args[2], d["shi"], fy)
             else:
-                e = max(A)
+                elo, ehi = A[1], A[2]
+            w = (_half(d["slo"], fy), _half(d["shi"], fy)) if isq else (0.0, 0.0)
+            e = min(max(A[0], elo, ehi), _cap(iv, cr, o.args[1], o.args[2], *w))
+            comp = _hull(_widen(cr[o.args[1]], w[0]), _widen(cr[o.args[2]], w[1]))
+        elif k == "div" and (qr := quadratic_root(p, o)) is not None:
+            e = quad_root_err(o, *qr)
         elif k == "div":
             b = iv[o.args[1]]
             bmin = min(abs(b.lo), abs(b.hi))
@@ -259,11 +405,20 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             del x0
         elif k == "gt":
             m = A[0] + A[1]
+            wa = wb = 0.0
             if isq:
                 F = f[o.args[0]] - d["sa"]
                 m = moved(o.args[0], d["sa"], F) + moved(o.args[1], d["sb"], F)
+                wa, wb = _half(d["sa"], F), _half(d["sb"], F)
             margin[o.id] = m
-            dep = dep | {o.id}
+            (alo, ahi), (blo, bhi) = _widen(cr[o.args[0]], wa), _widen(cr[o.args[1]], wb)
+            if o.id in forced:
+                fixed[o.id] = forced[o.id]
+                dep = dep | {o.id}
+            elif iv[o.id].lo == iv[o.id].hi and (ahi <= blo if iv[o.id].lo == 0 else alo > bhi):
+                fixed[o.id] = bool(iv[o.id].lo)  # the ranges decide it, exact and computed alike
+            else:
+                dep = dep | {o.id}
         elif k == "inrange":
             m = A[0] + max(A[1], A[2])
             if isq:
@@ -272,11 +427,19 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             dep = dep | {o.id}
         elif k in ("or", "and", "not", "setflag"):
             e = 0.0
+        elif k == "select" and o.args[0] in fixed:
+            j = 1 if fixed[o.args[0]] else 2
+            dep = deps[o.args[0]] | deps[o.args[j]]
+            e = moved(o.args[j], d["sa" if j == 1 else "sb"], fy) if isq else A[j]
+            w = _half(d["sa" if j == 1 else "sb"], fy) if isq else 0.0
+            comp = _widen(cr[o.args[j]], w)
         elif k == "select":
             if isq:
                 e = max(moved(o.args[1], d["sa"], fy), moved(o.args[2], d["sb"], fy))
             else:
                 e = max(A[1], A[2])
+            w = (_half(d["sa"], fy), _half(d["sb"], fy)) if isq else (0.0, 0.0)
+            comp = _hull(_widen(cr[o.args[1]], w[0]), _widen(cr[o.args[2]], w[1]))
         elif k == "acc_read":
             e = _half(d["sh"], fy) if isq else 0.0
         elif k == "acc_add":
@@ -291,6 +454,12 @@ def error_plan(p: Program, q: QLayout | None, fmt: str) -> ErrorPlan:
             raise ValueError(f"no error rule for op kind {k}")
         err.append(e)
         deps.append(dep)
+        # the computed value's range: the exact one widened by the error, within the bounds
+        # a clamp or a select holds it to (so that a clamp's cap does not grow with its bounds')
+        lo_c, hi_c = iv[o.id].lo - e, iv[o.id].hi + e
+        if comp is not None:
+            lo_c, hi_c = max(lo_c, comp[0]), min(hi_c, comp[1])
+        cr.append((lo_c, hi_c))
     return ErrorPlan(fmt, err, deps, margin)
 
 
