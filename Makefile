@@ -58,7 +58,8 @@ test: check-gen test-host test-vcan test-fuzz
 test-host: setup
 	$(PY) -m pytest -q -m "not vcan and not full"
 
-# Every output within its stated error bound on 10^5 random and 10^4 near-manifold points (~7 min).
+# Every output within its stated error bound on 10^5 random and 10^4 near-manifold points (4 specs: 20 min
+# on the 2-core machine under load).
 test-bounds-full: setup
 	nice -n 10 $(PY) -m pytest -q -m full tests/test_qerror.py
 
