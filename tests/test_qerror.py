@@ -4,7 +4,7 @@ f32 against f64, same inputs); no numeric or fault flag in normal operation; out
 saturate; the bounds are in the header and in `--describe`.
 
 Quick versions run in `make test` (3000 random and 1000 near-manifold points per spec); the
-`full` ones use 10^5 and 10^4 (`make test-bounds-full`, about 7 minutes)."""
+`full` ones use 10^5 and 10^4 (`make test-bounds-full`, about 20 minutes under load)."""
 
 from __future__ import annotations
 
