@@ -326,7 +326,7 @@ class FormatEmitter:
                 return [f"{I} {t} = {self._narrow(f'({ea} {op} {eb})', True, b['n'])};"]
             return [f"{I} {t} = {self._narrow(f'({ea} {op} {eb})', False, b['n'])};"]
         if k == "mul":
-            sg = self._q_mul_sign(o, a, A, d, b)
+            sg = self._q_mul_sign(o, a, A, d, b) or self._q_mul_pow2(o, a, A, b)
             if sg is not None:
                 return [f"{I} {t} = {sg};"]
             if fits32(*b["n"].v):
@@ -504,6 +504,29 @@ class FormatEmitter:
             if one != 1 << n.sh or A[yi][0] <= -(2**31):
                 continue
             return f"({a[si]} > 0 ? {a[yi]} : ({a[si]} < 0 ? -{a[yi]} : 0))"
+        return None
+
+    def _q_mul_pow2(self, o: Any, a: list[str], A: list[tuple[int, int]], b: dict[str, Any]) -> str | None:
+        """y times a constant +-2^k, narrowed by sh: the product's low k bits are 0, so
+        round(+-y 2^(k - sh)) is +-y shifted by the literal sh - k (the half of the rounding
+        moves with it exactly), in 32 bits where every intermediate fits."""
+        assert self.q is not None
+        n = b["n"]
+        if n.sat or o.args[0] == o.args[1]:
+            return None
+        for ci, yi in ((1, 0), (0, 1)):
+            if self.p.ops[o.args[ci]].kind != "const":
+                continue
+            raw = self.q.op[o.args[ci]]["raw"]
+            if raw == 0 or abs(raw) & (abs(raw) - 1):
+                continue
+            neg = raw < 0
+            Y = (-A[yi][1], -A[yi][0]) if neg else A[yi]
+            if not fits32(*Y):
+                continue
+            y = f"(-{a[yi]})" if neg else a[yi]
+            e, w = _shift_c(y, Y, n.sh - (abs(raw).bit_length() - 1), False)
+            return None if w else e
         return None
 
     def _bound(self, expr: str, n: Any) -> str:

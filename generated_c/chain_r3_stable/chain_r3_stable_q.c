@@ -219,7 +219,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t75 = (t68 + ((-(-1073741824) + 4) >> 3));
     const int32_t t76 = ((int32_t)(((int64_t)t75 * t75) >> 30) + (int32_t)((((int64_t)t75 * t75) >> 29) & 1));
     const int32_t t77 = (t74 + ((t76 + 1) >> 1));
-    const int32_t t79 = ((int32_t)(((int64_t)t77 * -1073741824) >> 30) + (int32_t)((((int64_t)t77 * -1073741824) >> 29) & 1));
+    const int32_t t79 = (-t77);
     const int32_t t80_x = t79;
     const int32_t t80 = t80_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t80_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t82 = ((int32_t)(((int64_t)t80 * 1713444047) >> 30) + (int32_t)((((int64_t)t80 * 1713444047) >> 29) & 1));
@@ -231,7 +231,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t88 = (t68 + ((-(-1073741824) + 8) >> 4));
     const int32_t t89 = ((int32_t)(((int64_t)t88 * t88) >> 30) + (int32_t)((((int64_t)t88 * t88) >> 29) & 1));
     const int32_t t90 = (t87 + ((t89 + 1) >> 1));
-    const int32_t t91 = ((int32_t)(((int64_t)t90 * -1073741824) >> 30) + (int32_t)((((int64_t)t90 * -1073741824) >> 29) & 1));
+    const int32_t t91 = (-t90);
     const int32_t t92_x = t91;
     const int32_t t92 = t92_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t92_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t93 = ((int32_t)(((int64_t)t92 * 1713444047) >> 30) + (int32_t)((((int64_t)t92 * 1713444047) >> 29) & 1));
@@ -240,7 +240,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t96 = ((t94 >> 1) + (t95 >> 1) + ((t94 | t95) & 1));
     const int32_t t97 = ((int32_t)(((int64_t)t68 * t68) >> 30) + (int32_t)((((int64_t)t68 * t68) >> 29) & 1));
     const int32_t t98 = (t96 + ((t97 + 1) >> 1));
-    const int32_t t99 = ((int32_t)(((int64_t)t98 * -1073741824) >> 30) + (int32_t)((((int64_t)t98 * -1073741824) >> 29) & 1));
+    const int32_t t99 = (-t98);
     const int32_t t100_x = t99;
     const int32_t t100 = t100_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t100_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t101 = ((int32_t)(((int64_t)t100 * 1713444047) >> 30) + (int32_t)((((int64_t)t100 * 1713444047) >> 29) & 1));
@@ -252,7 +252,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t108 = (t68 + ((-1073741824 + 8) >> 4));
     const int32_t t109 = ((int32_t)(((int64_t)t108 * t108) >> 30) + (int32_t)((((int64_t)t108 * t108) >> 29) & 1));
     const int32_t t110 = (t107 + ((t109 + 1) >> 1));
-    const int32_t t111 = ((int32_t)(((int64_t)t110 * -1073741824) >> 30) + (int32_t)((((int64_t)t110 * -1073741824) >> 29) & 1));
+    const int32_t t111 = (-t110);
     const int32_t t112_x = t111;
     const int32_t t112 = t112_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t112_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t113 = ((int32_t)(((int64_t)t112 * 1713444047) >> 30) + (int32_t)((((int64_t)t112 * 1713444047) >> 29) & 1));
@@ -264,7 +264,7 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t119 = (t68 + ((-1073741824 + 4) >> 3));
     const int32_t t120 = ((int32_t)(((int64_t)t119 * t119) >> 30) + (int32_t)((((int64_t)t119 * t119) >> 29) & 1));
     const int32_t t121 = (t118 + ((t120 + 1) >> 1));
-    const int32_t t122 = ((int32_t)(((int64_t)t121 * -1073741824) >> 30) + (int32_t)((((int64_t)t121 * -1073741824) >> 29) & 1));
+    const int32_t t122 = (-t121);
     const int32_t t123_x = t122;
     const int32_t t123 = t123_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t123_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t124 = ((int32_t)(((int64_t)t123 * 1713444047) >> 30) + (int32_t)((((int64_t)t123 * 1713444047) >> 29) & 1));

@@ -441,8 +441,8 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t110 = t101 ? ((t106 + 2) >> 2) : t109;
     const int32_t t111 = (t100 + ((-p->diff_dead + 32768) >> 16));
     const int32_t t112 = t101 ? t111 : ((int32_t)((int64_t)0 >> 22) + (int32_t)(((int64_t)0 >> 21) & 1));
-    const int32_t t116 = ((int32_t)(((int64_t)1073741824 * t112) >> 30) + (int32_t)((((int64_t)1073741824 * t112) >> 29) & 1));
-    const int32_t t118 = ((int32_t)(((int64_t)1073741824 * t112) >> 30) + (int32_t)((((int64_t)1073741824 * t112) >> 29) & 1));
+    const int32_t t116 = t112;
+    const int32_t t118 = t112;
     const int32_t t119 = (t118 + ((p->diff_q0_2 + 65536) >> 17));
     const int32_t t120 = t119 <= 0 ? 0 : (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t119 << 32) + 1u) >> 1);
     const int32_t t121 = (t120 + ((p->diff_q0 + 128) >> 8));
@@ -511,8 +511,8 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t203 = ((int32_t)(((int64_t)p->law_t12 * t139) >> 31) + (int32_t)((((int64_t)p->law_t12 * t139) >> 30) & 1));
     const int32_t t204 = (t203 + ((t137 + 1) >> 1));
     const int32_t t207 = (t204 < 0 ? -t204 : t204);
-    const int32_t t208 = ((int32_t)(((int64_t)1073741824 * t207) >> 30) + (int32_t)((((int64_t)1073741824 * t207) >> 29) & 1));
-    const int32_t t209 = ((int32_t)(((int64_t)1073741824 * t207) >> 30) + (int32_t)((((int64_t)1073741824 * t207) >> 29) & 1));
+    const int32_t t208 = t207;
+    const int32_t t209 = t207;
     const int32_t t210 = (t209 + ((p->law_h2_l1_2 + 64) >> 7));
     const int32_t t211 = (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t210 << 33) + 1u) >> 1);
     const int32_t t212 = (int32_t)(((uint32_t)t211 + (((uint32_t)p->law_h_l1 + 8u) >> 3)) >> 1);

@@ -369,7 +369,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t137 = (t131 * 512 + ((-(-1073741824) + 4) >> 3));
     const int32_t t138 = ((int32_t)(((int64_t)t137 * t137) >> 30) + (int32_t)((((int64_t)t137 * t137) >> 29) & 1));
     const int32_t t139 = (t136 + ((t138 + 1) >> 1));
-    const int32_t t141 = ((int32_t)(((int64_t)t139 * -1073741824) >> 30) + (int32_t)((((int64_t)t139 * -1073741824) >> 29) & 1));
+    const int32_t t141 = (-t139);
     const int32_t t142_x = t141;
     const int32_t t142 = t142_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t142_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t144 = ((int32_t)(((int64_t)t142 * 1713444047) >> 30) + (int32_t)((((int64_t)t142 * 1713444047) >> 29) & 1));
@@ -381,7 +381,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t150 = (t131 * 512 + ((-(-1073741824) + 8) >> 4));
     const int32_t t151 = ((int32_t)(((int64_t)t150 * t150) >> 30) + (int32_t)((((int64_t)t150 * t150) >> 29) & 1));
     const int32_t t152 = (t149 + ((t151 + 1) >> 1));
-    const int32_t t153 = ((int32_t)(((int64_t)t152 * -1073741824) >> 30) + (int32_t)((((int64_t)t152 * -1073741824) >> 29) & 1));
+    const int32_t t153 = (-t152);
     const int32_t t154_x = t153;
     const int32_t t154 = t154_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t154_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t155 = ((int32_t)(((int64_t)t154 * 1713444047) >> 30) + (int32_t)((((int64_t)t154 * 1713444047) >> 29) & 1));
@@ -390,7 +390,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t158 = ((t156 >> 1) + (t157 >> 1) + ((t156 | t157) & 1));
     const int32_t t159 = ((int32_t)(((int64_t)t131 * t131) >> 12) + (int32_t)((((int64_t)t131 * t131) >> 11) & 1));
     const int32_t t160 = (t158 + ((t159 + 1) >> 1));
-    const int32_t t161 = ((int32_t)(((int64_t)t160 * -1073741824) >> 30) + (int32_t)((((int64_t)t160 * -1073741824) >> 29) & 1));
+    const int32_t t161 = (-t160);
     const int32_t t162_x = t161;
     const int32_t t162 = t162_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t162_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t163 = ((int32_t)(((int64_t)t162 * 1713444047) >> 30) + (int32_t)((((int64_t)t162 * 1713444047) >> 29) & 1));
@@ -402,7 +402,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t169 = (t131 * 512 + ((-1073741824 + 8) >> 4));
     const int32_t t170 = ((int32_t)(((int64_t)t169 * t169) >> 30) + (int32_t)((((int64_t)t169 * t169) >> 29) & 1));
     const int32_t t171 = (t168 + ((t170 + 1) >> 1));
-    const int32_t t172 = ((int32_t)(((int64_t)t171 * -1073741824) >> 30) + (int32_t)((((int64_t)t171 * -1073741824) >> 29) & 1));
+    const int32_t t172 = (-t171);
     const int32_t t173_x = t172;
     const int32_t t173 = t173_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t173_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t174 = ((int32_t)(((int64_t)t173 * 1713444047) >> 30) + (int32_t)((((int64_t)t173 * 1713444047) >> 29) & 1));
@@ -414,7 +414,7 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t180 = (t131 * 512 + ((-1073741824 + 4) >> 3));
     const int32_t t181 = ((int32_t)(((int64_t)t180 * t180) >> 30) + (int32_t)((((int64_t)t180 * t180) >> 29) & 1));
     const int32_t t182 = (t179 + ((t181 + 1) >> 1));
-    const int32_t t183 = ((int32_t)(((int64_t)t182 * -1073741824) >> 30) + (int32_t)((((int64_t)t182 * -1073741824) >> 29) & 1));
+    const int32_t t183 = (-t182);
     const int32_t t184_x = t183;
     const int32_t t184 = t184_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t184_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t185 = ((int32_t)(((int64_t)t184 * 1713444047) >> 30) + (int32_t)((((int64_t)t184 * 1713444047) >> 29) & 1));
