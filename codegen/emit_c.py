@@ -185,13 +185,60 @@ class FormatEmitter:
     def flag_macro(self, name: str) -> str:
         return f"{self.P.upper()}_FLAG_{name}"
 
+    def _printed(self, i: int) -> bool:
+        o = self.p.ops[i]
+        return not (o.kind in ("input", "param", "state", "const") or (o.kind == "acc_read" and self.q is None))
+
     def statements(self) -> list[str]:
         lines: list[str] = self.q_input_guards()
-        for o in self.p.ops:
-            if o.kind in ("input", "param", "state", "const") or (o.kind == "acc_read" and self.q is None):
-                continue
-            lines += self._float_stmt(o) if self.q is None else self._q_stmt(o)
+        if self.q is None:
+            return lines + [x for o in self.p.ops if self._printed(o.id) for x in self._float_stmt(o)]
+        for i in self.q_order():
+            lines += self._q_stmt(self.p.ops[i])
         return lines
+
+    def q_order(self) -> list[int]:
+        """The q statements in op-list order, except that an op whose operands are all op-list
+        inputs (a state read, a negated parameter) comes just before its first user, and a
+        user follows its operand at once where every other operand is ready (a Gaussian's
+        weight product follows its exp): fewer values live at once, fewer spills on a
+        16-register core. Any topological order gives the same values (the ops are pure;
+        flags |= commutes)."""
+        p = self.p
+        users: dict[int, list[int]] = {}
+        for o in p.ops:
+            for x in o.args:
+                users.setdefault(x, []).append(o.id)
+        leaf = {o.id for o in p.ops if self._printed(o.id) and not any(self._printed(x) for x in o.args)}
+        out: list[int] = []
+        done: set[int] = set()
+
+        def ready(j: int) -> bool:
+            return all(x in done or x in leaf or not self._printed(x) for x in p.ops[j].args)
+
+        def frees(u: int) -> bool:  # the last user of one of its operands
+            return any(self._printed(x) and x not in leaf and all(v == u or v in done for v in users[x])
+                       for x in p.ops[u].args)
+
+        def emit(j: int) -> None:
+            todo = [j]
+            while todo:
+                k = todo.pop()
+                if k in done:
+                    continue
+                for x in p.ops[k].args:
+                    if x in leaf and x not in done:
+                        done.add(x)
+                        out.append(x)
+                done.add(k)
+                out.append(k)
+                todo += [u for u in reversed(users.get(k, [])) if u not in done and u not in leaf and ready(u)
+                         and frees(u)]
+
+        for o in p.ops:
+            if self._printed(o.id) and o.id not in leaf and o.id not in done:
+                emit(o.id)
+        return out + [j for j in sorted(leaf) if j not in done]
 
     def _float_stmt(self, o: Any) -> list[str]:
         T, K, t = self.T, self.fmt, f"t{o.id}"

@@ -366,39 +366,42 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t i_rotor_speed = in->rotor_speed;
     const int32_t i_platform_pitch_rate = in->platform_pitch_rate;
     const int32_t i_blade_pitch = in->blade_pitch;
-    const bool t3 = (((int64_t)i_rotor_speed * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_rotor_speed * ((int64_t)1 << 9)) <= (int64_t)1107296256);
-    const int32_t t7_lo = ((int32_t)((int64_t)0 >> 30) + (int32_t)(((int64_t)0 >> 29) & 1));
-    const int32_t t7_hi = ((2013265920 + 512) >> 10);
-    const int32_t t7 = (i_rotor_speed < t7_lo) ? t7_lo : ((i_rotor_speed > t7_hi) ? t7_hi : i_rotor_speed);
     const bool t8 = 0 > ((int64_t)i_rotor_speed * ((int64_t)1 << 30));
     const bool t9 = ((int64_t)i_rotor_speed * ((int64_t)1 << 10)) > 2013265920;
     const bool t10 = t8 || t9;
+    const bool t3 = (((int64_t)i_rotor_speed * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_rotor_speed * ((int64_t)1 << 9)) <= (int64_t)1107296256);
     const bool t11 = t3 && t10;
     if (t11) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const int32_t t7_lo = ((int32_t)((int64_t)0 >> 30) + (int32_t)(((int64_t)0 >> 29) & 1));
+    const int32_t t7_hi = ((2013265920 + 512) >> 10);
+    const int32_t t7 = (i_rotor_speed < t7_lo) ? t7_lo : ((i_rotor_speed > t7_hi) ? t7_hi : i_rotor_speed);
     const int32_t t13 = t3 ? (t7 * 1024) : s->rotor_speed_last;
     const bool t14 = !t3;
-    const bool t18 = (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) <= (int64_t)1610612736);
-    const int32_t t22_lo = ((-1342177280 + 4096) >> 13);
-    const int32_t t22_hi = ((1342177280 + 4096) >> 13);
-    const int32_t t22 = (i_platform_pitch_rate < t22_lo) ? t22_lo : ((i_platform_pitch_rate > t22_hi) ? t22_hi : i_platform_pitch_rate);
     const bool t23 = -1342177280 > ((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13));
     const bool t24 = ((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) > 1342177280;
     const bool t25 = t23 || t24;
+    const bool t18 = (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) >= (int64_t)-1610612736) && (((int64_t)i_platform_pitch_rate * ((int64_t)1 << 13)) <= (int64_t)1610612736);
     const bool t26 = t18 && t25;
     if (t26) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const int32_t t22_lo = ((-1342177280 + 4096) >> 13);
+    const int32_t t22_hi = ((1342177280 + 4096) >> 13);
+    const int32_t t22 = (i_platform_pitch_rate < t22_lo) ? t22_lo : ((i_platform_pitch_rate > t22_hi) ? t22_hi : i_platform_pitch_rate);
     const int32_t t28 = t18 ? (t22 * 8192) : s->platform_pitch_rate_last;
     const bool t29 = !t18;
     const bool t30 = t14 || t29;
-    const bool t34 = (((int64_t)i_blade_pitch * ((int64_t)1 << 15)) >= (int64_t)-2013265920) && (((int64_t)i_blade_pitch * ((int64_t)1 << 12)) <= (int64_t)1761607680);
-    const int32_t t38_lo = ((-1342177280 + 32768) >> 16);
-    const int32_t t38_hi = ((1593835520 + 2048) >> 12);
-    const int32_t t38 = (i_blade_pitch < t38_lo) ? t38_lo : ((i_blade_pitch > t38_hi) ? t38_hi : i_blade_pitch);
     const bool t39 = -1342177280 > ((int64_t)i_blade_pitch * ((int64_t)1 << 16));
     const bool t40 = ((int64_t)i_blade_pitch * ((int64_t)1 << 12)) > 1593835520;
     const bool t41 = t39 || t40;
+    const bool t34 = (((int64_t)i_blade_pitch * ((int64_t)1 << 15)) >= (int64_t)-2013265920) && (((int64_t)i_blade_pitch * ((int64_t)1 << 12)) <= (int64_t)1761607680);
     const bool t42 = t34 && t41;
     if (t42) { flags |= FOWT_HOSMC_FLAG_IN_CLAMP; }
+    const int32_t t38_lo = ((-1342177280 + 32768) >> 16);
+    const int32_t t38_hi = ((1593835520 + 2048) >> 12);
+    const int32_t t38 = (i_blade_pitch < t38_lo) ? t38_lo : ((i_blade_pitch > t38_hi) ? t38_hi : i_blade_pitch);
     const int32_t t44 = t34 ? (t38 * 4096) : s->blade_pitch_last;
+    const int32_t t143 = hosmc_q_clamp(t44, p->pitch_min, p->pitch_max, FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
+    const bool t59 = ((int64_t)s->started * ((int64_t)1 << 1)) > 1073741824;
+    const int32_t t144 = t59 ? s->beta_ref : t143;
     const bool t45 = !t34;
     const bool t46 = t30 || t45;
     if (t46) { flags |= FOWT_HOSMC_FLAG_IN_BAD; }
@@ -409,7 +412,6 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const bool t54 = 1342177280 > t53;
     const bool t55 = !t54;
     if (t55) { flags |= FOWT_HOSMC_FLAG_IN_FAULT; }
-    const bool t59 = ((int64_t)s->started * ((int64_t)1 << 1)) > 1073741824;
     const int32_t t73 = ((int32_t)(((int64_t)p->lpf_b2 * t13) >> 31) + (int32_t)((((int64_t)p->lpf_b2 * t13) >> 30) & 1));
     const int32_t t74 = ((int32_t)(((int64_t)p->lpf_b1 * s->lpf_u1) >> 31) + (int32_t)((((int64_t)p->lpf_b1 * s->lpf_u1) >> 30) & 1));
     const int32_t t75 = (int32_t)(((uint32_t)t74 + (((uint32_t)t73 + 2u) >> 1)) >> 1);
@@ -421,9 +423,9 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t81 = (t79 + ((-t80 + 1) >> 1));
     const int32_t t82 = hosmc_q_clamp(t81, ((-2013265920 + 16) >> 5), ((1258291200 + 2) >> 2), FOWT_HOSMC_FLAG_FILT_SAT, &flags);
     const int32_t t83 = t59 ? (t82 * 4) : ((t13 + 1) >> 1);
+    const int32_t t87 = (t83 + ((-p->w_rd + 1) >> 1));
     const int32_t t84 = t59 ? s->lpf_u1 : t13;
     const int32_t t85 = t59 ? s->lpf_y1 : ((t13 + 1) >> 1);
-    const int32_t t87 = (t83 + ((-p->w_rd + 1) >> 1));
     const int32_t t95 = ((int32_t)(((int64_t)p->diff_h_pow1 * s->z1) >> 31) + (int32_t)((((int64_t)p->diff_h_pow1 * s->z1) >> 30) & 1));
     const int32_t t96 = (s->z0 + ((t95 + 16) >> 5));
     const int32_t t97 = ((t96 >> 1) - (t87 >> 1) + (t96 & ~t87 & 1));
@@ -447,23 +449,21 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t120 = t119 <= 0 ? 0 : (int32_t)((hosmc_rt_isqrt_u64((uint64_t)(uint32_t)t119 << 32) + 1u) >> 1);
     const int32_t t121 = (t120 + ((p->diff_q0 + 128) >> 8));
     const int32_t t122 = hosmc_q_div((int64_t)t116 * ((int64_t)1 << 20), (int64_t)t121, &flags);
+    const int32_t t127 = ((int32_t)(((int64_t)t110 * t122) >> 30) + (int32_t)((((int64_t)t110 * t122) >> 29) & 1));
+    const int32_t t128 = ((int32_t)(((int64_t)p->diff_hk0 * t127) >> 30) + (int32_t)((((int64_t)p->diff_hk0 * t127) >> 29) & 1));
     const int32_t t123 = ((int32_t)(((int64_t)p->diff_hk1 * t110) >> 30) + (int32_t)((((int64_t)p->diff_hk1 * t110) >> 29) & 1));
     const int32_t t124 = (s->z1 + ((-t123 + 64) >> 7));
     const int32_t t125 = ((int32_t)(((int64_t)p->diff_h_pow1 * t124) >> 31) + (int32_t)((((int64_t)p->diff_h_pow1 * t124) >> 30) & 1));
     const int32_t t126 = (s->z0 + ((t125 + 16) >> 5));
-    const int32_t t127 = ((int32_t)(((int64_t)t110 * t122) >> 30) + (int32_t)((((int64_t)t110 * t122) >> 29) & 1));
-    const int32_t t128 = ((int32_t)(((int64_t)p->diff_hk0 * t127) >> 30) + (int32_t)((((int64_t)p->diff_hk0 * t127) >> 29) & 1));
     const int32_t t129 = (-t128 + ((t126 + 32) >> 6));
     const int32_t t130 = (-p->z0_max);
     const int32_t t131 = hosmc_q_clamp(t129, ((t130 + 32) >> 6), ((p->z0_max + 32) >> 6), FOWT_HOSMC_FLAG_EST_SAT, &flags);
+    const int32_t t134 = t59 ? (t131 * 64) : t87;
+    const int32_t t137 = ((int32_t)(((int64_t)p->sigma_gain1 * t134) >> 30) + (int32_t)((((int64_t)p->sigma_gain1 * t134) >> 29) & 1));
     const int32_t t132 = (-p->z1_max);
     const int32_t t133 = hosmc_q_clamp(t124, t132, p->z1_max, FOWT_HOSMC_FLAG_EST_SAT, &flags);
-    const int32_t t134 = t59 ? (t131 * 64) : t87;
     const int32_t t135 = t59 ? t133 : ((int32_t)((int64_t)0 >> 21) + (int32_t)(((int64_t)0 >> 20) & 1));
-    const int32_t t137 = ((int32_t)(((int64_t)p->sigma_gain1 * t134) >> 30) + (int32_t)((((int64_t)p->sigma_gain1 * t134) >> 29) & 1));
     const int32_t t139 = ((int32_t)(((int64_t)p->sigma_gain2 * t135) >> 30) + (int32_t)((((int64_t)p->sigma_gain2 * t135) >> 29) & 1));
-    const int32_t t143 = hosmc_q_clamp(t44, p->pitch_min, p->pitch_max, FOWT_HOSMC_FLAG_PITCH_SAT, &flags);
-    const int32_t t144 = t59 ? s->beta_ref : t143;
     int64_t t171_d = (int64_t)t144 - 0;
     if (t171_d < 0) { t171_d = 0; } else if (t171_d > 402653184) { t171_d = 402653184; }
     int32_t t171_i = (int32_t)(t171_d >> 25);
@@ -478,8 +478,8 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int64_t t172_t = (t172_d - ((int64_t)t172_i << 25));
     const int32_t t172_tab[13] = {p->sched_inv0, p->sched_inv1, p->sched_inv2, p->sched_inv3, p->sched_inv4, p->sched_inv5, p->sched_inv6, p->sched_inv7, p->sched_inv8, p->sched_inv9, p->sched_inv10, p->sched_inv11, p->sched_inv12};
     const int32_t t172 = t172_tab[t172_i] + (int32_t)(((int64_t)(t172_tab[t172_i + 1] - (int64_t)t172_tab[t172_i]) * t172_t + ((int64_t)1 << 24)) >> 25);
-    const int32_t t174 = (-p->rate_max);
     const int32_t t175 = (p->pitch_min - t144);
+    const int32_t t174 = (-p->rate_max);
     int64_t t176_p = (int64_t)t175 * p->inv_ts;
     if (t176_p < ((int64_t)t174 * ((int64_t)1 << 20))) { t176_p = ((int64_t)t174 * ((int64_t)1 << 20)); } else if (t176_p > ((int64_t)0 * ((int64_t)1 << 1))) { t176_p = ((int64_t)0 * ((int64_t)1 << 1)); }
     const int32_t t176 = ((int32_t)(t176_p >> 20) + (int32_t)((t176_p >> 19) & 1));
@@ -500,9 +500,9 @@ void fowt_hosmc_step_q(const fowt_hosmc_params_q_t *p, fowt_hosmc_state_q_t *s,
     const int32_t t189 = t188 ? t184 : t185;
     const bool t190 = t184 > t185;
     const int32_t t191 = t190 ? t189 : t184;
+    const int32_t t194 = ((int32_t)(((int64_t)t171 * t191) >> 30) + (int32_t)((((int64_t)t171 * t191) >> 29) & 1));
     const int32_t t192 = t190 ? t189 : t185;
     const int32_t t193 = ((int32_t)(((int64_t)t171 * t192) >> 30) + (int32_t)((((int64_t)t171 * t192) >> 29) & 1));
-    const int32_t t194 = ((int32_t)(((int64_t)t171 * t191) >> 30) + (int32_t)((((int64_t)t171 * t191) >> 29) & 1));
     const int32_t t197 = (-p->l2);
     const bool t198 = ((int64_t)t197 * ((int64_t)1 << 2)) > t193;
     const int32_t t199 = t198 ? t197 : ((t193 + 2) >> 2);
