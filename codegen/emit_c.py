@@ -72,6 +72,8 @@ class FormatEmitter:
         self.sfx = SUFFIX[fmt]
         self.zero = "0" if fmt == "q" else c_float(0.0, fmt)
         self._signs = signs(prog)
+        self._ktok: list[int] | None = None  # q: constants collected while a kernel is printed
+        self._rename: dict[int, str] = {}  # q: op -> its name inside a kernel
 
     # ---------------------------------------------------------------- docs and members
     def _range_doc(self, v: Var) -> str:
@@ -168,6 +170,8 @@ class FormatEmitter:
     # ---------------------------------------------------------------- statements
     def ref(self, i: int) -> str:
         o = self.p.ops[i]
+        if i in self._rename:
+            return self._rename[i]
         if o.kind == "input":
             return f"i_{o.attr[0]}" if self.q is not None else f"in->{o.attr[0]}"
         if o.kind == "param":
@@ -178,7 +182,7 @@ class FormatEmitter:
             return f"s->{o.attr[0]}"
         if o.kind == "const":
             if self.q is not None:
-                return _int_lit(self.q.op[i]["raw"])
+                return _int_lit(self.q.op[i]["raw"]) if self._ktok is None else self._klit(self.q.op[i]["raw"])
             return c_float(float_literal(o.attr[0], self.fmt), self.fmt)
         return f"t{i}"
 
@@ -193,9 +197,95 @@ class FormatEmitter:
         lines: list[str] = self.q_input_guards()
         if self.q is None:
             return lines + [x for o in self.p.ops if self._printed(o.id) for x in self._float_stmt(o)]
+        _, calls, inner = self.q_kernels
         for i in self.q_order():
-            lines += self._q_stmt(self.p.ops[i])
+            if i in calls:
+                lines.append(f"const {self._q_ctype(i)} t{i} = {calls[i]};")
+            elif i not in inner:
+                lines += self._q_stmt(self.p.ops[i])
         return lines
+
+    def _q_ctype(self, i: int) -> str:
+        o = self.p.ops[i]
+        if o.kind in ("gt", "or", "and", "not", "inrange"):
+            return "bool"
+        if o.kind == "acc_add" or (o.kind == "state" and any(v.wide for v in self.p.states if v.name == o.attr[0])):
+            return "int64_t"
+        return "int32_t"
+
+    @cached_property
+    def q_kernels(self) -> tuple[list[str], dict[int, str], set[int]]:
+        """Code repeated in the step as one static kernel per shape: a tree of ops (each used
+        once, by its parent) whose statements print the same but for constants of the op list
+        (a Gaussian's centre) becomes a function of its outside operands and those constants,
+        called once per tree. The shifts stay literals in the kernel's body; it is inlined when
+        optimising for speed (HOSMC_RT_P_SPEED_INLINE) and one copy at -Os. Returns (the kernels'
+        C lines, root op -> call, ops printed inside a kernel)."""
+        p = self.p
+        users: dict[int, set[int]] = {}
+        ext = {i for _, i in p.outputs} | {i for _, i in p.updates}
+        for o in p.ops:
+            for x in o.args:
+                users.setdefault(x, set()).add(o.id)
+
+        def inner_of(x: int) -> bool:  # printed inside its single user's tree
+            us = users.get(x, set())
+            return (self._printed(x) and x not in ext and len(us) == 1 and p.ops[x].kind != "const"
+                    and p.ops[next(iter(us))].kind != "setflag" and any(self._printed(y) for y in p.ops[x].args))
+
+        rank = {j: n for n, j in enumerate(self.q_order())}
+        groups: dict[str, list[tuple[int, list[int], list[int], list[str], list[int]]]] = {}
+        for o in p.ops:
+            if not self._printed(o.id) or inner_of(o.id) or o.kind == "setflag":
+                continue
+            tree: list[int] = []
+            todo = [o.id]
+            while todo:
+                j = todo.pop()
+                if j not in tree:
+                    tree.append(j)
+                    todo += [x for x in p.ops[j].args if inner_of(x)]
+            if len(tree) < 6:  # smaller code is not worth a call
+                continue
+            tree.sort(key=lambda j: rank[j])
+            outside = list(dict.fromkeys(x for j in tree for x in p.ops[j].args
+                                         if x not in tree and p.ops[x].kind != "const"))
+            self._rename = {x: f"a{n}" for n, x in enumerate(outside)} | {j: f"v{n}" for n, j in enumerate(tree)}
+            self._ktok = []
+            body = [x for j in tree for x in self._q_stmt(p.ops[j])]
+            ks, self._ktok, self._rename = self._ktok, None, {}
+            if any("flags" in x for x in body):  # flag-setting code stays in the step
+                continue
+            sig = "\n".join(body) + "|" + ",".join(self._q_ctype(x) for x in outside) + "|" + self._q_ctype(o.id)
+            groups.setdefault(sig, []).append((o.id, tree, outside, body, ks))
+        lines: list[str] = []
+        calls: dict[int, str] = {}
+        inner: set[int] = set()
+        for members in groups.values():
+            if len(members) < 2:
+                continue
+            name = f"{self.P}_kernel{sum(1 for x in lines if x == '{')}_q"
+            r0, tree0, outside0, body, ks0 = members[0]
+            text = "\n".join(body)
+            # a constant that differs between the trees is an argument (equal columns: one)
+            cols: dict[tuple[int, ...], str] = {}
+            for k, v in enumerate(ks0):
+                col = tuple(m[4][k] for m in members)
+                if len(set(col)) > 1 and f"@K{k}@" in text:
+                    sub = cols.setdefault(col, f"k{len(cols)}")
+                else:
+                    sub = f"({_int_lit(v)})" if v < 0 else _int_lit(v)
+                text = text.replace(f"@K{k}@", sub)
+            params = ([f"{self._q_ctype(x)} a{n}" for n, x in enumerate(outside0)]
+                      + [f"int32_t {k}" for k in cols.values()])
+            proto = f"static inline {self._q_ctype(r0)} {name}({', '.join(params)})"
+            lines += [f"{proto} HOSMC_RT_P_SPEED_INLINE;", proto, "{", *[f"    {x}" for x in text.split("\n")],
+                      f"    return v{len(tree0) - 1};", "}"]
+            for n, (r, tree, outside, _, _) in enumerate(members):
+                args = [self.ref(x) for x in outside] + [_int_lit(col[n]) for col in cols]
+                calls[r] = f"{name}({', '.join(args)})"
+                inner |= set(tree) - {r}
+        return lines, calls, inner
 
     def q_order(self) -> list[int]:
         """The q statements in op-list order, except that an op whose operands are all op-list
@@ -356,7 +446,7 @@ class FormatEmitter:
         d = self.q.op[o.id]
         b = self.q.bounds[o.id]
         fy = self.q.plan.op_frac[o.id]
-        t = f"t{o.id}"
+        t = self._rename.get(o.id, f"t{o.id}")
         a = [self.ref(i) for i in o.args]
         A = [self._qiv(i) for i in o.args]
         k = o.kind
@@ -365,7 +455,7 @@ class FormatEmitter:
             ea, wa = _shift_c(a[0], A[0], d["sa"], False)
             eb, wb = _shift_c(a[1], A[1], d["sb"], False)
             op = "+" if k == "add" else "-"
-            fast = self._q_add_split(k, a, A, d, b) or self._q_add_half(k, a, d, b)
+            fast = self._q_add_split(k, a, A, d, b, o.args) or self._q_add_half(k, a, d, b)
             if fast is not None:
                 return [f"{I} {t} = {fast};"]
             if wa or wb or not fits32(*b["n"].v):
@@ -484,12 +574,13 @@ class FormatEmitter:
         raise ValueError(f"no Q printer for {k}")
 
     def _q_add_split(self, k: str, a: list[str], A: list[tuple[int, int]], d: dict[str, int],
-                     b: dict[str, Any]) -> str | None:
+                     b: dict[str, Any], args: tuple[int, ...] = ()) -> str | None:
         """(x 2^m +- Y + 2^(s-1)) >> s = x 2^(m-s) + ((+-Y + 2^(s-1)) >> s) exactly when m >= s:
         the operand aligned by a left shift no smaller than the final shift leaves the int64
         sum in 32-bit arithmetic (Y the other operand after its own alignment); for 0 < m < s,
         (x + ((+-Y + 2^(s-1)) >> m)) >> (s - m), exactly (nested floor division), where every
-        intermediate fits in int32."""
+        intermediate fits in int32. A constant Y's term is printed as its value (one literal: the
+        same for every format of the constant, so that repeated code can share a kernel)."""
         n = b["n"]
         sh = n.sh
         if n.sat or sh <= 0:
@@ -512,6 +603,8 @@ class FormatEmitter:
                 if wy or not fits32(*X):
                     continue
                 if fits32(*inner) and fits32(*mid):
+                    if self._is_const(args, yi):
+                        return f"(({'-' if neg_x else ''}{a[xi]} + {self._klit(inner[0] >> m)}) >> {sh - m})"
                     return (f"(({'-' if neg_x else ''}{a[xi]} + (({'-' if neg_y else ''}{ey} + {h}) >> {m})) "
                             f">> {sh - m})")
                 if X[0] >= 0 and Y[0] >= 0 and not neg_x and not neg_y and mid[1] < 2**32:
@@ -524,8 +617,21 @@ class FormatEmitter:
             if wy or not fits32(*inner) or not fits32(*X) or not fits32(X[0] + (inner[0] >> sh), X[1] + (inner[1] >> sh)):
                 continue
             ex = a[xi] if m == sh else f"{a[xi]} * {1 << (m - sh)}"
+            if self._is_const(args, yi):
+                return f"({_neg(ex) if neg_x else ex} + {self._klit(inner[0] >> sh)})"
             return f"({_neg(ex) if neg_x else ex} + (({_neg(ey) if neg_y else ey} + {h}) >> {sh}))"
         return None
+
+    def _is_const(self, args: tuple[int, ...], i: int) -> bool:
+        return bool(args) and self.p.ops[args[i]].kind == "const"
+
+    def _klit(self, v: int) -> str:
+        """A literal that comes from the op list's constants (a kernel argument when outlined)."""
+        if self._ktok is None:
+            lit = _int_lit(v)
+            return f"({lit})" if v < 0 else lit
+        self._ktok.append(v)
+        return f"@K{len(self._ktok) - 1}@"
 
     def _q_add_half(self, k: str, a: list[str], d: dict[str, int], b: dict[str, Any]) -> str | None:
         """(x +- y + 1) >> 1 of two unshifted int32 operands without the int64 sum:

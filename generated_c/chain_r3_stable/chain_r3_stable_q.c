@@ -138,6 +138,25 @@ const char *chain_r3_stable_state_name_q(int code)
     return names[CHAIN_R3_STABLE_ERR_STATE_BASE - code];
 }
 
+/* Kernels: code the step repeats with other constants (literal shifts; inlined for speed). */
+static inline int32_t chain_r3_stable_kernel0_q(int32_t a0, int32_t a1, int32_t a2, int32_t k0) HOSMC_RT_P_SPEED_INLINE;
+static inline int32_t chain_r3_stable_kernel0_q(int32_t a0, int32_t a1, int32_t a2, int32_t k0)
+{
+    const int32_t v0 = (a0 + k0);
+    const int32_t v1 = ((int32_t)(((int64_t)v0 * v0) >> 30) + (int32_t)((((int64_t)v0 * v0) >> 29) & 1));
+    const int32_t v2 = (a1 + k0);
+    const int32_t v3 = ((int32_t)(((int64_t)v2 * v2) >> 30) + (int32_t)((((int64_t)v2 * v2) >> 29) & 1));
+    const int32_t v4 = ((v1 >> 1) + (v3 >> 1) + ((v1 | v3) & 1));
+    const int32_t v5 = (a2 + k0);
+    const int32_t v6 = ((int32_t)(((int64_t)v5 * v5) >> 30) + (int32_t)((((int64_t)v5 * v5) >> 29) & 1));
+    const int32_t v7 = (v4 + ((v6 + 1) >> 1));
+    const int32_t v8 = (-v7);
+    const int32_t v9_x = v8;
+    const int32_t v9 = v9_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)v9_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t v10 = ((int32_t)(((int64_t)v9 * 1713444047) >> 30) + (int32_t)((((int64_t)v9 * 1713444047) >> 29) & 1));
+    return v10;
+}
+
 void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable_state_q_t *s,
                       const chain_r3_stable_input_q_t *in, chain_r3_stable_output_q_t *out)
 {
@@ -211,30 +230,8 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t68_lo = t65;
     const int32_t t68_hi = p->sigma_clip;
     const int32_t t68 = (t36 < t68_lo) ? t68_lo : ((t36 > t68_hi) ? t68_hi : t36);
-    const int32_t t70 = (t66 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t71 = ((int32_t)(((int64_t)t70 * t70) >> 30) + (int32_t)((((int64_t)t70 * t70) >> 29) & 1));
-    const int32_t t72 = (t67 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t73 = ((int32_t)(((int64_t)t72 * t72) >> 30) + (int32_t)((((int64_t)t72 * t72) >> 29) & 1));
-    const int32_t t74 = ((t71 >> 1) + (t73 >> 1) + ((t71 | t73) & 1));
-    const int32_t t75 = (t68 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t76 = ((int32_t)(((int64_t)t75 * t75) >> 30) + (int32_t)((((int64_t)t75 * t75) >> 29) & 1));
-    const int32_t t77 = (t74 + ((t76 + 1) >> 1));
-    const int32_t t79 = (-t77);
-    const int32_t t80_x = t79;
-    const int32_t t80 = t80_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t80_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t82 = ((int32_t)(((int64_t)t80 * 1713444047) >> 30) + (int32_t)((((int64_t)t80 * 1713444047) >> 29) & 1));
-    const int32_t t83 = (t66 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t84 = ((int32_t)(((int64_t)t83 * t83) >> 30) + (int32_t)((((int64_t)t83 * t83) >> 29) & 1));
-    const int32_t t85 = (t67 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t86 = ((int32_t)(((int64_t)t85 * t85) >> 30) + (int32_t)((((int64_t)t85 * t85) >> 29) & 1));
-    const int32_t t87 = ((t84 >> 1) + (t86 >> 1) + ((t84 | t86) & 1));
-    const int32_t t88 = (t68 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t89 = ((int32_t)(((int64_t)t88 * t88) >> 30) + (int32_t)((((int64_t)t88 * t88) >> 29) & 1));
-    const int32_t t90 = (t87 + ((t89 + 1) >> 1));
-    const int32_t t91 = (-t90);
-    const int32_t t92_x = t91;
-    const int32_t t92 = t92_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t92_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t93 = ((int32_t)(((int64_t)t92 * 1713444047) >> 30) + (int32_t)((((int64_t)t92 * 1713444047) >> 29) & 1));
+    const int32_t t82 = chain_r3_stable_kernel0_q(t66, t67, t68, 134217728);
+    const int32_t t93 = chain_r3_stable_kernel0_q(t66, t67, t68, 67108864);
     const int32_t t94 = ((int32_t)(((int64_t)t66 * t66) >> 30) + (int32_t)((((int64_t)t66 * t66) >> 29) & 1));
     const int32_t t95 = ((int32_t)(((int64_t)t67 * t67) >> 30) + (int32_t)((((int64_t)t67 * t67) >> 29) & 1));
     const int32_t t96 = ((t94 >> 1) + (t95 >> 1) + ((t94 | t95) & 1));
@@ -244,30 +241,8 @@ void chain_r3_stable_step_q(const chain_r3_stable_params_q_t *p, chain_r3_stable
     const int32_t t100_x = t99;
     const int32_t t100 = t100_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t100_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t101 = ((int32_t)(((int64_t)t100 * 1713444047) >> 30) + (int32_t)((((int64_t)t100 * 1713444047) >> 29) & 1));
-    const int32_t t103 = (t66 + ((-1073741824 + 8) >> 4));
-    const int32_t t104 = ((int32_t)(((int64_t)t103 * t103) >> 30) + (int32_t)((((int64_t)t103 * t103) >> 29) & 1));
-    const int32_t t105 = (t67 + ((-1073741824 + 8) >> 4));
-    const int32_t t106 = ((int32_t)(((int64_t)t105 * t105) >> 30) + (int32_t)((((int64_t)t105 * t105) >> 29) & 1));
-    const int32_t t107 = ((t104 >> 1) + (t106 >> 1) + ((t104 | t106) & 1));
-    const int32_t t108 = (t68 + ((-1073741824 + 8) >> 4));
-    const int32_t t109 = ((int32_t)(((int64_t)t108 * t108) >> 30) + (int32_t)((((int64_t)t108 * t108) >> 29) & 1));
-    const int32_t t110 = (t107 + ((t109 + 1) >> 1));
-    const int32_t t111 = (-t110);
-    const int32_t t112_x = t111;
-    const int32_t t112 = t112_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t112_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t113 = ((int32_t)(((int64_t)t112 * 1713444047) >> 30) + (int32_t)((((int64_t)t112 * 1713444047) >> 29) & 1));
-    const int32_t t114 = (t66 + ((-1073741824 + 4) >> 3));
-    const int32_t t115 = ((int32_t)(((int64_t)t114 * t114) >> 30) + (int32_t)((((int64_t)t114 * t114) >> 29) & 1));
-    const int32_t t116 = (t67 + ((-1073741824 + 4) >> 3));
-    const int32_t t117 = ((int32_t)(((int64_t)t116 * t116) >> 30) + (int32_t)((((int64_t)t116 * t116) >> 29) & 1));
-    const int32_t t118 = ((t115 >> 1) + (t117 >> 1) + ((t115 | t117) & 1));
-    const int32_t t119 = (t68 + ((-1073741824 + 4) >> 3));
-    const int32_t t120 = ((int32_t)(((int64_t)t119 * t119) >> 30) + (int32_t)((((int64_t)t119 * t119) >> 29) & 1));
-    const int32_t t121 = (t118 + ((t120 + 1) >> 1));
-    const int32_t t122 = (-t121);
-    const int32_t t123_x = t122;
-    const int32_t t123 = t123_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t123_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t124 = ((int32_t)(((int64_t)t123 * 1713444047) >> 30) + (int32_t)((((int64_t)t123 * 1713444047) >> 29) & 1));
+    const int32_t t113 = chain_r3_stable_kernel0_q(t66, t67, t68, -67108864);
+    const int32_t t124 = chain_r3_stable_kernel0_q(t66, t67, t68, -134217728);
     const int32_t t125 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
     const int32_t t130 = ((int32_t)(((int64_t)t125 * t82) >> 31) + (int32_t)((((int64_t)t125 * t82) >> 30) & 1));
     const int32_t t126 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));

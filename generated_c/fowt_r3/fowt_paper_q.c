@@ -249,6 +249,25 @@ const char *fowt_paper_state_name_q(int code)
     return names[FOWT_PAPER_ERR_STATE_BASE - code];
 }
 
+/* Kernels: code the step repeats with other constants (literal shifts; inlined for speed). */
+static inline int32_t fowt_paper_kernel0_q(int32_t a0, int32_t a1, int32_t a2, int32_t k0) HOSMC_RT_P_SPEED_INLINE;
+static inline int32_t fowt_paper_kernel0_q(int32_t a0, int32_t a1, int32_t a2, int32_t k0)
+{
+    const int32_t v0 = (a0 * 32 + k0);
+    const int32_t v1 = ((int32_t)(((int64_t)v0 * v0) >> 30) + (int32_t)((((int64_t)v0 * v0) >> 29) & 1));
+    const int32_t v2 = (a1 * 32 + k0);
+    const int32_t v3 = ((int32_t)(((int64_t)v2 * v2) >> 30) + (int32_t)((((int64_t)v2 * v2) >> 29) & 1));
+    const int32_t v4 = ((v1 >> 1) + (v3 >> 1) + ((v1 | v3) & 1));
+    const int32_t v5 = (a2 * 512 + k0);
+    const int32_t v6 = ((int32_t)(((int64_t)v5 * v5) >> 30) + (int32_t)((((int64_t)v5 * v5) >> 29) & 1));
+    const int32_t v7 = (v4 + ((v6 + 1) >> 1));
+    const int32_t v8 = (-v7);
+    const int32_t v9_x = v8;
+    const int32_t v9 = v9_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)v9_x * ((int64_t)1 << 32), 1) : 0;
+    const int32_t v10 = ((int32_t)(((int64_t)v9 * 1713444047) >> 30) + (int32_t)((((int64_t)v9 * 1713444047) >> 29) & 1));
+    return v10;
+}
+
 void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
                       const fowt_paper_input_q_t *in, fowt_paper_output_q_t *out)
 {
@@ -363,30 +382,8 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t131_lo = ((t128 + 256) >> 9);
     const int32_t t131_hi = ((p->sigma_clip + 256) >> 9);
     const int32_t t131 = (t112 < t131_lo) ? t131_lo : ((t112 > t131_hi) ? t131_hi : t112);
-    const int32_t t132 = (t129 * 32 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t133 = ((int32_t)(((int64_t)t132 * t132) >> 30) + (int32_t)((((int64_t)t132 * t132) >> 29) & 1));
-    const int32_t t134 = (t130 * 32 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t135 = ((int32_t)(((int64_t)t134 * t134) >> 30) + (int32_t)((((int64_t)t134 * t134) >> 29) & 1));
-    const int32_t t136 = ((t133 >> 1) + (t135 >> 1) + ((t133 | t135) & 1));
-    const int32_t t137 = (t131 * 512 + ((-(-1073741824) + 4) >> 3));
-    const int32_t t138 = ((int32_t)(((int64_t)t137 * t137) >> 30) + (int32_t)((((int64_t)t137 * t137) >> 29) & 1));
-    const int32_t t139 = (t136 + ((t138 + 1) >> 1));
-    const int32_t t141 = (-t139);
-    const int32_t t142_x = t141;
-    const int32_t t142 = t142_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t142_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t144 = ((int32_t)(((int64_t)t142 * 1713444047) >> 30) + (int32_t)((((int64_t)t142 * 1713444047) >> 29) & 1));
-    const int32_t t145 = (t129 * 32 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t146 = ((int32_t)(((int64_t)t145 * t145) >> 30) + (int32_t)((((int64_t)t145 * t145) >> 29) & 1));
-    const int32_t t147 = (t130 * 32 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t148 = ((int32_t)(((int64_t)t147 * t147) >> 30) + (int32_t)((((int64_t)t147 * t147) >> 29) & 1));
-    const int32_t t149 = ((t146 >> 1) + (t148 >> 1) + ((t146 | t148) & 1));
-    const int32_t t150 = (t131 * 512 + ((-(-1073741824) + 8) >> 4));
-    const int32_t t151 = ((int32_t)(((int64_t)t150 * t150) >> 30) + (int32_t)((((int64_t)t150 * t150) >> 29) & 1));
-    const int32_t t152 = (t149 + ((t151 + 1) >> 1));
-    const int32_t t153 = (-t152);
-    const int32_t t154_x = t153;
-    const int32_t t154 = t154_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t154_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t155 = ((int32_t)(((int64_t)t154 * 1713444047) >> 30) + (int32_t)((((int64_t)t154 * 1713444047) >> 29) & 1));
+    const int32_t t144 = fowt_paper_kernel0_q(t129, t130, t131, 134217728);
+    const int32_t t155 = fowt_paper_kernel0_q(t129, t130, t131, 67108864);
     const int32_t t156 = ((int32_t)(((int64_t)t129 * t129) >> 20) + (int32_t)((((int64_t)t129 * t129) >> 19) & 1));
     const int32_t t157 = ((int32_t)(((int64_t)t130 * t130) >> 20) + (int32_t)((((int64_t)t130 * t130) >> 19) & 1));
     const int32_t t158 = ((t156 >> 1) + (t157 >> 1) + ((t156 | t157) & 1));
@@ -396,30 +393,8 @@ void fowt_paper_step_q(const fowt_paper_params_q_t *p, fowt_paper_state_q_t *s,
     const int32_t t162_x = t161;
     const int32_t t162 = t162_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t162_x * ((int64_t)1 << 32), 1) : 0;
     const int32_t t163 = ((int32_t)(((int64_t)t162 * 1713444047) >> 30) + (int32_t)((((int64_t)t162 * 1713444047) >> 29) & 1));
-    const int32_t t164 = (t129 * 32 + ((-1073741824 + 8) >> 4));
-    const int32_t t165 = ((int32_t)(((int64_t)t164 * t164) >> 30) + (int32_t)((((int64_t)t164 * t164) >> 29) & 1));
-    const int32_t t166 = (t130 * 32 + ((-1073741824 + 8) >> 4));
-    const int32_t t167 = ((int32_t)(((int64_t)t166 * t166) >> 30) + (int32_t)((((int64_t)t166 * t166) >> 29) & 1));
-    const int32_t t168 = ((t165 >> 1) + (t167 >> 1) + ((t165 | t167) & 1));
-    const int32_t t169 = (t131 * 512 + ((-1073741824 + 8) >> 4));
-    const int32_t t170 = ((int32_t)(((int64_t)t169 * t169) >> 30) + (int32_t)((((int64_t)t169 * t169) >> 29) & 1));
-    const int32_t t171 = (t168 + ((t170 + 1) >> 1));
-    const int32_t t172 = (-t171);
-    const int32_t t173_x = t172;
-    const int32_t t173 = t173_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t173_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t174 = ((int32_t)(((int64_t)t173 * 1713444047) >> 30) + (int32_t)((((int64_t)t173 * 1713444047) >> 29) & 1));
-    const int32_t t175 = (t129 * 32 + ((-1073741824 + 4) >> 3));
-    const int32_t t176 = ((int32_t)(((int64_t)t175 * t175) >> 30) + (int32_t)((((int64_t)t175 * t175) >> 29) & 1));
-    const int32_t t177 = (t130 * 32 + ((-1073741824 + 4) >> 3));
-    const int32_t t178 = ((int32_t)(((int64_t)t177 * t177) >> 30) + (int32_t)((((int64_t)t177 * t177) >> 29) & 1));
-    const int32_t t179 = ((t176 >> 1) + (t178 >> 1) + ((t176 | t178) & 1));
-    const int32_t t180 = (t131 * 512 + ((-1073741824 + 4) >> 3));
-    const int32_t t181 = ((int32_t)(((int64_t)t180 * t180) >> 30) + (int32_t)((((int64_t)t180 * t180) >> 29) & 1));
-    const int32_t t182 = (t179 + ((t181 + 1) >> 1));
-    const int32_t t183 = (-t182);
-    const int32_t t184_x = t183;
-    const int32_t t184 = t184_x >= -369098752 ? hosmc_rt_exp_q_core(-(int64_t)t184_x * ((int64_t)1 << 32), 1) : 0;
-    const int32_t t185 = ((int32_t)(((int64_t)t184 * 1713444047) >> 30) + (int32_t)((((int64_t)t184 * 1713444047) >> 29) & 1));
+    const int32_t t174 = fowt_paper_kernel0_q(t129, t130, t131, -67108864);
+    const int32_t t185 = fowt_paper_kernel0_q(t129, t130, t131, -134217728);
     const int32_t t186 = ((int32_t)(s->w1 >> 31) + (int32_t)((s->w1 >> 30) & 1));
     const int32_t t191 = ((int32_t)(((int64_t)t186 * t144) >> 31) + (int32_t)((((int64_t)t186 * t144) >> 30) & 1));
     const int32_t t187 = ((int32_t)(s->w2 >> 31) + (int32_t)((s->w2 >> 30) & 1));
