@@ -45,7 +45,7 @@ from bench.armv7m import CORES, Counts, Image, Machine
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = (("chain_r3_stable", "chain_r3_stable.toml"), ("chain_r3_paper", "chain_r3_paper.toml"),
-         ("fowt_r3", "fowt_r3.toml"))
+         ("fowt_r3", "fowt_r3.toml"), ("fowt_r2_implicit", "fowt_r2_implicit.toml"))
 FORMATS = ("f64", "f32", "q")
 OPTS = ("-O2", "-Os")
 ARCH = {
@@ -68,6 +68,7 @@ SECTIONS {
 FLOORS = {
     ("chain_r3_stable", "q", "m3", "-O2"): 1500, ("chain_r3_stable", "q", "m3", "-Os"): 2000,
     ("fowt_r3", "q", "m3", "-O2"): 3000, ("fowt_r3", "q", "m3", "-Os"): 3000,
+    ("fowt_r2_implicit", "q", "m3", "-O2"): 3000, ("fowt_r2_implicit", "q", "m3", "-Os"): 3000,
     ("chain_r3_stable", "f32", "m4f", "-O2"): 600,
 }
 BYTES_FLOORS = {("chain_r3_stable", "f32"): 1536, ("chain_r3_stable", "q"): 2048}
@@ -459,7 +460,7 @@ def floors(rows: list[Row]) -> list[str]:
             if r:
                 out.append(f"{ctrl} {fmt} {CORES[core].name} -Os step bytes: {r.step_bytes:,} (floor {lim:,}): "
                            f"{'met' if r.step_bytes <= lim else 'NOT met'}")
-    for ctrl in ("chain_r3_stable", "fowt_r3"):
+    for ctrl in ("chain_r3_stable", "fowt_r3", "fowt_r2_implicit"):
         for opt in OPTS:
             q, f = idx.get((ctrl, "q", "m3", opt)), idx.get((ctrl, "f32", "m3", opt))
             if q and f:
