@@ -57,6 +57,12 @@ def test_step_is_straight_line(spec: str) -> None:
         body = _function_body(ctrl.texts[f"{ctrl.name}_{fmt}.c"], f"{ctrl.name}_step_{fmt}")
         assert not re.search(r"\b(for|while|do|goto)\b", body), f"{spec} {fmt}: a loop in the step"
         assert f"{ctrl.name}_step_{fmt}(" not in body  # no recursion
+    # the step's kernels (code it repeats, codegen.emit_c q_kernels): straight-line too, and
+    # every shift in them a literal
+    text = ctrl.texts[f"{ctrl.name}_q.c"]
+    for m in re.finditer(rf"\n(static inline \w+ {ctrl.name}_kernel\d+_q\([^)]*\))\n(\{{.*?\n\}})", text, re.S):
+        assert not re.search(r"\b(for|while|do|goto)\b", m.group(2)), f"{spec}: a loop in {m.group(1)}"
+        assert not re.search(r"(<<|>>) *[a-z_]", m.group(2)), f"{spec}: a shift by a variable in {m.group(1)}"
 
 
 # loops in the runtime kernels: each must run a constant number of times; those whose bound is a
