@@ -256,7 +256,7 @@ class FormatEmitter:
             ks, self._ktok, self._rename = self._ktok, None, {}
             if any("flags" in x for x in body):  # flag-setting code stays in the step
                 continue
-            sig = "\n".join(body) + "|" + ",".join(self._q_ctype(x) for x in outside) + "|" + self._q_ctype(o.id)
+            sig = "|".join(["\n".join(body), ",".join(self._q_ctype(x) for x in outside), self._q_ctype(o.id), str(len(ks))])
             groups.setdefault(sig, []).append((o.id, tree, outside, body, ks))
         lines: list[str] = []
         calls: dict[int, str] = {}
