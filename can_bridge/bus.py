@@ -142,6 +142,22 @@ class FastVirtualBus(VirtualBus):
             _RECV_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
         return msg
 
+    def recv_nowait(self) -> can.Message | None:
+        """``recv(timeout=0)``: the oldest frame waiting, or None at once (one call, no tuple)."""
+        if self._filters is not None:
+            return super().recv(0.0)
+        self._check_if_open()
+        q = self.queue
+        if q.empty():
+            return None
+        try:
+            msg = q.get(block=False)
+        except queue.Empty:
+            return None
+        if _RECV_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+            _RECV_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         self._check_if_open()
         q = self.queue
@@ -172,7 +188,6 @@ class FastVirtualBus(VirtualBus):
                 all_sent = False
         if not all_sent:
             raise can.CanOperationError("Could not send message to one or more recipients")
-
 
     def send_data(self, arbitration_id: int, data: bytes) -> None:
         """:meth:`send` of ``can.Message(arbitration_id=..., data=data, is_extended_id=False,

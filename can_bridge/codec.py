@@ -199,9 +199,11 @@ def _crc_seed(name: str) -> int:
 
 def _crc_after(crc: int, data: bytes) -> int:
     """crc8 continued from ``crc`` over bytes 1.. of ``data``, with its final xor."""
-    table = CRC_TABLE
+    t = CRC_TABLE
+    if len(data) == 8:  # every frame of the DBC: the loop below, unrolled
+        return t[t[t[t[t[t[t[crc ^ data[1]] ^ data[2]] ^ data[3]] ^ data[4]] ^ data[5]] ^ data[6]] ^ data[7]] ^ CRC_XOR_OUT
     for byte in data[1:]:
-        crc = table[crc ^ byte]
+        crc = t[crc ^ byte]
     return crc ^ CRC_XOR_OUT
 
 
@@ -304,6 +306,10 @@ class _Layout:
     Every signal of the DBC is Intel (little-endian) with a power-of-two scale and no
     offset, so a frame is sum((raw_i & mask_i) << start_i): the same bytes as cantools'
     encode (tests/test_can_codec.py compares them), at a fraction of its cost.
+
+    The plans hold each field's numbers as one tuple, read in one step per field. Ranges in
+    raw units: ``lo <= raw / 2**k`` is ``lo * 2**k <= raw`` exactly (a power-of-two scaling
+    of a float is exact, and Python compares an int with a float exactly).
     """
 
     name: str
@@ -311,6 +317,14 @@ class _Layout:
     fields: tuple[_Field, ...]
     user: tuple[_Field, ...]  #: the fields a caller gives to pack (all but CRC and ALIVE)
     crc_seed: int  #: the CRC register after the Data ID byte
+    names: tuple[str, ...]  #: the names of ``fields``
+    #: per field of ``fields``: (start, mask, signed, mask >> 1, mask + 1, 2**k or 0 for k = 0,
+    #: DBC range in raw units lo, hi, whether a raw of the field can fall outside it, field)
+    unpack_plan: tuple[tuple[int, int, bool, int, int, int, float, float, bool, _Field], ...]
+    #: per field of ``user``: (k, lo, hi, mask, start, field), the range physical
+    pack_plan: tuple[tuple[int, float, float, int, int, _Field], ...]
+    #: per field of ``user``: (range in raw units lo, hi, mask, start, field)
+    raw_plan: tuple[tuple[float, float, int, int, _Field], ...]
 
 
 @cache
@@ -325,7 +339,15 @@ def _layout(name: str) -> _Layout:
                           float(sig.minimum), float(sig.maximum), f" {sig.unit}" if sig.unit else "",
                           str(sig.minimum), str(sig.maximum)))
     user = tuple(f for f in out if f.name not in ("CRC", "ALIVE"))
-    return _Layout(name, msg.length, tuple(out), user, _crc_seed(name))
+    unpack_plan = []
+    for f in out:
+        lo, hi = ldexp(f.lo, f.k), ldexp(f.hi, f.k)
+        rmin, rmax = (-(f.mask + 1) // 2, f.mask >> 1) if f.signed else (0, f.mask)
+        unpack_plan.append((f.start, f.mask, f.signed, f.mask >> 1, f.mask + 1, 1 << f.k if f.k else 0,
+                            lo, hi, not (lo <= rmin and rmax <= hi), f))
+    return _Layout(name, msg.length, tuple(out), user, _crc_seed(name), tuple(f.name for f in out),
+                   tuple(unpack_plan), tuple((f.k, f.lo, f.hi, f.mask, f.start, f) for f in user),
+                   tuple((ldexp(f.lo, f.k), ldexp(f.hi, f.k), f.mask, f.start, f) for f in user))
 
 
 @cache
@@ -359,25 +381,30 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
     lay = _layout(name)
     if len(values) != len(lay.user):
         to_raw(name, dict(values, CRC=0, ALIVE=0))  # names the unknown or missing signal
+    try:
+        ordered = [values[f.name] for f in lay.user]
+    except KeyError:
+        to_raw(name, dict(values, CRC=0, ALIVE=0))
+        raise
+    return _pack_ordered(lay, ordered, alive)
+
+
+def _pack_ordered(lay: _Layout, values: list[Any], alive: int) -> bytes:
+    """:func:`pack` of the values of ``lay.user`` in that order (what pack checks, in its order)."""
     word = (alive % ALIVE_MOD) << 8  # CRC 0|8 (filled in last), ALIVE 8|4 (_check_layout)
-    for f in lay.user:
-        try:
-            value = values[f.name]
-        except KeyError:
-            to_raw(name, dict(values, CRC=0, ALIVE=0))
-            raise
-        if f.k == 0 and type(value) is int and f.lo <= value <= f.hi:
+    for (k, lo, hi, mask, start, f), value in zip(lay.pack_plan, values):
+        if k == 0 and type(value) is int and lo <= value <= hi:
             raw = value  # counters, flags, modes: already raw (quantize's first case)
-        elif type(value) is float and f.lo <= value <= f.hi:  # in range, so finite
-            t = ldexp(value, f.k)
-            if ldexp(t, -f.k) == value:  # round_half_up's exact case, inlined (quantize's last)
+        elif type(value) is float and lo <= value <= hi:  # in range, so finite
+            t = ldexp(value, k)
+            if ldexp(t, -k) == value:  # round_half_up's exact case, inlined (quantize's last)
                 raw = floor(t)
                 raw += t - raw >= 0.5
             else:
-                raw = round_half_up(value, f.k)
+                raw = round_half_up(value, k)
         else:
-            raw = _quantize_field(name, f, value)
-        word |= (raw & f.mask) << f.start
+            raw = _quantize_field(lay.name, f, value)
+        word |= (raw & mask) << start
     data = word.to_bytes(lay.length, "little")
     return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
 
@@ -388,11 +415,11 @@ def pack_raw(name: str, raws: dict[str, int], alive: int) -> bytes:
     errors (a raw outside the DBC range goes through :func:`pack` to raise them)."""
     lay = _layout(name)
     word = (alive % ALIVE_MOD) << 8
-    for f in lay.user:
+    for lo, hi, mask, start, f in lay.raw_plan:
         raw = raws.get(f.name)
-        if type(raw) is not int or not f.lo <= raw / (1 << f.k) <= f.hi:
+        if type(raw) is not int or not lo <= raw <= hi:
             return _pack_values_of(name, raws, alive)
-        word |= (raw & f.mask) << f.start
+        word |= (raw & mask) << start
     if len(raws) != len(lay.user):
         return _pack_values_of(name, raws, alive)
     data = word.to_bytes(lay.length, "little")
@@ -409,14 +436,20 @@ def _pack_values_of(name: str, raws: dict[str, Any], alive: int) -> bytes:
 def unpack_raw(name: str, data: bytes) -> dict[str, int] | None:
     """The raw signal integers of a payload without range checks (as the C unpack), or None
     for a payload of the wrong length."""
+    raws = unpack_raw_list(name, data)
+    return None if raws is None else dict(zip(_layout(name).names, raws))
+
+
+def unpack_raw_list(name: str, data: bytes) -> list[int] | None:
+    """:func:`unpack_raw`'s integers in the layout's field order (positions: :func:`field_index`)."""
     lay = _layout(name)
     if len(data) != lay.length:
         return None
     word = int.from_bytes(data, "little")
-    out = {}
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        out[f.name] = raw - (f.mask + 1) if f.signed and raw > f.mask >> 1 else raw
+    out = []
+    for start, mask, signed, half, full, _, _, _, _, _ in lay.unpack_plan:
+        raw = (word >> start) & mask
+        out.append(raw - full if signed and raw > half else raw)
     return out
 
 
@@ -425,43 +458,29 @@ def unpack(name: str, data: bytes) -> dict[str, float | int]:
 
     Raises :class:`CodecError` on a wrong length or a value outside the DBC range.
     """
-    lay = _layout(name)
-    if len(data) != lay.length:
-        raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
-    word = int.from_bytes(data, "little")
-    out: dict[str, float | int] = {}
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        if f.signed and raw > f.mask >> 1:
-            raw -= f.mask + 1
-        value = raw if f.k == 0 else raw / (1 << f.k)
-        if not f.lo <= value <= f.hi:
-            raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
-        out[f.name] = value
-    return out
+    return dict(zip(_layout(name).names, unpack_values(name, data)))
 
 
-def _unpack_list(name: str, data: bytes) -> list[float | int]:
+def unpack_values(name: str, data: bytes) -> list[float | int]:
     """:func:`unpack`'s values in the layout's field order (the same checks and errors)."""
     lay = _layout(name)
     if len(data) != lay.length:
         raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
     word = int.from_bytes(data, "little")
     out: list[float | int] = []
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        if f.signed and raw > f.mask >> 1:
-            raw -= f.mask + 1
-        value = raw if f.k == 0 else raw / (1 << f.k)
-        if not f.lo <= value <= f.hi:
-            raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
-        out.append(value)
+    for start, mask, signed, half, full, div, lo, hi, checked, f in lay.unpack_plan:
+        raw = (word >> start) & mask
+        if signed and raw > half:
+            raw -= full
+        if checked and not lo <= raw <= hi:
+            raise CodecError(f"{name}.{f.name} = {_phys(f, raw)} outside [{f.lo_text}, {f.hi_text}]")
+        out.append(raw / div if div else raw)
     return out
 
 
 @cache
-def _index(name: str) -> dict[str, int]:
-    """Signal name -> its position in the layout (and in :func:`_unpack_list`)."""
+def field_index(name: str) -> dict[str, int]:
+    """Signal name -> its position in the layout (in :func:`unpack_values`, :func:`unpack_raw_list`)."""
     return {f.name: i for i, f in enumerate(_layout(name).fields)}
 
 
@@ -513,12 +532,29 @@ def _check_seq(seq: int) -> int:
 
 def pack_sensors(s: Sensors, alive: int) -> tuple[bytes, bytes]:
     """SENSORS_A and SENSORS_B payloads for one sample (same SEQ, same alive value)."""
-    seq = _check_seq(s.seq)
-    a: dict[str, Any] = {"SEQ": seq}
-    b: dict[str, Any] = {"SEQ": seq}
-    for attr, msg, sig in SENSOR_SIGNALS:
-        (a if msg == SENSORS_A else b)[sig] = getattr(s, attr)
-    return pack(SENSORS_A, a, alive), pack(SENSORS_B, b, alive)
+    return pack_sensor_values(s.seq, [getattr(s, attr) for attr, _, _ in SENSOR_SIGNALS], alive)
+
+
+def pack_sensor_values(seq: int, values: list[Any], alive: int) -> tuple[bytes, bytes]:
+    """:func:`pack_sensors` of ``Sensors(seq, ...)`` given as its fields in :data:`SENSOR_SIGNALS`
+    order (no Sensors object made): the same payloads and errors."""
+    (lay_a, pick_a), (lay_b, pick_b) = _sensor_plan()
+    src = [_check_seq(seq), *values]
+    return (_pack_ordered(lay_a, [src[i] for i in pick_a], alive),
+            _pack_ordered(lay_b, [src[i] for i in pick_b], alive))
+
+
+@cache
+def _sensor_plan() -> tuple[tuple[_Layout, tuple[int, ...]], ...]:
+    """SENSORS_A and SENSORS_B: the layout, and per user field its value's position in
+    (SEQ, the values in SENSOR_SIGNALS order)."""
+    pos = {(msg, sig): i + 1 for i, (_, msg, sig) in enumerate(SENSOR_SIGNALS)}
+    out = []
+    for name in (SENSORS_A, SENSORS_B):
+        lay = _layout(name)
+        pick = tuple(0 if f.name == "SEQ" else pos[(name, f.name)] for f in lay.user)
+        out.append((lay, pick))
+    return tuple(out)
 
 
 def unpack_sensors(a: bytes, b: bytes) -> Sensors:
@@ -547,8 +583,8 @@ def pack_command(c: Command, alive: int) -> bytes:
 
 def unpack_command(data: bytes) -> Command:
     """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
-    v = _unpack_list(PITCH_CMD, data)
-    i = _index(PITCH_CMD)
+    v = unpack_values(PITCH_CMD, data)
+    i = field_index(PITCH_CMD)
     return Command(seq=int(v[i["SEQ"]]), pitch_cmd_deg=float(v[i["PITCH_CMD"]]), mode=_mode(int(v[i["MODE"]])))
 
 
@@ -576,8 +612,8 @@ def pack_status(st: Status, alive: int) -> bytes:
 
 def unpack_status(data: bytes) -> Status:
     """Decode a CTRL_STATUS payload."""
-    v = _unpack_list(CTRL_STATUS, data)
-    i = _index(CTRL_STATUS)
+    v = unpack_values(CTRL_STATUS, data)
+    i = field_index(CTRL_STATUS)
     faults = 0
     for bit, sig in FAULT_BITS:
         if v[i[sig]]:
@@ -651,10 +687,7 @@ class E2EChecker:
         if len(data) != lay.length:
             return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
         alive = data[1] & 0x0F
-        crc, table = lay.crc_seed, CRC_TABLE
-        for byte in data[1:]:
-            crc = table[crc ^ byte]
-        if data[0] != crc ^ CRC_XOR_OUT:
+        if data[0] != _crc_after(lay.crc_seed, data):
             return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
         last = self._last.get(name)
         self._last[name] = alive if last is None or alive != last else last

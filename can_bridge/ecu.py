@@ -147,12 +147,16 @@ class GeneratedStep:
         self._q_limits = tuple(shift_round(v, CMD.frac - f) for v in (CMD.min_raw, CMD.max_raw))
         #: the compiled step with its struct references, for step_raw (None: the Python reference)
         self._c: tuple[Any, Any, tuple[Any, ...], Any] | None = None
+        #: law.check_state() of the C as one call: (its function, its references)
+        self._c_check: tuple[Any, tuple[Any, ...]] | None = None
         if impl == "c" and set(self.law.out_names) >= {"pitch_cmd", "flags"}:
             import ctypes
 
             law = self.law
             refs = tuple(ctypes.byref(x) for x in (law.c_params, law.c_state, law.c_in, law.c_out))
             self._c = (law.c_in, law._step, refs, law.c_out)
+            self._c_check = (law._check, refs[:2])
+        self._w_scale = 2.0 ** -self.layout.weight_frac  #: Q weight raw -> double (exact)
 
     def __call__(self, s: Sensors) -> tuple[int | None, int]:
         """One step: (PITCH_CMD raw or None for NaN, controller flags). As the C binding, the
@@ -189,7 +193,11 @@ class GeneratedStep:
 
     def _state_refused(self) -> bool:
         """The C binding's RAM guard: a state check_state refuses is reset (and counted)."""
-        if self.law.check_state() == 0:
+        if self._c_check is not None:
+            check, refs = self._c_check
+            if check(*refs) == 0:  # law.check_state(), its references made once
+                return False
+        elif self.law.check_state() == 0:
             return False
         self.law.reset()
         self.state_resets += 1
@@ -215,7 +223,8 @@ class GeneratedStep:
         else:
             vals = [self.law.state[n][0] for n in names]
         if self.fmt == "q":
-            return [float(int(v)) * 2.0 ** -self.layout.weight_frac for v in vals]
+            scale = self._w_scale
+            return [float(int(v)) * scale for v in vals]
         return [float(v) for v in vals]
 
     def w_norm_raw(self) -> int:
@@ -265,15 +274,23 @@ def _in_range(name: str, signal: str, raw: int) -> bool:
 
 
 @cache
-def _sensor_table() -> tuple[tuple[str, str, str, float, float, int], ...]:
-    """Per sensor signal (Sensors field, message, signal, DBC min, DBC max, scale bits k): what
-    :func:`_in_range` and the Sensors of a good sample read, looked up once."""
+def _sensor_table() -> tuple[tuple[str, str, str, float, float, int, int], ...]:
+    """Per sensor signal (Sensors field, message, signal, DBC min and max in raw units, scale
+    bits k, position in codec.unpack_raw_list): what :func:`_in_range` and the Sensors of a good
+    sample read, looked up once. ``min <= raw / 2**k`` is ``min * 2**k <= raw`` exactly (see
+    codec._Layout)."""
     out = []
     for attr, msg, sig in codec.SENSOR_SIGNALS:
         s = codec.message(msg).get_signal_by_name(sig)
         assert s.minimum is not None and s.maximum is not None
-        out.append((attr, msg, sig, s.minimum, s.maximum, codec.scale_bits(msg, sig)))
+        k = codec.scale_bits(msg, sig)
+        out.append((attr, msg, sig, math.ldexp(s.minimum, k), math.ldexp(s.maximum, k), k,
+                    codec.field_index(msg)[sig]))
     return tuple(out)
+
+
+#: SEQ's position in codec.unpack_raw_list of SENSORS_A and SENSORS_B
+_SEQ_A, _SEQ_B = (codec.field_index(m)["SEQ"] for m in (codec.SENSORS_A, codec.SENSORS_B))
 
 
 class EcuNode(ControllerNode):
@@ -299,12 +316,14 @@ class EcuNode(ControllerNode):
         self.last_good_ms = self.fault_ms = self.t0_ms = 0
         self.last_seq, self.have_seq, self.good_run = 0, False, 0
         self.faults, self.flags = Fault.NONE, 0
-        self._a: dict[str, int] | None = None  # type: ignore[assignment]
+        #: SENSORS_A's raw integers (codec.unpack_raw_list) waiting for their SENSORS_B
+        self._a: list[int] | None = None  # type: ignore[assignment]
         self.cmd_tx = self.bad = 0
         self._next_tick = self._next_hb = 0
         self._started = False
         #: every change of mode: (t ms, new mode, command raw, time of the last good sample ms)
         self.transitions: list[tuple[int, Mode, int, int]] = []
+        self._in_fault = in_fault_flag()
 
     # ---- time ------------------------------------------------------------------------------
 
@@ -382,7 +401,7 @@ class EcuNode(ControllerNode):
             self._a = None
             if fault in (Fault.CRC, Fault.ALIVE_REPEAT):
                 self._bad_sample(fault, t)
-            elif (a := codec.unpack_raw(name, data)) is not None:
+            elif (a := codec.unpack_raw_list(name, data)) is not None:
                 self._a = a
                 if fault is not Fault.NONE:
                     self.faults |= fault
@@ -392,33 +411,34 @@ class EcuNode(ControllerNode):
             return
         if fault is not Fault.NONE:
             self.faults |= fault
-        b = codec.unpack_raw(name, data)
+        b = codec.unpack_raw_list(name, data)
         a = self._a
-        if b is None or a is None or a["SEQ"] != b["SEQ"]:
+        if b is None or a is None or a[_SEQ_A] != b[_SEQ_B]:
             self._bad_sample(Fault.STALE, t)  # half a sample: its other frame was lost or stale
             return
         self._a = None
-        if self.have_seq and b["SEQ"] == self.last_seq:
+        seq = b[_SEQ_B]
+        if self.have_seq and seq == self.last_seq:
             self._bad_sample(Fault.STALE, t)
             return
         raws = {}
-        for _, m, sig, lo, hi, k in _sensor_table():  # _in_range of each signal, in this order
-            raw = (a if m == codec.SENSORS_A else b)[sig]
-            if not lo <= raw / (1 << k) <= hi:
+        for _, m, sig, lo, hi, _, i in _sensor_table():  # _in_range of each signal, in this order
+            raw = (a if m == codec.SENSORS_A else b)[i]
+            if not lo <= raw <= hi:
                 self._bad_sample(Fault.OUT_OF_RANGE, t)
                 return
             raws[sig] = raw
-        self._good_sample(b["SEQ"], raws, t)
+        self._good_sample(seq, raws, t)
 
     def _good_sample(self, seq: int, raw: dict[str, int], t: int) -> None:
         if self._law_raw is not None:
             cmd, flags = self._law_raw(raw)
         else:
-            cmd, flags = self.law(Sensors(seq, **{a: raw[sig] / (1 << k) for a, _, sig, _, _, k in _sensor_table()}))
+            cmd, flags = self.law(Sensors(seq, **{a: raw[sig] / (1 << k) for a, _, sig, _, _, k, _ in _sensor_table()}))
         if cmd is None:
             self._bad_sample(Fault.OUT_OF_RANGE, t)
             return
-        if flags & in_fault_flag():
+        if flags & self._in_fault:
             self.flags = flags  # CTRL_STATUS shows the controller's fault flag
             self._bad_sample(Fault.OUT_OF_RANGE, t)
             return

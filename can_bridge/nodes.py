@@ -88,6 +88,9 @@ class _Node:
         self.stats = NodeStats()
         #: FastVirtualBus.send_data: the same frame without the sender's Message (no log to write it to)
         self._send_data = bus.send_data if isinstance(bus, FastVirtualBus) and log is None else None
+        #: a read that does not wait: FastVirtualBus.recv_nowait, else recv(timeout=0)
+        self._recv_now: Callable[[], can.Message | None] = (
+            bus.recv_nowait if isinstance(bus, FastVirtualBus) else lambda: bus.recv(timeout=0.0))
 
     def _send(self, name: str, data: bytes) -> None:
         if self._send_data is not None:
@@ -104,7 +107,7 @@ class _Node:
             log.write(msg, is_rx=False)
 
     def _recv(self, timeout: float) -> can.Message | None:
-        msg = self.bus.recv(timeout=timeout)
+        msg = self._recv_now() if timeout == 0 else self.bus.recv(timeout=timeout)
         if msg is not None:
             self.stats.rx += 1
             if self.log is not None:
@@ -129,10 +132,12 @@ class SimNode(_Node):
 
     def transmit_sensors(self, s: Sensors) -> tuple[bytes, bytes]:
         """Number and send one sample; returns the two payloads sent."""
-        if s.seq != self.seq:
-            s = Sensors(self.seq, s.rotor_speed_rpm, s.platform_pitch_deg,
-                        s.platform_pitch_rate_deg_s, s.blade_pitch_deg)
-        a, b = codec.pack_sensors(s, self.alive.next(codec.SENSORS_A))
+        return self.transmit_values([getattr(s, attr) for attr, _, _ in codec.SENSOR_SIGNALS])
+
+    def transmit_values(self, values: list[float]) -> tuple[bytes, bytes]:
+        """:meth:`transmit_sensors` of the sample with these fields, in :data:`codec.SENSOR_SIGNALS`
+        order (no Sensors object made)."""
+        a, b = codec.pack_sensor_values(self.seq, values, self.alive.next(codec.SENSORS_A))
         self.alive.next(codec.SENSORS_B)  # both counters advance together
         self._send(codec.SENSORS_A, a)
         self._send(codec.SENSORS_B, b)

@@ -11,7 +11,6 @@ applies the DBC's saturation and quantisation, exactly as a frame on the bus wou
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from functools import cache
 
@@ -98,11 +97,20 @@ def bus_map(ctrl: Controller) -> BusMap:
 
 def sensors_of(m: Measurement, seq: int = 0) -> codec.Sensors:
     """The sensor sample the simulator puts on the bus (saturated to the DBC, not yet quantised)."""
-    values = {}
+    return codec.Sensors(seq, **{a: v for (a, _, _), v in zip(codec.SENSOR_SIGNALS, sensor_values(m))})
+
+
+def sensor_values(m: Measurement) -> list[float]:
+    """:func:`sensors_of`'s fields in :data:`codec.SENSOR_SIGNALS` order, without the Sensors."""
+    out = []
     for a, msg, sig, lo, hi in _saturation():
         v = getattr(m, a)
-        values[a] = codec.saturate(msg, sig, v) if math.isnan(v) else min(max(v, lo), hi)
-    return codec.Sensors(seq, **values)
+        if v != v:  # NaN: codec.saturate names the signal
+            codec.saturate(msg, sig, v)
+        # min(max(v, lo), hi) as the builtins compare (lo only if lo > v, hi only if hi < that)
+        v = lo if lo > v else v
+        out.append(hi if hi < v else v)
+    return out
 
 
 @cache

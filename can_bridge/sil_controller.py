@@ -35,7 +35,7 @@ from can_bridge.codec import Command as CanCommand
 from can_bridge.codec import E2EStatus, Mode, Status
 from can_bridge.log import CanLog
 from can_bridge.nodes import LockstepTimeout, SimNode
-from can_bridge.signals import sensors_of
+from can_bridge.signals import sensor_values
 from sim_python.controller import Command, Measurement
 
 MODES = ("lockstep", "realtime", "simtime")
@@ -51,7 +51,8 @@ class SilSimNode(SimNode):
         self.rx_by_name: Counter[str] = Counter()
 
     def _recv(self, timeout: float) -> can.Message | None:
-        msg = self.bus.recv(timeout=timeout)  # SimNode._recv, in line (once per frame)
+        # SimNode._recv, in line (once per frame)
+        msg = self._recv_now() if timeout == 0 else self.bus.recv(timeout=timeout)
         if msg is not None:
             self.stats.rx += 1
             if self.log is not None:
@@ -100,7 +101,8 @@ class SilController:
         self.applied: float | None = None
         self.applied_mode = Mode.INIT
         self.cmds = CommandLog()
-        self.last_status: Status | None = None
+        self._status: Status | None = None
+        self._status_data: bytes | None = None  #: the newest good CTRL_STATUS, decoded when asked
         self.latency: list[float] = []  #: sensor frame sent -> matching PITCH_CMD received [s]
         self.jitter: list[float] = []  #: realtime: actual - scheduled send time [s]
         self.misses = 0  #: samples without their PITCH_CMD in time
@@ -110,6 +112,13 @@ class SilController:
         self.sends: list[tuple[int, float, float, float]] = []
         #: realtime: per E2E-good PITCH_CMD taken (SEQ, read on the perf clock, bus timestamp)
         self.arrivals: list[tuple[int, float, float]] = []
+
+    @property
+    def last_status(self) -> Status | None:
+        """The newest E2E-good CTRL_STATUS (decoded on the first look: most runs never look)."""
+        if self._status is None and self._status_data is not None:
+            self._status = codec.unpack_status(self._status_data)
+        return self._status
 
     def _take(self, msg: can.Message) -> CanCommand | None:
         """Account for one received frame; the command if it is an E2E-good PITCH_CMD."""
@@ -126,7 +135,8 @@ class SilController:
             return None
         try:
             if name == codec.CTRL_STATUS:
-                self.last_status = codec.unpack_status(data)
+                codec.unpack_values(name, data)  # unpack_status's checks, now (a bad frame is counted)
+                self._status, self._status_data = None, data
                 return None
             cmd = codec.unpack_command(data)
         except codec.CodecError:
@@ -197,7 +207,7 @@ class SilController:
         t_send = clock()
         if self.mode == "realtime":
             self.sends.append((seq, target, t_send, time.time()))
-        self.node.transmit_sensors(sensors_of(m))
+        self.node.transmit_values(sensor_values(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep" and self.ecu_poll is not None:
             # an in-process ECU on the virtual bus answers when polled: no thread wake-ups

@@ -477,6 +477,7 @@ class Plant:
 
         def rhs(x, z, th, xd, zd, thd, om, b, bd, og, ph, tq, tqd, u, fwx, fwz, mwy, bc, tg):
             cth = cos(th)
+            sth = sin(th)  # once: the heave force, the weight and the tower's gravity term use it
             if aero_on:
                 ur = u - xd - hub * thd * cth - chi * tqd
                 if ur < 0.1:
@@ -509,10 +510,10 @@ class Plant:
                 thrust = 0.0
                 qaero = 0.0
             fxx = (thrust * cth - k11 * x - k15 * th - (b11 * abs(xd) + c1) * xd + fwx)
-            fzz = (-thrust * sin(th) - k33c * z - (b33 * abs(zd) + c3) * zd + fwz)
-            myy = (thrust * hub - k55h * th + mgz * sin(th) - k15 * x
+            fzz = (-thrust * sth - k33c * z - (b33 * abs(zd) + c3) * zd + fwz)
+            myy = (thrust * hub - k55h * th + mgz * sth - k15 * x
                    - (b55 * abs(thd) + c5) * thd + mwy) + gmx * tq * cth
-            fqq = thrust * chi - ktt * tq - ctt * tqd + gmx * sin(th)
+            fqq = thrust * chi - ktt * tq - ctt * tqd + gmx * sth
             xdd = m00 * fxx + m01 * fzz + m02 * myy + m03 * fqq
             zdd = m10 * fxx + m11 * fzz + m12 * myy + m13 * fqq
             thdd = m20 * fxx + m21 * fzz + m22 * myy + m23 * fqq
@@ -550,35 +551,36 @@ class Plant:
             a0, a1_, a2 = fx[i0], fx[i0 + 1], fx[i0 + 2]
             z0, z1, z2 = fz[i0], fz[i0 + 1], fz[i0 + 2]
             y0, y1, y2 = my[i0], my[i0 + 1], my[i0 + 2]
-            k1 = rhs(x, z, th, xd, zd, thd, om, b, bd, og, ph, tq, tqd, u0, a0, z0, y0, bc, tg)
-            k2 = rhs(x + h2 * k1[0], z + h2 * k1[1], th + h2 * k1[2], xd + h2 * k1[3],
-                     zd + h2 * k1[4], thd + h2 * k1[5], om + h2 * k1[6], b + h2 * k1[7],
-                     bd + h2 * k1[8], og + h2 * k1[9], ph + h2 * k1[10], tq + h2 * k1[11],
-                     tqd + h2 * k1[12], u1, a1_, z1, y1, bc, tg)
-            k3 = rhs(x + h2 * k2[0], z + h2 * k2[1], th + h2 * k2[2], xd + h2 * k2[3],
-                     zd + h2 * k2[4], thd + h2 * k2[5], om + h2 * k2[6], b + h2 * k2[7],
-                     bd + h2 * k2[8], og + h2 * k2[9], ph + h2 * k2[10], tq + h2 * k2[11],
-                     tqd + h2 * k2[12], u1, a1_, z1, y1, bc, tg)
-            k4 = rhs(x + h * k3[0], z + h * k3[1], th + h * k3[2], xd + h * k3[3],
-                     zd + h * k3[4], thd + h * k3[5], om + h * k3[6], b + h * k3[7],
-                     bd + h * k3[8], og + h * k3[9], ph + h * k3[10], tq + h * k3[11],
-                     tqd + h * k3[12], u2, a2, z2, y2, bc, tg)
-            s[0] = x + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-            s[1] = z + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-            s[2] = th + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-            s[3] = xd + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-            s[4] = zd + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-            s[5] = thd + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-            s[6] = om + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
-            s[9] = og + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
-            s[10] = ph + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10])
-            s[11] = tq + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11])
-            s[12] = tqd + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12])
+            (k1_0, k1_1, k1_2, k1_3, k1_4, k1_5, k1_6, k1_7, k1_8, k1_9, k1_10, k1_11, k1_12) = rhs(
+                x, z, th, xd, zd, thd, om, b, bd, og, ph, tq, tqd, u0, a0, z0, y0, bc, tg)
+            (k2_0, k2_1, k2_2, k2_3, k2_4, k2_5, k2_6, k2_7, k2_8, k2_9, k2_10, k2_11, k2_12) = rhs(
+                x + h2 * k1_0, z + h2 * k1_1, th + h2 * k1_2, xd + h2 * k1_3, zd + h2 * k1_4,
+                thd + h2 * k1_5, om + h2 * k1_6, b + h2 * k1_7, bd + h2 * k1_8, og + h2 * k1_9,
+                ph + h2 * k1_10, tq + h2 * k1_11, tqd + h2 * k1_12, u1, a1_, z1, y1, bc, tg)
+            (k3_0, k3_1, k3_2, k3_3, k3_4, k3_5, k3_6, k3_7, k3_8, k3_9, k3_10, k3_11, k3_12) = rhs(
+                x + h2 * k2_0, z + h2 * k2_1, th + h2 * k2_2, xd + h2 * k2_3, zd + h2 * k2_4,
+                thd + h2 * k2_5, om + h2 * k2_6, b + h2 * k2_7, bd + h2 * k2_8, og + h2 * k2_9,
+                ph + h2 * k2_10, tq + h2 * k2_11, tqd + h2 * k2_12, u1, a1_, z1, y1, bc, tg)
+            (k4_0, k4_1, k4_2, k4_3, k4_4, k4_5, k4_6, k4_7, k4_8, k4_9, k4_10, k4_11, k4_12) = rhs(
+                x + h * k3_0, z + h * k3_1, th + h * k3_2, xd + h * k3_3, zd + h * k3_4,
+                thd + h * k3_5, om + h * k3_6, b + h * k3_7, bd + h * k3_8, og + h * k3_9,
+                ph + h * k3_10, tq + h * k3_11, tqd + h * k3_12, u2, a2, z2, y2, bc, tg)
+            s[0] = x + h6 * (k1_0 + 2.0 * (k2_0 + k3_0) + k4_0)
+            s[1] = z + h6 * (k1_1 + 2.0 * (k2_1 + k3_1) + k4_1)
+            s[2] = th + h6 * (k1_2 + 2.0 * (k2_2 + k3_2) + k4_2)
+            s[3] = xd + h6 * (k1_3 + 2.0 * (k2_3 + k3_3) + k4_3)
+            s[4] = zd + h6 * (k1_4 + 2.0 * (k2_4 + k3_4) + k4_4)
+            s[5] = thd + h6 * (k1_5 + 2.0 * (k2_5 + k3_5) + k4_5)
+            s[6] = om + h6 * (k1_6 + 2.0 * (k2_6 + k3_6) + k4_6)
+            s[9] = og + h6 * (k1_9 + 2.0 * (k2_9 + k3_9) + k4_9)
+            s[10] = ph + h6 * (k1_10 + 2.0 * (k2_10 + k3_10) + k4_10)
+            s[11] = tq + h6 * (k1_11 + 2.0 * (k2_11 + k3_11) + k4_11)
+            s[12] = tqd + h6 * (k1_12 + 2.0 * (k2_12 + k3_12) + k4_12)
             if direct:
                 s[8] = direct_rate
                 return
-            bn = b + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
-            bdn = bd + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+            bn = b + h6 * (k1_7 + 2.0 * (k2_7 + k3_7) + k4_7)
+            bdn = bd + h6 * (k1_8 + 2.0 * (k2_8 + k3_8) + k4_8)
             # Hard stops after the step (RK4 can overshoot a limit by O(h^2)).
             if bdn > rmax:
                 bdn = rmax

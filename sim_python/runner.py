@@ -71,6 +71,9 @@ CHANNELS = ("t", "wind_m_s", "wave_elev_m", "rotor_speed_rpm", "gen_speed_rpm",
             "platform_pitch_rate_deg_s", "blade_pitch_deg", "blade_pitch_rate_deg_s",
             "pitch_cmd_deg", "gen_torque_nm", "elec_power_w", "tower_top_defl_m", "rotor_thrust_n")
 """logged every run; with the two-mass drivetrain also ``shaft_torque_nm`` (Plant.load_series)"""
+SENSED = ("sensed_rotor_speed_rpm", "sensed_gen_speed_rpm", "sensed_platform_pitch_rate_deg_s",
+          "sensed_blade_pitch_deg")
+"""with a sensor stage, the sensed values in the diagnostics (the true ones are the channels)"""
 
 
 def simulate(controller: Controller, inputs: Inputs, duration: float,
@@ -117,6 +120,8 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
     phi_log: list[float] = []
     ap_xd, ap_tqd, ap_phi = xd_log.append, tqd_log.append, phi_log.append
     sense = sensors.measure if sensors is not None else None
+    if sense is not None and n > 0:  # the sensed channels, first in the diagnostics (as at k = 0)
+        ap_s1, ap_s2, ap_s3, ap_s4 = (diag.setdefault(key, []).append for key in SENSED)
     step_ctrl = controller.step
     for k in range(n):
         t = k * ts
@@ -131,11 +136,10 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
         else:
             ms = sense(m)
             cmd = step_ctrl(ms)
-            for key, val in (("sensed_rotor_speed_rpm", ms.rotor_speed_rpm),
-                             ("sensed_gen_speed_rpm", ms.gen_speed_rpm),
-                             ("sensed_platform_pitch_rate_deg_s", ms.platform_pitch_rate_deg_s),
-                             ("sensed_blade_pitch_deg", ms.blade_pitch_deg)):
-                diag.setdefault(key, []).append(val)
+            ap_s1(ms.rotor_speed_rpm)
+            ap_s2(ms.gen_speed_rpm)
+            ap_s3(ms.platform_pitch_rate_deg_s)
+            ap_s4(ms.blade_pitch_deg)
         pitch_cmd_rad = cmd.pitch_deg / DEG
         if cmd.gen_torque_nm is None:
             sf = torque_law.filter(t, ngear * og)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -134,5 +134,6 @@ class SensorStage:
         self.bias = self.a * self.bias + self.c * self._normal()
         q = p.pitch_resolution_deg
         blade = math.floor(m.blade_pitch_deg / q + 0.5) * q if q > 0.0 else m.blade_pitch_deg
-        return replace(m, gen_speed_rpm=sg / RPM_TO_RADS, rotor_speed_rpm=sr / RPM_TO_RADS,
-                       platform_pitch_rate_deg_s=rate, blade_pitch_deg=blade)
+        # dataclasses.replace's result, built directly (replace costs three times as much per sample)
+        return Measurement(m.t, sr / RPM_TO_RADS, sg / RPM_TO_RADS, m.platform_pitch_deg, rate, blade,
+                           m.hub_wind_m_s, m.gen_torque_nm, m.elec_power_w)
