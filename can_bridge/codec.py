@@ -20,7 +20,9 @@ import math
 from math import floor, ldexp
 from dataclasses import dataclass
 from fractions import Fraction
+from collections.abc import Callable
 from functools import cache
+from operator import itemgetter
 from importlib import resources
 from typing import Any
 
@@ -305,11 +307,9 @@ class _Layout:
 
     Every signal of the DBC is Intel (little-endian) with a power-of-two scale and no
     offset, so a frame is sum((raw_i & mask_i) << start_i): the same bytes as cantools'
-    encode (tests/test_can_codec.py compares them), at a fraction of its cost.
-
-    The plans hold each field's numbers as one tuple, read in one step per field. Ranges in
-    raw units: ``lo <= raw / 2**k`` is ``lo * 2**k <= raw`` exactly (a power-of-two scaling
-    of a float is exact, and Python compares an int with a float exactly).
+    encode (tests/test_can_codec.py compares them), at a fraction of its cost. The five
+    functions are that sum and its inverse as straight-line Python, made once per message
+    by :func:`_compile_layout`.
     """
 
     name: str
@@ -318,13 +318,19 @@ class _Layout:
     user: tuple[_Field, ...]  #: the fields a caller gives to pack (all but CRC and ALIVE)
     crc_seed: int  #: the CRC register after the Data ID byte
     names: tuple[str, ...]  #: the names of ``fields``
-    #: per field of ``fields``: (start, mask, signed, mask >> 1, mask + 1, 2**k or 0 for k = 0,
-    #: DBC range in raw units lo, hi, whether a raw of the field can fall outside it, field)
-    unpack_plan: tuple[tuple[int, int, bool, int, int, int, float, float, bool, _Field], ...]
-    #: per field of ``user``: (k, lo, hi, mask, start, field), the range physical
-    pack_plan: tuple[tuple[int, float, float, int, int, _Field], ...]
-    #: per field of ``user``: (range in raw units lo, hi, mask, start, field)
-    raw_plan: tuple[tuple[float, float, int, int, _Field], ...]
+    #: (word) -> the raw integer of every field, in ``fields`` order (no range check)
+    raw_list: Callable[[int], list[int]]
+    #: (word) -> every field's physical value, in ``fields`` order; a value outside the DBC
+    #: range raises CodecError naming it (:func:`unpack`'s checks)
+    values: Callable[[int], list[float | int]]
+    #: (values of ``user`` in that order, alive) -> payload (:func:`pack`'s checks and errors)
+    pack: Callable[[Any, int], bytes]
+    #: (raw integer per user signal name, alive) -> payload, or None when a raw is missing, not
+    #: an int or outside the range, or the dict holds other keys (:func:`pack_raw` then
+    #: takes the values' path, which raises naming the signal)
+    pack_raw: Callable[[dict[str, int], int], bytes | None]
+    #: (payload of the right length) -> its CRC-8 over the Data ID byte and bytes 1..
+    crc: Callable[[bytes], int]
 
 
 @cache
@@ -338,16 +344,90 @@ def _layout(name: str) -> _Layout:
         out.append(_Field(sig.name, sig.start, (1 << sig.length) - 1, sig.is_signed, scale_bits(name, sig.name),
                           float(sig.minimum), float(sig.maximum), f" {sig.unit}" if sig.unit else "",
                           str(sig.minimum), str(sig.maximum)))
+    fields = tuple(out)
     user = tuple(f for f in out if f.name not in ("CRC", "ALIVE"))
-    unpack_plan = []
-    for f in out:
+    fn = _compile_layout(name, msg.length, fields, user, _crc_seed(name))
+    return _Layout(name, msg.length, fields, user, _crc_seed(name), tuple(f.name for f in out),
+                   fn["raw_list"], fn["values"], fn["pack"], fn["pack_raw"], fn["crc"])
+
+
+def _compile_layout(name: str, length: int, fields: tuple[_Field, ...], user: tuple[_Field, ...],
+                    seed: int) -> dict[str, Any]:
+    """The layout's five functions (see :class:`_Layout`) as Python source with the numbers
+    written in, executed once (as dataclasses makes ``__init__``): per field the operations
+    of a loop over the fields, in field order, without the loop, its tuples or lookups.
+
+    - Unpack: ``raw = (word >> start) & mask``, signed fields sign-extended as
+      ``(raw ^ 2**(n-1)) - 2**(n-1)`` (the same integer as ``raw - 2**n if raw >= 2**(n-1)``),
+      value ``raw / 2**k`` (exact); the range check in raw units, ``ceil(lo * 2**k) <= raw <=
+      floor(hi * 2**k)`` (the same test as ``lo <= raw / 2**k <= hi`` for an int raw: a
+      power-of-two scaling of a float is exact), left out for a field whose bits cannot leave
+      the range.
+    - Pack: an int in range goes as it is for k = 0; a float in range is rounded half up as
+      codegen.rounding.round_half_up's exact case, ``t = value * 2**k; floor(t) + (t - floor(t)
+      >= 0.5)`` (``value * 2**k`` is exact: k >= 0 and the range keeps it far from overflow);
+      anything else goes to _quantize_field, which raises naming the signal.
+    - The CRC: the table steps over bytes 1.., unrolled.
+    """
+    def rng(f: _Field) -> tuple[str, str]:
+        """The range of an int raw as int literals (lo <= raw is ceil(lo) <= raw for an int)."""
+        return str(math.ceil(ldexp(f.lo, f.k))), str(math.floor(ldexp(f.hi, f.k)))
+
+    def raw_expr(f: _Field) -> str:
+        r = f"(word >> {f.start}) & {f.mask:#x}" if f.start else f"word & {f.mask:#x}"
+        if f.signed:
+            half = (f.mask + 1) >> 1
+            return f"((({r}) ^ {half:#x}) - {half:#x})"
+        return f"({r})"
+
+    src = ["def raw_list(word):", "    return [" + ", ".join(raw_expr(f) for f in fields) + "]", "",
+           "def values(word):"]
+    for i, f in enumerate(fields):
+        src.append(f"    r{i} = {raw_expr(f)}")
+        rmin, rmax = (-((f.mask + 1) >> 1), f.mask >> 1) if f.signed else (0, f.mask)
         lo, hi = ldexp(f.lo, f.k), ldexp(f.hi, f.k)
-        rmin, rmax = (-(f.mask + 1) // 2, f.mask >> 1) if f.signed else (0, f.mask)
-        unpack_plan.append((f.start, f.mask, f.signed, f.mask >> 1, f.mask + 1, 1 << f.k if f.k else 0,
-                            lo, hi, not (lo <= rmin and rmax <= hi), f))
-    return _Layout(name, msg.length, tuple(out), user, _crc_seed(name), tuple(f.name for f in out),
-                   tuple(unpack_plan), tuple((f.k, f.lo, f.hi, f.mask, f.start, f) for f in user),
-                   tuple((ldexp(f.lo, f.k), ldexp(f.hi, f.k), f.mask, f.start, f) for f in user))
+        if not (lo <= rmin and rmax <= hi):
+            src.append(f"    if not {rng(f)[0]} <= r{i} <= {rng(f)[1]}:")
+            src.append(f"        _out_of_range(F[{i}], r{i})")
+    src.append("    return [" + ", ".join(f"r{i} / {1 << f.k}" if f.k else f"r{i}" for i, f in enumerate(fields)) + "]")
+    src += ["", "def pack(v, alive):"]
+    if user:
+        src.append("    " + ", ".join(f"v{i}" for i in range(len(user))) + (", = v" if len(user) == 1 else " = v"))
+    for i, f in enumerate(user):
+        lo, hi = repr(f.lo), repr(f.hi)
+        kw = "if"
+        if f.k == 0:
+            src += [f"    if type(v{i}) is int and {rng(f)[0]} <= v{i} <= {rng(f)[1]}:", f"        r{i} = v{i}"]
+            kw = "elif"
+        scaled = f"v{i} * {float(1 << f.k)!r}" if f.k else f"v{i}"
+        src += [f"    {kw} type(v{i}) is float and {lo} <= v{i} <= {hi}:", f"        t = {scaled}",
+                f"        r{i} = floor(t)", f"        r{i} += t - r{i} >= 0.5",
+                "    else:", f"        r{i} = _quantize_field(NAME, U[{i}], v{i})"]
+    words = [f"((r{i} & {f.mask:#x}) << {f.start})" for i, f in enumerate(user)]
+    src.append("    word = " + " | ".join([f"((alive % {ALIVE_MOD}) << 8)"] + words))
+    src.append("    return (word | crc(word.to_bytes(LENGTH, 'little'))).to_bytes(LENGTH, 'little')")
+    src += ["", "def pack_raw(raws, alive):", "    get = raws.get"]
+    for i, f in enumerate(user):
+        lo, hi = rng(f)
+        src += [f"    r{i} = get({f.name!r})", f"    if type(r{i}) is not int or not {lo} <= r{i} <= {hi}:",
+                "        return None"]
+    src += [f"    if len(raws) != {len(user)}:", "        return None"]
+    src.append("    word = " + " | ".join([f"((alive % {ALIVE_MOD}) << 8)"] + words))
+    src.append("    return (word | crc(word.to_bytes(LENGTH, 'little'))).to_bytes(LENGTH, 'little')")
+    crc = f"{seed}"
+    for j in range(1, length):
+        crc = f"T[{crc} ^ data[{j}]]"
+    src += ["", "def crc(data):", f"    return {crc} ^ {CRC_XOR_OUT}", ""]
+    ns: dict[str, Any] = {"F": fields, "U": user, "NAME": name, "LENGTH": length, "T": CRC_TABLE,
+                          "floor": floor, "_quantize_field": _quantize_field,
+                          "_out_of_range": lambda f, raw: _out_of_range(name, f, raw)}
+    ns["source"] = "\n".join(src)  # for a reader (print(codec._compile_layout(...)["source"]))
+    exec(compile(ns["source"], f"<codec layout {name}>", "exec"), ns)
+    return ns
+
+
+def _out_of_range(name: str, f: _Field, raw: int) -> None:
+    raise CodecError(f"{name}.{f.name} = {_phys(f, raw)} outside [{f.lo_text}, {f.hi_text}]")
 
 
 @cache
@@ -386,44 +466,15 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
     except KeyError:
         to_raw(name, dict(values, CRC=0, ALIVE=0))
         raise
-    return _pack_ordered(lay, ordered, alive)
-
-
-def _pack_ordered(lay: _Layout, values: list[Any], alive: int) -> bytes:
-    """:func:`pack` of the values of ``lay.user`` in that order (what pack checks, in its order)."""
-    word = (alive % ALIVE_MOD) << 8  # CRC 0|8 (filled in last), ALIVE 8|4 (_check_layout)
-    for (k, lo, hi, mask, start, f), value in zip(lay.pack_plan, values):
-        if k == 0 and type(value) is int and lo <= value <= hi:
-            raw = value  # counters, flags, modes: already raw (quantize's first case)
-        elif type(value) is float and lo <= value <= hi:  # in range, so finite
-            t = ldexp(value, k)
-            if ldexp(t, -k) == value:  # round_half_up's exact case, inlined (quantize's last)
-                raw = floor(t)
-                raw += t - raw >= 0.5
-            else:
-                raw = round_half_up(value, k)
-        else:
-            raw = _quantize_field(lay.name, f, value)
-        word |= (raw & mask) << start
-    data = word.to_bytes(lay.length, "little")
-    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+    return lay.pack(ordered, alive)
 
 
 def pack_raw(name: str, raws: dict[str, int], alive: int) -> bytes:
     """:func:`pack` of raw integers (``raws[signal] = value * 2**k``, what the C struct holds):
     the bytes :func:`pack` makes of the values ``raw * 2**-k``, which are exact, and the same
     errors (a raw outside the DBC range goes through :func:`pack` to raise them)."""
-    lay = _layout(name)
-    word = (alive % ALIVE_MOD) << 8
-    for lo, hi, mask, start, f in lay.raw_plan:
-        raw = raws.get(f.name)
-        if type(raw) is not int or not lo <= raw <= hi:
-            return _pack_values_of(name, raws, alive)
-        word |= (raw & mask) << start
-    if len(raws) != len(lay.user):
-        return _pack_values_of(name, raws, alive)
-    data = word.to_bytes(lay.length, "little")
-    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+    data = _layout(name).pack_raw(raws, alive)
+    return _pack_values_of(name, raws, alive) if data is None else data
 
 
 def _pack_values_of(name: str, raws: dict[str, Any], alive: int) -> bytes:
@@ -445,12 +496,7 @@ def unpack_raw_list(name: str, data: bytes) -> list[int] | None:
     lay = _layout(name)
     if len(data) != lay.length:
         return None
-    word = int.from_bytes(data, "little")
-    out = []
-    for start, mask, signed, half, full, _, _, _, _, _ in lay.unpack_plan:
-        raw = (word >> start) & mask
-        out.append(raw - full if signed and raw > half else raw)
-    return out
+    return lay.raw_list(int.from_bytes(data, "little"))
 
 
 def unpack(name: str, data: bytes) -> dict[str, float | int]:
@@ -466,16 +512,7 @@ def unpack_values(name: str, data: bytes) -> list[float | int]:
     lay = _layout(name)
     if len(data) != lay.length:
         raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
-    word = int.from_bytes(data, "little")
-    out: list[float | int] = []
-    for start, mask, signed, half, full, div, lo, hi, checked, f in lay.unpack_plan:
-        raw = (word >> start) & mask
-        if signed and raw > half:
-            raw -= full
-        if checked and not lo <= raw <= hi:
-            raise CodecError(f"{name}.{f.name} = {_phys(f, raw)} outside [{f.lo_text}, {f.hi_text}]")
-        out.append(raw / div if div else raw)
-    return out
+    return lay.values(int.from_bytes(data, "little"))
 
 
 @cache
@@ -539,21 +576,21 @@ def pack_sensor_values(seq: int, values: list[Any], alive: int) -> tuple[bytes, 
     """:func:`pack_sensors` of ``Sensors(seq, ...)`` given as its fields in :data:`SENSOR_SIGNALS`
     order (no Sensors object made): the same payloads and errors."""
     (lay_a, pick_a), (lay_b, pick_b) = _sensor_plan()
-    src = [_check_seq(seq), *values]
-    return (_pack_ordered(lay_a, [src[i] for i in pick_a], alive),
-            _pack_ordered(lay_b, [src[i] for i in pick_b], alive))
+    src = (_check_seq(seq), *values)
+    return lay_a.pack(pick_a(src), alive), lay_b.pack(pick_b(src), alive)
 
 
 @cache
-def _sensor_plan() -> tuple[tuple[_Layout, tuple[int, ...]], ...]:
-    """SENSORS_A and SENSORS_B: the layout, and per user field its value's position in
-    (SEQ, the values in SENSOR_SIGNALS order)."""
+def _sensor_plan() -> tuple[tuple[_Layout, Callable[[tuple[Any, ...]], tuple[Any, ...]]], ...]:
+    """SENSORS_A and SENSORS_B: the layout, and what picks its user fields' values, in order,
+    out of (SEQ, the values in SENSOR_SIGNALS order)."""
     pos = {(msg, sig): i + 1 for i, (_, msg, sig) in enumerate(SENSOR_SIGNALS)}
     out = []
     for name in (SENSORS_A, SENSORS_B):
         lay = _layout(name)
-        pick = tuple(0 if f.name == "SEQ" else pos[(name, f.name)] for f in lay.user)
-        out.append((lay, pick))
+        pick = [0 if f.name == "SEQ" else pos[(name, f.name)] for f in lay.user]
+        # itemgetter of several positions gives a tuple (of one, the value itself)
+        out.append((lay, itemgetter(*pick) if len(pick) > 1 else (lambda src, i=pick[0]: (src[i],))))
     return tuple(out)
 
 
@@ -583,9 +620,20 @@ def pack_command(c: Command, alive: int) -> bytes:
 
 def unpack_command(data: bytes) -> Command:
     """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
+    return Command(*unpack_command_fields(data))
+
+
+def unpack_command_fields(data: bytes) -> tuple[int, float, Mode]:
+    """:func:`unpack_command`'s (seq, pitch_cmd_deg, mode), the same checks, without the Command."""
     v = unpack_values(PITCH_CMD, data)
+    seq, pitch, mode = _command_positions()
+    return int(v[seq]), float(v[pitch]), _mode(int(v[mode]))
+
+
+@cache
+def _command_positions() -> tuple[int, int, int]:
     i = field_index(PITCH_CMD)
-    return Command(seq=int(v[i["SEQ"]]), pitch_cmd_deg=float(v[i["PITCH_CMD"]]), mode=_mode(int(v[i["MODE"]])))
+    return i["SEQ"], i["PITCH_CMD"], i["MODE"]
 
 
 _MODES = {int(m): m for m in Mode}
@@ -687,10 +735,10 @@ class E2EChecker:
         if len(data) != lay.length:
             return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
         alive = data[1] & 0x0F
-        if data[0] != _crc_after(lay.crc_seed, data):
+        if data[0] != lay.crc(data):
             return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
         last = self._last.get(name)
-        self._last[name] = alive if last is None or alive != last else last
+        self._last[name] = alive  # a repeat keeps the same value; a jump resynchronises
         if last is None:
             return _E2E_OK[alive][0]
         delta = (alive - last) % ALIVE_MOD

@@ -143,8 +143,11 @@ class GeneratedStep:
         self._map = [(i.name, i.measurement, i.frac) for i in bus_map(ctrl).inputs]
         self.state_resets = 0  #: steps refused because check_state refused the state (then reset)
         self._raw_map = [(i.name, i.signal, i.frac) for i in bus_map(ctrl).inputs]
+        self._raw_scale = [(name, sig, 2.0 ** -k) for name, sig, k in self._raw_map]  #: float inputs: raw * 2^-k
         f = self.layout.pitch_cmd_frac  # PITCH_CMD's range in the q output's format
         self._q_limits = tuple(shift_round(v, CMD.frac - f) for v in (CMD.min_raw, CMD.max_raw))
+        self._q_shift = f - CMD.frac  #: the q pitch_cmd -> PITCH_CMD raw shift (> 0: layout checks it)
+        self._deg_limits = (CMD.to_deg(CMD.min_raw), CMD.to_deg(CMD.max_raw))  #: the float formats' clamp
         #: the compiled step with its struct references, for step_raw (None: the Python reference)
         self._c: tuple[Any, Any, tuple[Any, ...], Any] | None = None
         #: law.check_state() of the C as one call: (its function, its references)
@@ -186,8 +189,8 @@ class GeneratedStep:
             for name, sig, _ in self._raw_map:
                 setattr(c_in, name, raws[sig])
         else:
-            for name, sig, k in self._raw_map:
-                setattr(c_in, name, raws[sig] * 2.0 ** -k)
+            for name, sig, scale in self._raw_scale:
+                setattr(c_in, name, raws[sig] * scale)
         step(*refs)
         return self._finish(out.pitch_cmd, out.flags)
 
@@ -207,13 +210,13 @@ class GeneratedStep:
         """The law's raw outputs -> (PITCH_CMD raw or None for NaN, flags), as the C binding."""
         flags = int(raw_flags)
         if self.fmt == "q":
-            f = self.layout.pitch_cmd_frac
             lo, hi = self._q_limits
-            return shift_round(max(lo, min(hi, int(pitch_cmd))), f - CMD.frac), flags
+            return shift_round(max(lo, min(hi, int(pitch_cmd))), self._q_shift), flags
         v = float(pitch_cmd)
         if math.isnan(v):
             return None, flags
-        return round_half_up(min(CMD.to_deg(CMD.max_raw), max(CMD.to_deg(CMD.min_raw), v)), CMD.frac), flags
+        lo_deg, hi_deg = self._deg_limits
+        return round_half_up(min(hi_deg, max(lo_deg, v)), CMD.frac), flags
 
     def weights(self) -> list[float]:
         """w1..wN as doubles (Q: raw * 2^-frac, int64 -> double rounded to nearest as in C)."""
@@ -229,10 +232,9 @@ class GeneratedStep:
 
     def w_norm_raw(self) -> int:
         """|w| as W_NORM raw (Q.12), the C binding's arithmetic in the same order."""
-        from codegen.kernels import sqrt_f64
-
         if not self.layout.weights:
             return 0  # no network: the C's sum is 0.0, sqrt 0.0, raw 0
+        from codegen.kernels import sqrt_f64
         ss = 0.0
         for i, w in enumerate(self.weights()):
             ss = w * w if i == 0 else ss + w * w

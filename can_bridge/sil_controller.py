@@ -31,7 +31,6 @@ import can
 import numpy as np
 
 from can_bridge import codec
-from can_bridge.codec import Command as CanCommand
 from can_bridge.codec import E2EStatus, Mode, Status
 from can_bridge.log import CanLog
 from can_bridge.nodes import LockstepTimeout, SimNode
@@ -120,8 +119,9 @@ class SilController:
             self._status = codec.unpack_status(self._status_data)
         return self._status
 
-    def _take(self, msg: can.Message) -> CanCommand | None:
-        """Account for one received frame; the command if it is an E2E-good PITCH_CMD."""
+    def _take(self, msg: can.Message) -> tuple[int, float, Mode] | None:
+        """Account for one received frame; the command's (seq, pitch_cmd_deg, mode) if it is an
+        E2E-good PITCH_CMD."""
         name = codec.name_of(msg.arbitration_id)
         if name not in (codec.PITCH_CMD, codec.CTRL_STATUS):
             return None
@@ -138,23 +138,25 @@ class SilController:
                 codec.unpack_values(name, data)  # unpack_status's checks, now (a bad frame is counted)
                 self._status, self._status_data = None, data
                 return None
-            cmd = codec.unpack_command(data)
+            cmd = codec.unpack_command_fields(data)
         except codec.CodecError:
             self.node.stats.decode_errors += 1
             self.cmds.out_of_range += name == codec.PITCH_CMD
             return None
         c = self.cmds
         c.accepted += 1
-        c.modes[cmd.mode._name_] += 1  # the name itself: Enum.name is a descriptor call
-        if not math.isfinite(cmd.pitch_cmd_deg):
+        pitch = cmd[1]
+        c.modes[cmd[2]._name_] += 1  # the name itself: Enum.name is a descriptor call
+        if not math.isfinite(pitch):
             c.non_finite += 1
         else:
-            c.max_abs_deg = max(c.max_abs_deg, abs(cmd.pitch_cmd_deg))
+            c.max_abs_deg = max(c.max_abs_deg, abs(pitch))
         return cmd
 
     def _wait(self, seq: int, until: float, t_send: float, clock: Callable[[], float],
-              block: bool) -> tuple[CanCommand | None, bool]:
-        """Take frames: (newest good command, whether the one for ``seq`` came).
+              block: bool) -> tuple[tuple[int, float, Mode] | None, bool]:
+        """Take frames: (newest good command as (seq, pitch_cmd_deg, mode), whether the one for
+        ``seq`` came).
 
         ``block``: wait until the PITCH_CMD for ``seq`` or ``until`` (later frames are taken
         next sample). Otherwise take everything already received, without waiting.
@@ -175,9 +177,9 @@ class SilController:
             cmd = self._take(msg)
             if cmd is not None:
                 if self.mode == "realtime":
-                    self.arrivals.append((cmd.seq, clock(), msg.timestamp))
+                    self.arrivals.append((cmd[0], clock(), msg.timestamp))
                 newest = cmd
-                if cmd.seq == seq and not matched:
+                if cmd[0] == seq and not matched:
                     matched = True
                     if block:
                         self.latency.append(clock() - t_send)
@@ -231,7 +233,7 @@ class SilController:
             matched = matched and t_send + self.latency[-1] <= target + self.deadline
         self.misses += not matched
         if cmd is not None:
-            self.applied, self.applied_mode = cmd.pitch_cmd_deg, cmd.mode
+            _, self.applied, self.applied_mode = cmd
         self.samples.append((m.t, int(self.applied_mode), self.applied, matched))
         return Command(pitch_deg=self.applied, diag={"ecu_mode": float(self.applied_mode)})
 

@@ -471,6 +471,7 @@ class Plant:
         deg0 = p.aero_pitch_ref * (1.0 - p.aero_pitch_gain)
         aero_on = p.aero
         cos = math.cos
+        floor = math.floor
         sin = math.sin
         h2 = 0.5 * h
         h6 = h / 6.0
@@ -487,10 +488,10 @@ class Plant:
                 fp = (b * deg + deg0 - p0) * inv_dp
                 ft = 0.0 if ft < 0.0 else (nt1 if ft > nt1 else ft)
                 fp = 0.0 if fp < 0.0 else (np1 if fp > np1 else fp)
-                i = int(ft)
+                i = floor(ft)  # ft, fp >= 0 (or NaN, which both reject): int() truncates the same, slower
                 if i > nt2:
                     i = nt2
-                j = int(fp)
+                j = floor(fp)
                 if j > np2:
                     j = np2
                 a = ft - i

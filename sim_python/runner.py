@@ -119,7 +119,7 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
     tqd_log: list[float] = []
     phi_log: list[float] = []
     ap_xd, ap_tqd, ap_phi = xd_log.append, tqd_log.append, phi_log.append
-    sense = sensors.measure if sensors is not None else None
+    sense = sensors.measure_fields if sensors is not None else None
     if sense is not None and n > 0:  # the sensed channels, first in the diagnostics (as at k = 0)
         ap_s1, ap_s2, ap_s3, ap_s4 = (diag.setdefault(key, []).append for key in SENSED)
     step_ctrl = controller.step
@@ -129,12 +129,12 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
         om = s[6]
         og = s[9]
         pe = eff * tg * ngear * og
-        m = Measurement(t, om * RPM, ngear * og * RPM, s[2] * DEG, s[5] * DEG, s[7] * DEG,
-                        wind[i_in], tg, pe)
+        # the true measurement; with sensors only its fields (the sensed one is what is built)
+        m_r, m_g, m_p, m_q, m_b, m_u = om * RPM, ngear * og * RPM, s[2] * DEG, s[5] * DEG, s[7] * DEG, wind[i_in]
         if sense is None:
-            cmd = step_ctrl(m)
+            cmd = step_ctrl(Measurement(t, m_r, m_g, m_p, m_q, m_b, m_u, tg, pe))
         else:
-            ms = sense(m)
+            ms = sense(t, m_r, m_g, m_p, m_q, m_b, m_u, tg, pe)
             cmd = step_ctrl(ms)
             ap_s1(ms.rotor_speed_rpm)
             ap_s2(ms.gen_speed_rpm)
@@ -148,15 +148,15 @@ def simulate(controller: Controller, inputs: Inputs, duration: float,
             tg = cmd.gen_torque_nm
         tg += tg_offset  # PlantParams.gen_torque_offset (0.0: nothing changes)
         ap_t(t)
-        ap_w(m.hub_wind_m_s)
+        ap_w(m_u)
         ap_e(eta[i_in])
-        ap_r(m.rotor_speed_rpm)
-        ap_g(m.gen_speed_rpm)
+        ap_r(m_r)
+        ap_g(m_g)
         ap_x(s[0])
         ap_z(s[1])
-        ap_p(m.platform_pitch_deg)
-        ap_q(m.platform_pitch_rate_deg_s)
-        ap_b(m.blade_pitch_deg)
+        ap_p(m_p)
+        ap_q(m_q)
+        ap_b(m_b)
         ap_bd(s[8] * DEG)
         ap_c(cmd.pitch_deg)
         ap_tq(tg)

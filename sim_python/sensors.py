@@ -125,15 +125,25 @@ class SensorStage:
 
     def measure(self, m: Measurement) -> Measurement:
         """The measurement as the turbine's sensors report it."""
+        return self.measure_fields(m.t, m.rotor_speed_rpm, m.gen_speed_rpm, m.platform_pitch_deg,
+                                   m.platform_pitch_rate_deg_s, m.blade_pitch_deg, m.hub_wind_m_s,
+                                   m.gen_torque_nm, m.elec_power_w)
+
+    def measure_fields(self, t: float, rotor_speed_rpm: float, gen_speed_rpm: float,
+                       platform_pitch_deg: float, platform_pitch_rate_deg_s: float,
+                       blade_pitch_deg: float, hub_wind_m_s: float, gen_torque_nm: float,
+                       elec_power_w: float) -> Measurement:
+        """:meth:`measure` of the Measurement with these fields, without making it (the runner's
+        per-sample call: a frozen dataclass costs a few microseconds to build)."""
         p = self.p
-        wg = m.gen_speed_rpm * RPM_TO_RADS
-        wr = m.rotor_speed_rpm * RPM_TO_RADS
-        sg = self.gen.speed(m.t, wg)
-        sr = self.rotor.speed(m.t, wr)
-        rate = m.platform_pitch_rate_deg_s + self.bias + self.sigma_w * self._normal()
+        wg = gen_speed_rpm * RPM_TO_RADS
+        wr = rotor_speed_rpm * RPM_TO_RADS
+        sg = self.gen.speed(t, wg)
+        sr = self.rotor.speed(t, wr)
+        rate = platform_pitch_rate_deg_s + self.bias + self.sigma_w * self._normal()
         self.bias = self.a * self.bias + self.c * self._normal()
         q = p.pitch_resolution_deg
-        blade = math.floor(m.blade_pitch_deg / q + 0.5) * q if q > 0.0 else m.blade_pitch_deg
+        blade = math.floor(blade_pitch_deg / q + 0.5) * q if q > 0.0 else blade_pitch_deg
         # dataclasses.replace's result, built directly (replace costs three times as much per sample)
-        return Measurement(m.t, sr / RPM_TO_RADS, sg / RPM_TO_RADS, m.platform_pitch_deg, rate, blade,
-                           m.hub_wind_m_s, m.gen_torque_nm, m.elec_power_w)
+        return Measurement(t, sr / RPM_TO_RADS, sg / RPM_TO_RADS, platform_pitch_deg, rate, blade,
+                           hub_wind_m_s, gen_torque_nm, elec_power_w)
