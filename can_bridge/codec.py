@@ -20,7 +20,9 @@ import math
 from math import floor, ldexp
 from dataclasses import dataclass
 from fractions import Fraction
+from collections.abc import Callable
 from functools import cache
+from operator import itemgetter
 from importlib import resources
 from typing import Any
 
@@ -199,9 +201,11 @@ def _crc_seed(name: str) -> int:
 
 def _crc_after(crc: int, data: bytes) -> int:
     """crc8 continued from ``crc`` over bytes 1.. of ``data``, with its final xor."""
-    table = CRC_TABLE
+    t = CRC_TABLE
+    if len(data) == 8:  # every frame of the DBC: the loop below, unrolled
+        return t[t[t[t[t[t[t[crc ^ data[1]] ^ data[2]] ^ data[3]] ^ data[4]] ^ data[5]] ^ data[6]] ^ data[7]] ^ CRC_XOR_OUT
     for byte in data[1:]:
-        crc = table[crc ^ byte]
+        crc = t[crc ^ byte]
     return crc ^ CRC_XOR_OUT
 
 
@@ -303,7 +307,9 @@ class _Layout:
 
     Every signal of the DBC is Intel (little-endian) with a power-of-two scale and no
     offset, so a frame is sum((raw_i & mask_i) << start_i): the same bytes as cantools'
-    encode (tests/test_can_codec.py compares them), at a fraction of its cost.
+    encode (tests/test_can_codec.py compares them), at a fraction of its cost. The five
+    functions are that sum and its inverse as straight-line Python, made once per message
+    by :func:`_compile_layout`.
     """
 
     name: str
@@ -311,6 +317,20 @@ class _Layout:
     fields: tuple[_Field, ...]
     user: tuple[_Field, ...]  #: the fields a caller gives to pack (all but CRC and ALIVE)
     crc_seed: int  #: the CRC register after the Data ID byte
+    names: tuple[str, ...]  #: the names of ``fields``
+    #: (word) -> the raw integer of every field, in ``fields`` order (no range check)
+    raw_list: Callable[[int], list[int]]
+    #: (word) -> every field's physical value, in ``fields`` order; a value outside the DBC
+    #: range raises CodecError naming it (:func:`unpack`'s checks)
+    values: Callable[[int], list[float | int]]
+    #: (values of ``user`` in that order, alive) -> payload (:func:`pack`'s checks and errors)
+    pack: Callable[[Any, int], bytes]
+    #: (raw integer per user signal name, alive) -> payload, or None when a raw is missing, not
+    #: an int or outside the range, or the dict holds other keys (:func:`pack_raw` then
+    #: takes the values' path, which raises naming the signal)
+    pack_raw: Callable[[dict[str, int], int], bytes | None]
+    #: (payload of the right length) -> its CRC-8 over the Data ID byte and bytes 1..
+    crc: Callable[[bytes], int]
 
 
 @cache
@@ -324,8 +344,90 @@ def _layout(name: str) -> _Layout:
         out.append(_Field(sig.name, sig.start, (1 << sig.length) - 1, sig.is_signed, scale_bits(name, sig.name),
                           float(sig.minimum), float(sig.maximum), f" {sig.unit}" if sig.unit else "",
                           str(sig.minimum), str(sig.maximum)))
+    fields = tuple(out)
     user = tuple(f for f in out if f.name not in ("CRC", "ALIVE"))
-    return _Layout(name, msg.length, tuple(out), user, _crc_seed(name))
+    fn = _compile_layout(name, msg.length, fields, user, _crc_seed(name))
+    return _Layout(name, msg.length, fields, user, _crc_seed(name), tuple(f.name for f in out),
+                   fn["raw_list"], fn["values"], fn["pack"], fn["pack_raw"], fn["crc"])
+
+
+def _compile_layout(name: str, length: int, fields: tuple[_Field, ...], user: tuple[_Field, ...],
+                    seed: int) -> dict[str, Any]:
+    """The layout's five functions (see :class:`_Layout`) as Python source with the numbers
+    written in, executed once (as dataclasses makes ``__init__``): per field the operations
+    of a loop over the fields, in field order, without the loop, its tuples or lookups.
+
+    - Unpack: ``raw = (word >> start) & mask``, signed fields sign-extended as
+      ``(raw ^ 2**(n-1)) - 2**(n-1)`` (the same integer as ``raw - 2**n if raw >= 2**(n-1)``),
+      value ``raw / 2**k`` (exact); the range check in raw units, ``ceil(lo * 2**k) <= raw <=
+      floor(hi * 2**k)`` (the same test as ``lo <= raw / 2**k <= hi`` for an int raw: a
+      power-of-two scaling of a float is exact), left out for a field whose bits cannot leave
+      the range.
+    - Pack: an int in range goes as it is for k = 0; a float in range is rounded half up as
+      codegen.rounding.round_half_up's exact case, ``t = value * 2**k; floor(t) + (t - floor(t)
+      >= 0.5)`` (``value * 2**k`` is exact: k >= 0 and the range keeps it far from overflow);
+      anything else goes to _quantize_field, which raises naming the signal.
+    - The CRC: the table steps over bytes 1.., unrolled.
+    """
+    def rng(f: _Field) -> tuple[str, str]:
+        """The range of an int raw as int literals (lo <= raw is ceil(lo) <= raw for an int)."""
+        return str(math.ceil(ldexp(f.lo, f.k))), str(math.floor(ldexp(f.hi, f.k)))
+
+    def raw_expr(f: _Field) -> str:
+        r = f"(word >> {f.start}) & {f.mask:#x}" if f.start else f"word & {f.mask:#x}"
+        if f.signed:
+            half = (f.mask + 1) >> 1
+            return f"((({r}) ^ {half:#x}) - {half:#x})"
+        return f"({r})"
+
+    src = ["def raw_list(word):", "    return [" + ", ".join(raw_expr(f) for f in fields) + "]", "",
+           "def values(word):"]
+    for i, f in enumerate(fields):
+        src.append(f"    r{i} = {raw_expr(f)}")
+        rmin, rmax = (-((f.mask + 1) >> 1), f.mask >> 1) if f.signed else (0, f.mask)
+        lo, hi = ldexp(f.lo, f.k), ldexp(f.hi, f.k)
+        if not (lo <= rmin and rmax <= hi):
+            src.append(f"    if not {rng(f)[0]} <= r{i} <= {rng(f)[1]}:")
+            src.append(f"        _out_of_range(F[{i}], r{i})")
+    src.append("    return [" + ", ".join(f"r{i} / {1 << f.k}" if f.k else f"r{i}" for i, f in enumerate(fields)) + "]")
+    src += ["", "def pack(v, alive):"]
+    if user:
+        src.append("    " + ", ".join(f"v{i}" for i in range(len(user))) + (", = v" if len(user) == 1 else " = v"))
+    for i, f in enumerate(user):
+        lo, hi = repr(f.lo), repr(f.hi)
+        kw = "if"
+        if f.k == 0:
+            src += [f"    if type(v{i}) is int and {rng(f)[0]} <= v{i} <= {rng(f)[1]}:", f"        r{i} = v{i}"]
+            kw = "elif"
+        scaled = f"v{i} * {float(1 << f.k)!r}" if f.k else f"v{i}"
+        src += [f"    {kw} type(v{i}) is float and {lo} <= v{i} <= {hi}:", f"        t = {scaled}",
+                f"        r{i} = floor(t)", f"        r{i} += t - r{i} >= 0.5",
+                "    else:", f"        r{i} = _quantize_field(NAME, U[{i}], v{i})"]
+    words = [f"((r{i} & {f.mask:#x}) << {f.start})" for i, f in enumerate(user)]
+    src.append("    word = " + " | ".join([f"((alive % {ALIVE_MOD}) << 8)"] + words))
+    src.append("    return (word | crc(word.to_bytes(LENGTH, 'little'))).to_bytes(LENGTH, 'little')")
+    src += ["", "def pack_raw(raws, alive):", "    get = raws.get"]
+    for i, f in enumerate(user):
+        lo, hi = rng(f)
+        src += [f"    r{i} = get({f.name!r})", f"    if type(r{i}) is not int or not {lo} <= r{i} <= {hi}:",
+                "        return None"]
+    src += [f"    if len(raws) != {len(user)}:", "        return None"]
+    src.append("    word = " + " | ".join([f"((alive % {ALIVE_MOD}) << 8)"] + words))
+    src.append("    return (word | crc(word.to_bytes(LENGTH, 'little'))).to_bytes(LENGTH, 'little')")
+    crc = f"{seed}"
+    for j in range(1, length):
+        crc = f"T[{crc} ^ data[{j}]]"
+    src += ["", "def crc(data):", f"    return {crc} ^ {CRC_XOR_OUT}", ""]
+    ns: dict[str, Any] = {"F": fields, "U": user, "NAME": name, "LENGTH": length, "T": CRC_TABLE,
+                          "floor": floor, "_quantize_field": _quantize_field,
+                          "_out_of_range": lambda f, raw: _out_of_range(name, f, raw)}
+    ns["source"] = "\n".join(src)  # for a reader (print(codec._compile_layout(...)["source"]))
+    exec(compile(ns["source"], f"<codec layout {name}>", "exec"), ns)
+    return ns
+
+
+def _out_of_range(name: str, f: _Field, raw: int) -> None:
+    raise CodecError(f"{name}.{f.name} = {_phys(f, raw)} outside [{f.lo_text}, {f.hi_text}]")
 
 
 @cache
@@ -359,44 +461,20 @@ def pack(name: str, values: dict[str, Any], alive: int) -> bytes:
     lay = _layout(name)
     if len(values) != len(lay.user):
         to_raw(name, dict(values, CRC=0, ALIVE=0))  # names the unknown or missing signal
-    word = (alive % ALIVE_MOD) << 8  # CRC 0|8 (filled in last), ALIVE 8|4 (_check_layout)
-    for f in lay.user:
-        try:
-            value = values[f.name]
-        except KeyError:
-            to_raw(name, dict(values, CRC=0, ALIVE=0))
-            raise
-        if f.k == 0 and type(value) is int and f.lo <= value <= f.hi:
-            raw = value  # counters, flags, modes: already raw (quantize's first case)
-        elif type(value) is float and f.lo <= value <= f.hi:  # in range, so finite
-            t = ldexp(value, f.k)
-            if ldexp(t, -f.k) == value:  # round_half_up's exact case, inlined (quantize's last)
-                raw = floor(t)
-                raw += t - raw >= 0.5
-            else:
-                raw = round_half_up(value, f.k)
-        else:
-            raw = _quantize_field(name, f, value)
-        word |= (raw & f.mask) << f.start
-    data = word.to_bytes(lay.length, "little")
-    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+    try:
+        ordered = [values[f.name] for f in lay.user]
+    except KeyError:
+        to_raw(name, dict(values, CRC=0, ALIVE=0))
+        raise
+    return lay.pack(ordered, alive)
 
 
 def pack_raw(name: str, raws: dict[str, int], alive: int) -> bytes:
     """:func:`pack` of raw integers (``raws[signal] = value * 2**k``, what the C struct holds):
     the bytes :func:`pack` makes of the values ``raw * 2**-k``, which are exact, and the same
     errors (a raw outside the DBC range goes through :func:`pack` to raise them)."""
-    lay = _layout(name)
-    word = (alive % ALIVE_MOD) << 8
-    for f in lay.user:
-        raw = raws.get(f.name)
-        if type(raw) is not int or not f.lo <= raw / (1 << f.k) <= f.hi:
-            return _pack_values_of(name, raws, alive)
-        word |= (raw & f.mask) << f.start
-    if len(raws) != len(lay.user):
-        return _pack_values_of(name, raws, alive)
-    data = word.to_bytes(lay.length, "little")
-    return bytes((_crc_after(lay.crc_seed, data),)) + data[1:]
+    data = _layout(name).pack_raw(raws, alive)
+    return _pack_values_of(name, raws, alive) if data is None else data
 
 
 def _pack_values_of(name: str, raws: dict[str, Any], alive: int) -> bytes:
@@ -409,15 +487,16 @@ def _pack_values_of(name: str, raws: dict[str, Any], alive: int) -> bytes:
 def unpack_raw(name: str, data: bytes) -> dict[str, int] | None:
     """The raw signal integers of a payload without range checks (as the C unpack), or None
     for a payload of the wrong length."""
+    raws = unpack_raw_list(name, data)
+    return None if raws is None else dict(zip(_layout(name).names, raws))
+
+
+def unpack_raw_list(name: str, data: bytes) -> list[int] | None:
+    """:func:`unpack_raw`'s integers in the layout's field order (positions: :func:`field_index`)."""
     lay = _layout(name)
     if len(data) != lay.length:
         return None
-    word = int.from_bytes(data, "little")
-    out = {}
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        out[f.name] = raw - (f.mask + 1) if f.signed and raw > f.mask >> 1 else raw
-    return out
+    return lay.raw_list(int.from_bytes(data, "little"))
 
 
 def unpack(name: str, data: bytes) -> dict[str, float | int]:
@@ -425,43 +504,20 @@ def unpack(name: str, data: bytes) -> dict[str, float | int]:
 
     Raises :class:`CodecError` on a wrong length or a value outside the DBC range.
     """
-    lay = _layout(name)
-    if len(data) != lay.length:
-        raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
-    word = int.from_bytes(data, "little")
-    out: dict[str, float | int] = {}
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        if f.signed and raw > f.mask >> 1:
-            raw -= f.mask + 1
-        value = raw if f.k == 0 else raw / (1 << f.k)
-        if not f.lo <= value <= f.hi:
-            raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
-        out[f.name] = value
-    return out
+    return dict(zip(_layout(name).names, unpack_values(name, data)))
 
 
-def _unpack_list(name: str, data: bytes) -> list[float | int]:
+def unpack_values(name: str, data: bytes) -> list[float | int]:
     """:func:`unpack`'s values in the layout's field order (the same checks and errors)."""
     lay = _layout(name)
     if len(data) != lay.length:
         raise CodecError(f"{name}: length {len(data)}, expected {lay.length}")
-    word = int.from_bytes(data, "little")
-    out: list[float | int] = []
-    for f in lay.fields:
-        raw = (word >> f.start) & f.mask
-        if f.signed and raw > f.mask >> 1:
-            raw -= f.mask + 1
-        value = raw if f.k == 0 else raw / (1 << f.k)
-        if not f.lo <= value <= f.hi:
-            raise CodecError(f"{name}.{f.name} = {value} outside [{f.lo_text}, {f.hi_text}]")
-        out.append(value)
-    return out
+    return lay.values(int.from_bytes(data, "little"))
 
 
 @cache
-def _index(name: str) -> dict[str, int]:
-    """Signal name -> its position in the layout (and in :func:`_unpack_list`)."""
+def field_index(name: str) -> dict[str, int]:
+    """Signal name -> its position in the layout (in :func:`unpack_values`, :func:`unpack_raw_list`)."""
     return {f.name: i for i, f in enumerate(_layout(name).fields)}
 
 
@@ -513,12 +569,29 @@ def _check_seq(seq: int) -> int:
 
 def pack_sensors(s: Sensors, alive: int) -> tuple[bytes, bytes]:
     """SENSORS_A and SENSORS_B payloads for one sample (same SEQ, same alive value)."""
-    seq = _check_seq(s.seq)
-    a: dict[str, Any] = {"SEQ": seq}
-    b: dict[str, Any] = {"SEQ": seq}
-    for attr, msg, sig in SENSOR_SIGNALS:
-        (a if msg == SENSORS_A else b)[sig] = getattr(s, attr)
-    return pack(SENSORS_A, a, alive), pack(SENSORS_B, b, alive)
+    return pack_sensor_values(s.seq, [getattr(s, attr) for attr, _, _ in SENSOR_SIGNALS], alive)
+
+
+def pack_sensor_values(seq: int, values: list[Any], alive: int) -> tuple[bytes, bytes]:
+    """:func:`pack_sensors` of ``Sensors(seq, ...)`` given as its fields in :data:`SENSOR_SIGNALS`
+    order (no Sensors object made): the same payloads and errors."""
+    (lay_a, pick_a), (lay_b, pick_b) = _sensor_plan()
+    src = (_check_seq(seq), *values)
+    return lay_a.pack(pick_a(src), alive), lay_b.pack(pick_b(src), alive)
+
+
+@cache
+def _sensor_plan() -> tuple[tuple[_Layout, Callable[[tuple[Any, ...]], tuple[Any, ...]]], ...]:
+    """SENSORS_A and SENSORS_B: the layout, and what picks its user fields' values, in order,
+    out of (SEQ, the values in SENSOR_SIGNALS order)."""
+    pos = {(msg, sig): i + 1 for i, (_, msg, sig) in enumerate(SENSOR_SIGNALS)}
+    out = []
+    for name in (SENSORS_A, SENSORS_B):
+        lay = _layout(name)
+        pick = [0 if f.name == "SEQ" else pos[(name, f.name)] for f in lay.user]
+        # itemgetter of several positions gives a tuple (of one, the value itself)
+        out.append((lay, itemgetter(*pick) if len(pick) > 1 else (lambda src, i=pick[0]: (src[i],))))
+    return tuple(out)
 
 
 def unpack_sensors(a: bytes, b: bytes) -> Sensors:
@@ -547,9 +620,20 @@ def pack_command(c: Command, alive: int) -> bytes:
 
 def unpack_command(data: bytes) -> Command:
     """Decode a PITCH_CMD payload (no E2E check: use :class:`E2EChecker`)."""
-    v = _unpack_list(PITCH_CMD, data)
-    i = _index(PITCH_CMD)
-    return Command(seq=int(v[i["SEQ"]]), pitch_cmd_deg=float(v[i["PITCH_CMD"]]), mode=_mode(int(v[i["MODE"]])))
+    return Command(*unpack_command_fields(data))
+
+
+def unpack_command_fields(data: bytes) -> tuple[int, float, Mode]:
+    """:func:`unpack_command`'s (seq, pitch_cmd_deg, mode), the same checks, without the Command."""
+    v = unpack_values(PITCH_CMD, data)
+    seq, pitch, mode = _command_positions()
+    return int(v[seq]), float(v[pitch]), _mode(int(v[mode]))
+
+
+@cache
+def _command_positions() -> tuple[int, int, int]:
+    i = field_index(PITCH_CMD)
+    return i["SEQ"], i["PITCH_CMD"], i["MODE"]
 
 
 _MODES = {int(m): m for m in Mode}
@@ -576,8 +660,8 @@ def pack_status(st: Status, alive: int) -> bytes:
 
 def unpack_status(data: bytes) -> Status:
     """Decode a CTRL_STATUS payload."""
-    v = _unpack_list(CTRL_STATUS, data)
-    i = _index(CTRL_STATUS)
+    v = unpack_values(CTRL_STATUS, data)
+    i = field_index(CTRL_STATUS)
     faults = 0
     for bit, sig in FAULT_BITS:
         if v[i[sig]]:
@@ -651,13 +735,10 @@ class E2EChecker:
         if len(data) != lay.length:
             return E2EResult(E2EStatus.CRC_ERROR, alive=-1)
         alive = data[1] & 0x0F
-        crc, table = lay.crc_seed, CRC_TABLE
-        for byte in data[1:]:
-            crc = table[crc ^ byte]
-        if data[0] != crc ^ CRC_XOR_OUT:
+        if data[0] != lay.crc(data):
             return E2EResult(E2EStatus.CRC_ERROR, alive=alive)
         last = self._last.get(name)
-        self._last[name] = alive if last is None or alive != last else last
+        self._last[name] = alive  # a repeat keeps the same value; a jump resynchronises
         if last is None:
             return _E2E_OK[alive][0]
         delta = (alive - last) % ALIVE_MOD

@@ -31,11 +31,10 @@ import can
 import numpy as np
 
 from can_bridge import codec
-from can_bridge.codec import Command as CanCommand
 from can_bridge.codec import E2EStatus, Mode, Status
 from can_bridge.log import CanLog
 from can_bridge.nodes import LockstepTimeout, SimNode
-from can_bridge.signals import sensors_of
+from can_bridge.signals import sensor_values
 from sim_python.controller import Command, Measurement
 
 MODES = ("lockstep", "realtime", "simtime")
@@ -51,7 +50,8 @@ class SilSimNode(SimNode):
         self.rx_by_name: Counter[str] = Counter()
 
     def _recv(self, timeout: float) -> can.Message | None:
-        msg = self.bus.recv(timeout=timeout)  # SimNode._recv, in line (once per frame)
+        # SimNode._recv, in line (once per frame)
+        msg = self._recv_now() if timeout == 0 else self.bus.recv(timeout=timeout)
         if msg is not None:
             self.stats.rx += 1
             if self.log is not None:
@@ -100,7 +100,8 @@ class SilController:
         self.applied: float | None = None
         self.applied_mode = Mode.INIT
         self.cmds = CommandLog()
-        self.last_status: Status | None = None
+        self._status: Status | None = None
+        self._status_data: bytes | None = None  #: the newest good CTRL_STATUS, decoded when asked
         self.latency: list[float] = []  #: sensor frame sent -> matching PITCH_CMD received [s]
         self.jitter: list[float] = []  #: realtime: actual - scheduled send time [s]
         self.misses = 0  #: samples without their PITCH_CMD in time
@@ -111,8 +112,16 @@ class SilController:
         #: realtime: per E2E-good PITCH_CMD taken (SEQ, read on the perf clock, bus timestamp)
         self.arrivals: list[tuple[int, float, float]] = []
 
-    def _take(self, msg: can.Message) -> CanCommand | None:
-        """Account for one received frame; the command if it is an E2E-good PITCH_CMD."""
+    @property
+    def last_status(self) -> Status | None:
+        """The newest E2E-good CTRL_STATUS (decoded on the first look: most runs never look)."""
+        if self._status is None and self._status_data is not None:
+            self._status = codec.unpack_status(self._status_data)
+        return self._status
+
+    def _take(self, msg: can.Message) -> tuple[int, float, Mode] | None:
+        """Account for one received frame; the command's (seq, pitch_cmd_deg, mode) if it is an
+        E2E-good PITCH_CMD."""
         name = codec.name_of(msg.arbitration_id)
         if name not in (codec.PITCH_CMD, codec.CTRL_STATUS):
             return None
@@ -126,25 +135,28 @@ class SilController:
             return None
         try:
             if name == codec.CTRL_STATUS:
-                self.last_status = codec.unpack_status(data)
+                codec.unpack_values(name, data)  # unpack_status's checks, now (a bad frame is counted)
+                self._status, self._status_data = None, data
                 return None
-            cmd = codec.unpack_command(data)
+            cmd = codec.unpack_command_fields(data)
         except codec.CodecError:
             self.node.stats.decode_errors += 1
             self.cmds.out_of_range += name == codec.PITCH_CMD
             return None
         c = self.cmds
         c.accepted += 1
-        c.modes[cmd.mode._name_] += 1  # the name itself: Enum.name is a descriptor call
-        if not math.isfinite(cmd.pitch_cmd_deg):
+        pitch = cmd[1]
+        c.modes[cmd[2]._name_] += 1  # the name itself: Enum.name is a descriptor call
+        if not math.isfinite(pitch):
             c.non_finite += 1
         else:
-            c.max_abs_deg = max(c.max_abs_deg, abs(cmd.pitch_cmd_deg))
+            c.max_abs_deg = max(c.max_abs_deg, abs(pitch))
         return cmd
 
     def _wait(self, seq: int, until: float, t_send: float, clock: Callable[[], float],
-              block: bool) -> tuple[CanCommand | None, bool]:
-        """Take frames: (newest good command, whether the one for ``seq`` came).
+              block: bool) -> tuple[tuple[int, float, Mode] | None, bool]:
+        """Take frames: (newest good command as (seq, pitch_cmd_deg, mode), whether the one for
+        ``seq`` came).
 
         ``block``: wait until the PITCH_CMD for ``seq`` or ``until`` (later frames are taken
         next sample). Otherwise take everything already received, without waiting.
@@ -165,9 +177,9 @@ class SilController:
             cmd = self._take(msg)
             if cmd is not None:
                 if self.mode == "realtime":
-                    self.arrivals.append((cmd.seq, clock(), msg.timestamp))
+                    self.arrivals.append((cmd[0], clock(), msg.timestamp))
                 newest = cmd
-                if cmd.seq == seq and not matched:
+                if cmd[0] == seq and not matched:
                     matched = True
                     if block:
                         self.latency.append(clock() - t_send)
@@ -197,7 +209,7 @@ class SilController:
         t_send = clock()
         if self.mode == "realtime":
             self.sends.append((seq, target, t_send, time.time()))
-        self.node.transmit_sensors(sensors_of(m))
+        self.node.transmit_values(sensor_values(m))
         self.node.seq = (seq + 1) % codec.SEQ_MOD
         if self.mode == "lockstep" and self.ecu_poll is not None:
             # an in-process ECU on the virtual bus answers when polled: no thread wake-ups
@@ -221,7 +233,7 @@ class SilController:
             matched = matched and t_send + self.latency[-1] <= target + self.deadline
         self.misses += not matched
         if cmd is not None:
-            self.applied, self.applied_mode = cmd.pitch_cmd_deg, cmd.mode
+            _, self.applied, self.applied_mode = cmd
         self.samples.append((m.t, int(self.applied_mode), self.applied, matched))
         return Command(pitch_deg=self.applied, diag={"ecu_mode": float(self.applied_mode)})
 
