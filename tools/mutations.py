@@ -78,7 +78,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "mooring_k15_dropped", "plant", "mooring surge-pitch coupling k15 dropped from the stepper",
         (Edit("sim_python/plant.py", " - k11 * x - k15 * th - (b11", " - k11 * x - (b11"),
-         Edit("sim_python/plant.py", " + mgz * sin(th) - k15 * x\n", " + mgz * sin(th)\n")),
+         Edit("sim_python/plant.py", " + mgz * sth - k15 * x\n", " + mgz * sth\n")),
         (f"{STEPPER}::test_trim_is_an_equilibrium",)),
     Mutation(
         "baseline_theta_k_0140", "gain", "baseline PI gain-schedule constant theta_K 0.110 -> 0.140 rad",
@@ -182,8 +182,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     # ---- plant terms -----------------------------------------------------------------------------
     Mutation(
         "plant_weight_term_sign", "plant", "the weight term M g z_G sin(theta) in pitch with the wrong sign",
-        (Edit("sim_python/plant.py", "myy = (thrust * hub - k55h * th + mgz * sin(th) - k15 * x",
-              "myy = (thrust * hub - k55h * th - mgz * sin(th) - k15 * x"),),
+        (Edit("sim_python/plant.py", "myy = (thrust * hub - k55h * th + mgz * sth - k15 * x",
+              "myy = (thrust * hub - k55h * th - mgz * sth - k15 * x"),),
         (f"{STEPPER}::test_trim_is_an_equilibrium",)),
     Mutation(
         "plant_heave_stiffness_half", "plant", "hydrostatic + mooring heave stiffness halved in the stepper",
