@@ -201,11 +201,8 @@ def _crc_seed(name: str) -> int:
 
 def _crc_after(crc: int, data: bytes) -> int:
     """crc8 continued from ``crc`` over bytes 1.. of ``data``, with its final xor."""
-    t = CRC_TABLE
-    if len(data) == 8:  # every frame of the DBC: the loop below, unrolled
-        return t[t[t[t[t[t[t[crc ^ data[1]] ^ data[2]] ^ data[3]] ^ data[4]] ^ data[5]] ^ data[6]] ^ data[7]] ^ CRC_XOR_OUT
-    for byte in data[1:]:
-        crc = t[crc ^ byte]
+    for byte in data[1:]:  # the loop the layouts' compiled crc unrolls (the tests' reference)
+        crc = CRC_TABLE[crc ^ byte]
     return crc ^ CRC_XOR_OUT
 
 
